@@ -1,0 +1,41 @@
+# The two commands of the README: `make demo` and `make test`. Both set everything up first.
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+# A CPU build of this torch lies on these machines' disk; elsewhere pip fetches it.
+TORCH ?= torch==2.13.0
+SHARED ?= ../shared
+REFERENCE := $(SHARED)/reference/skeleton-pianist
+DEMO ?= demo
+
+.PHONY: setup demo test lint bench clean
+
+setup: $(VENV)/.installed
+
+$(VENV)/.installed: pyproject.toml scripts/install-system-packages.sh
+	scripts/install-system-packages.sh
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --disable-pip-version-check "$(TORCH)"
+	$(BIN)/python -m pip install -q --disable-pip-version-check -e '.[test]'
+	touch $@
+
+demo: setup
+	@test -f $(REFERENCE)/weights.npz || { echo "the demo needs $(REFERENCE) (the authors' network)"; exit 1; }
+	$(BIN)/m2p-eval import-weights $(REFERENCE)/weights.npz --scale $(REFERENCE)/scale_factor.txt -o $(DEMO)/authors.pt
+	$(BIN)/m2p-eval generate $(DEMO)/authors.pt $(REFERENCE)/midi/Mozart_K545_Ch2.mid -o $(DEMO)/mozart_pose.csv
+	$(BIN)/m2p-eval generate $(DEMO)/authors.pt $(SHARED)/data/asap-sample/Chopin/Etudes_op_10/4/ADIG02.mid \
+		-o $(DEMO)/chopin_pose.csv
+	@echo "demo: motion for two performances in $(DEMO)/ (pose CSV, pixels of the authors' 720x480 frame)"
+
+test: setup lint
+	$(BIN)/python -m pytest
+
+lint: setup
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+bench: setup
+	$(BIN)/m2p-eval bench model
+
+clean:
+	rm -rf $(VENV) $(DEMO) .pytest_cache .ruff_cache *.egg-info

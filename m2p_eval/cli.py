@@ -1,0 +1,220 @@
+"""The one entry point, ``m2p-eval``, with a subcommand per stage of a study.
+
+Bad input ends with one sentence on standard error and exit status 2 (see
+:mod:`m2p_eval.errors`); nothing half-written is left behind.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import textwrap
+from collections.abc import Callable, Sequence
+
+from m2p_eval import __version__
+from m2p_eval.errors import InputError
+
+Handler = Callable[[argparse.Namespace], int]
+
+
+def _add(
+    sub: argparse._SubParsersAction,
+    name: str,
+    summary: str,
+    example: str,
+    handler: Handler,
+    description: str = "",
+) -> argparse.ArgumentParser:
+    parser = sub.add_parser(
+        name,
+        help=summary,
+        description=(description or summary),
+        epilog="example:\n" + textwrap.indent(example.strip(), "  "),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.set_defaults(handler=handler)
+    return parser
+
+
+def _import_weights(args: argparse.Namespace) -> int:
+    from m2p_eval.model.authors_weights import import_authors_weights
+
+    checkpoint = import_authors_weights(args.weights, args.scale)
+    checkpoint.save(args.output)
+    print(
+        f"wrote {args.output}: the authors' network (no beat branch), "
+        f"mean pose ({checkpoint.normalization.mean_x:.2f}, {checkpoint.normalization.mean_y:.2f}) px, "
+        f"std {checkpoint.normalization.std:.2f} px"
+    )
+    return 0
+
+
+def _generate(args: argparse.Namespace) -> int:
+    from m2p_eval.model.commands import generate_command
+
+    return generate_command(args)
+
+
+def _inspect(args: argparse.Namespace) -> int:
+    from m2p_eval.model.commands import inspect_command
+
+    return inspect_command(args)
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from m2p_eval.model.bench import run_benchmark
+
+    run_benchmark(seconds=args.seconds, checkpoint_path=args.checkpoint, seed=args.seed)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="m2p-eval",
+        description=(
+            "Perception studies of generated pianist motion: the MIDI2Pose model "
+            "(Li and Maezawa, ISMIR 2018), its stimuli, survey and analysis."
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="Run 'm2p-eval COMMAND --help' for a command's options and an example.",
+    )
+    parser.add_argument("--version", action="version", version=f"m2p-eval {__version__}")
+    sub = parser.add_subparsers(title="commands", metavar="COMMAND")
+
+    p = _add(
+        sub,
+        "import-weights",
+        "turn the authors' pretrained Chainer network into an m2p-eval checkpoint",
+        "m2p-eval import-weights ../shared/reference/skeleton-pianist/weights.npz \\\n"
+        "    --scale ../shared/reference/skeleton-pianist/scale_factor.txt -o authors.pt",
+        _import_weights,
+        description=(
+            "Turn the authors' pretrained tutorial network (Chainer .npz) and their "
+            "de-normalisation file into a checkpoint. Generation with it reproduces their code: "
+            "7-frame smoothing, the mean pose for the first and last second, pixels truncated "
+            "to integers."
+        ),
+    )
+    p.add_argument("weights", help="the authors' weights.npz")
+    p.add_argument(
+        "--scale", required=True, help="their scale_factor.txt (mean x, mean y, std in pixels)"
+    )
+    p.add_argument("-o", "--output", required=True, help="checkpoint to write (.pt)")
+
+    p = _add(
+        sub,
+        "generate",
+        "generate pianist motion for a MIDI performance, offline or online",
+        "m2p-eval generate authors.pt performance.mid -o pose.csv\n"
+        "m2p-eval generate model.pt performance.mid --beats performance_annotations.txt -o pose.csv\n"
+        "m2p-eval generate authors.pt performance.mid --online -o -     # rows as they are made",
+        _generate,
+        description=(
+            "Generate a pose CSV (frame, then x/y of head, neck, shoulders, elbows, wrists; "
+            "frame i at i/fps seconds) in pixels of the training camera frame. Online mode "
+            "feeds the notes in time order to a streaming generator that carries the LSTM "
+            "state and emits each pose a fixed delay after its frame: window_half + "
+            "smoothing/2 frames, 33 frames = 1.1 s for the paper's model at 30 fps (34 frames "
+            "with the authors' edge handling, which must know where the piece ends). "
+            "Online output equals offline output."
+        ),
+    )
+    p.add_argument("checkpoint", help="an m2p-eval checkpoint (.pt)")
+    p.add_argument("midi", nargs="?", help="the performance (.mid); omit with --port")
+    p.add_argument(
+        "-o", "--output", required=True, help="pose CSV to write, or - for standard output"
+    )
+    p.add_argument(
+        "--beats", help="beat annotations (ASAP format); default: the MIDI's tempo and metre map"
+    )
+    p.add_argument(
+        "--normalized",
+        action="store_true",
+        help="write the network's normalised coordinates, not pixels",
+    )
+    p.add_argument("--duration-s", type=float, help="use only the first SECONDS of the performance")
+    p.add_argument(
+        "--edge", choices=["silence", "authors"], help="edge handling (default: the checkpoint's)"
+    )
+    p.add_argument("--online", action="store_true", help="stream: feed note events in time order")
+    p.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        help="with --online: playback speed of the file (1 = real time, 0 = as fast as possible)",
+    )
+    p.add_argument(
+        "--port",
+        help="with --online: read a live MIDI input port instead of a file ('list' lists them)",
+    )
+
+    p = _add(
+        sub,
+        "inspect",
+        "read a MIDI, beat or pose file and summarise it (checks that it is usable)",
+        "m2p-eval inspect performance.mid\n"
+        "m2p-eval inspect performance_annotations.txt --kind beats\n"
+        "m2p-eval inspect pose.csv --fps 30",
+        _inspect,
+    )
+    p.add_argument(
+        "path",
+        help="a .mid file, a beat annotation file, a pose CSV, an OpenPose JSON folder, or .npy keypoints",
+    )
+    p.add_argument(
+        "--kind", choices=["midi", "beats", "pose"], help="what the file is (default: by its name)"
+    )
+    p.add_argument(
+        "--fps",
+        type=float,
+        default=30.0,
+        help="frame rate of pose files and of the piano roll (default 30)",
+    )
+    p.add_argument(
+        "--layout", choices=["coco17", "mediapipe33"], help="keypoint layout of a .npy/.npz array"
+    )
+    p.add_argument(
+        "--width", type=int, help="image width in pixels (MediaPipe arrays are normalised)"
+    )
+    p.add_argument(
+        "--height", type=int, help="image height in pixels (MediaPipe arrays are normalised)"
+    )
+
+    p = _add(
+        sub,
+        "bench",
+        "measure generation speed: offline, online, and a frame-by-frame reference loop",
+        "m2p-eval bench model\nm2p-eval bench model --checkpoint authors.pt --seconds 60",
+        _bench,
+    )
+    p.add_argument("what", choices=["model"], help="what to measure")
+    p.add_argument(
+        "--seconds", type=float, default=300.0, help="length of the test performance (default 300)"
+    )
+    p.add_argument(
+        "--checkpoint",
+        help="checkpoint to time (default: the authors' architecture, seeded weights)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the test performance and weights")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not hasattr(args, "handler"):
+        parser.print_help()
+        return 0
+    try:
+        return int(args.handler(args) or 0)
+    except InputError as error:
+        message = " ".join(str(error).split())  # one line, whatever a library put in it
+        print(f"m2p-eval: error: {message}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("m2p-eval: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Data sets of takes, splits and the virtual pianist."""

@@ -1,0 +1,1 @@
+"""The MIDI2Pose network, weight import, offline and online generation."""

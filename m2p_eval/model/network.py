@@ -1,0 +1,289 @@
+"""The MIDI2Pose network (Li and Maezawa, ISMIR 2018) in PyTorch.
+
+For output frame ``f`` the network reads a window of the piano roll, frames ``[f - tau, f + tau)``
+(``tau`` = 30 frames = 1 s at 30 fps), and optionally the same window of the per-frame metric
+vector (downbeat / last beat of the bar / other beat). Each window goes through a small CNN
+(the *performance branch*, 50 features; the *metric branch*, 10 features); the concatenated
+features drive two stacked LSTMs carried from frame to frame, and a linear layer gives 8 joints x
+(x, y) in normalised coordinates, in OpenPose's joint order.
+
+Chainer 7 defaults are kept on purpose so that the authors' pretrained weights reproduce their
+outputs: leaky-ReLU slope 0.2, batch-norm epsilon 2e-5, max-pooling with stride equal to the
+kernel and partial windows kept (Chainer's ``cover_all``, PyTorch's ``ceil_mode``), and LSTM layers
+whose sizes may differ (50 -> 128 -> 50).
+
+Two ways of running the CNNs give the same numbers: :meth:`ConvBranch.forward` on a batch of
+windows (simple; used online, one window a frame) and :meth:`ConvBranch.slide` over a whole
+sequence, which computes each convolution once per input column instead of once per window
+(about 14x less arithmetic for the authors' sizes; used offline and in training).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+LSTMState = list[tuple[torch.Tensor, torch.Tensor]]
+
+
+@dataclass(frozen=True)
+class ConvLayer:
+    """One convolution + batch norm + leaky ReLU + max-pool stage (kernel and pool as (rows, frames))."""
+
+    channels: int
+    kernel: tuple[int, int] = (5, 5)
+    pool: tuple[int, int] = (2, 2)
+
+
+def _layers(items: Any) -> tuple[ConvLayer, ...]:
+    out = []
+    for item in items:
+        if isinstance(item, ConvLayer):
+            out.append(item)
+        elif isinstance(item, dict):
+            out.append(ConvLayer(int(item["channels"]), tuple(item["kernel"]), tuple(item["pool"])))
+        else:
+            channels, kernel, pool = item
+            out.append(ConvLayer(int(channels), tuple(kernel), tuple(pool)))
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Every size of the network; the defaults are the paper's and the authors' tutorial network."""
+
+    fps: float = 30.0
+    window_half: int = 30  # tau, frames; the window is [f - tau, f + tau)
+    n_pitches: int = 128
+    performance_layers: tuple[ConvLayer, ...] = (
+        ConvLayer(10, (5, 5), (3, 2)),
+        ConvLayer(20, (5, 5), (2, 2)),
+    )
+    performance_features: int = 50
+    use_beats: bool = True
+    metric_layers: tuple[ConvLayer, ...] = (ConvLayer(8, (3, 5), (1, 2)),)
+    metric_features: int = 10
+    lstm_sizes: tuple[int, ...] = (128, 50)
+    n_joints: int = 8
+    leaky_slope: float = 0.2  # Chainer's default
+    batch_norm_eps: float = 2e-5  # Chainer's default
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "performance_layers", _layers(self.performance_layers))
+        object.__setattr__(self, "metric_layers", _layers(self.metric_layers))
+        object.__setattr__(self, "lstm_sizes", tuple(int(s) for s in self.lstm_sizes))
+
+    @property
+    def window_frames(self) -> int:
+        """Frames in one input window (2 tau)."""
+        return 2 * self.window_half
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> ModelConfig:
+        return cls(**data)
+
+
+def _pooled_size(size: int, pool: int) -> int:
+    """Output length of Chainer's max-pooling with stride = kernel and cover_all=True."""
+    return -(-size // pool)
+
+
+class ConvBranch(nn.Module):
+    """A CNN over one window (rows x frames) followed by a fully connected layer and leaky ReLU."""
+
+    def __init__(
+        self,
+        n_rows: int,
+        window_frames: int,
+        layers: tuple[ConvLayer, ...],
+        out_features: int,
+        leaky_slope: float,
+        batch_norm_eps: float,
+    ) -> None:
+        super().__init__()
+        self.leaky_slope = leaky_slope
+        self.window_frames = window_frames
+        self.pools = [layer.pool for layer in layers]
+        self.convs = nn.ModuleList()
+        self.norms = nn.ModuleList()
+        channels, rows, frames = 1, n_rows, window_frames
+        self.widths = []  # conv output width (frames) of each stage, inside one window
+        for layer in layers:
+            self.convs.append(nn.Conv2d(channels, layer.channels, layer.kernel))
+            self.norms.append(nn.BatchNorm2d(layer.channels, eps=batch_norm_eps))
+            rows, frames = rows - layer.kernel[0] + 1, frames - layer.kernel[1] + 1
+            if rows < 1 or frames < 1:
+                raise ValueError("the convolution kernels are larger than the input window")
+            self.widths.append(frames)
+            rows, frames = _pooled_size(rows, layer.pool[0]), _pooled_size(frames, layer.pool[1])
+            channels = layer.channels
+        self.out_shape = (channels, rows, frames)
+        self.linear = nn.Linear(channels * rows * frames, out_features)
+        # The sliding form is exact only when every pooling tiles its window's frames exactly.
+        self.can_slide = all(w % p[1] == 0 for w, p in zip(self.widths, self.pools, strict=True))
+
+    def _stage(self, x: torch.Tensor, i: int) -> torch.Tensor:
+        x = F.leaky_relu(self.norms[i](self.convs[i](x)), self.leaky_slope)
+        return F.max_pool2d(x, self.pools[i], self.pools[i], ceil_mode=True)
+
+    def forward(self, windows: torch.Tensor) -> torch.Tensor:
+        """Features of a batch of windows (N, rows, frames) -> (N, out_features)."""
+        x = windows.unsqueeze(1)
+        for i in range(len(self.convs)):
+            x = self._stage(x, i)
+        return F.leaky_relu(self.linear(x.flatten(1)), self.leaky_slope)
+
+    def slide(self, sequence: torch.Tensor, chunk_frames: int = 4096) -> torch.Tensor:
+        """Features of every window of a sequence (rows, L) -> (L - window + 1, out_features).
+
+        Row ``s`` of the result equals ``forward(sequence[:, s:s + window])``. Each convolution runs
+        once over the whole sequence for each pooling phase instead of once per window.
+        """
+        n_out = sequence.shape[1] - self.window_frames + 1
+        if n_out <= 0:
+            return sequence.new_zeros((0, self.linear.out_features))
+        if not self.can_slide:
+            windows = sequence.unfold(1, self.window_frames, 1).permute(1, 0, 2)
+            return torch.cat([self.forward(w) for w in windows.split(chunk_frames)])
+        step = 1
+        for pool in self.pools:
+            step *= pool[1]
+        chunk_frames = max(step, chunk_frames - chunk_frames % step)
+        parts = []
+        for start in range(0, n_out, chunk_frames):
+            stop = min(n_out, start + chunk_frames)
+            piece = sequence[:, start : stop + self.window_frames - 1]
+            parts.append(self._slide_chunk(piece, stop - start))
+        return torch.cat(parts)
+
+    def _slide_chunk(self, sequence: torch.Tensor, n_out: int) -> torch.Tensor:
+        # Window s's pooled columns are every pool-th column from its first, so the windows split
+        # into `pool` phases by s mod pool; within a phase, consecutive windows are one pooled
+        # column apart, and the next stage slides over that phase's pooled sequence.
+        streams = [(sequence.unsqueeze(0).unsqueeze(0), 0, 1)]  # (tensor, first window, spacing)
+        for i in range(len(self.convs)):
+            x_all = [
+                F.leaky_relu(self.norms[i](self.convs[i](x)), self.leaky_slope)
+                for x, _, _ in streams
+            ]
+            pool = self.pools[i]
+            next_streams = []
+            for x, (_, offset, spacing) in zip(x_all, streams, strict=True):
+                for phase in range(pool[1]):
+                    if phase >= x.shape[-1]:
+                        continue
+                    pooled = F.max_pool2d(x[..., phase:], pool, pool, ceil_mode=True)
+                    next_streams.append((pooled, offset + phase * spacing, spacing * pool[1]))
+            streams = next_streams
+        channels, rows, frames = self.out_shape
+        kernel = self.linear.weight.view(-1, channels, rows, frames)
+        out = sequence.new_empty((n_out, self.linear.out_features))
+        for x, offset, spacing in streams:
+            if x.shape[-1] < frames or offset >= n_out:
+                continue
+            y = F.conv2d(x, kernel, self.linear.bias)[
+                0, :, 0, :
+            ].T  # (windows of this phase, features)
+            count = len(range(offset, n_out, spacing))
+            out[offset::spacing] = y[:count]
+        return F.leaky_relu(out, self.leaky_slope)
+
+
+class MIDI2Pose(nn.Module):
+    """The network: performance (and metric) CNN branches, stacked LSTMs, linear output."""
+
+    def __init__(self, config: ModelConfig | None = None) -> None:
+        super().__init__()
+        self.config = config = config or ModelConfig()
+        common = dict(leaky_slope=config.leaky_slope, batch_norm_eps=config.batch_norm_eps)
+        self.performance = ConvBranch(
+            config.n_pitches,
+            config.window_frames,
+            config.performance_layers,
+            config.performance_features,
+            **common,
+        )
+        features = config.performance_features
+        self.metric: ConvBranch | None = None
+        if config.use_beats:
+            self.metric = ConvBranch(
+                3, config.window_frames, config.metric_layers, config.metric_features, **common
+            )
+            features += config.metric_features
+        self.lstms = nn.ModuleList()
+        for size in config.lstm_sizes:
+            self.lstms.append(nn.LSTM(features, size, batch_first=True))
+            features = size
+        self.output = nn.Linear(features, 2 * config.n_joints)
+
+    def encode_windows(
+        self, roll_windows: torch.Tensor, metric_windows: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """Per-frame features from windows: (N, 128, 2 tau) [+ (N, 3, 2 tau)] -> (N, features)."""
+        features = self.performance(roll_windows)
+        if self.metric is not None:
+            if metric_windows is None:
+                raise ValueError("this model uses beat features: pass the metric windows")
+            features = torch.cat([features, self.metric(metric_windows)], dim=1)
+        return features
+
+    def encode_sequence(
+        self, padded_roll: torch.Tensor, padded_metric: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """Per-frame features for every window of a sequence.
+
+        ``padded_roll`` is (128, n + 2 tau - 1) with frame f's window at columns [f, f + 2 tau);
+        returns (n, features).
+        """
+        features = self.performance.slide(padded_roll)
+        if self.metric is not None:
+            if padded_metric is None:
+                raise ValueError("this model uses beat features: pass the metric features")
+            features = torch.cat([features, self.metric.slide(padded_metric)], dim=1)
+        return features
+
+    def decode(
+        self, features: torch.Tensor, state: LSTMState | None = None
+    ) -> tuple[torch.Tensor, LSTMState]:
+        """LSTMs and output layer: (batch, frames, features) -> (batch, frames, 16), new state."""
+        x = features
+        new_state: LSTMState = []
+        for i, lstm in enumerate(self.lstms):
+            x, hc = lstm(x, None if state is None else state[i])
+            new_state.append(hc)
+        return self.output(x), new_state
+
+    def forward(
+        self,
+        roll_windows: torch.Tensor,
+        metric_windows: torch.Tensor | None = None,
+        state: LSTMState | None = None,
+    ) -> tuple[torch.Tensor, LSTMState]:
+        """Poses for a batch of window sequences: (B, T, 128, 2 tau) -> (B, T, 16), state."""
+        b, t = roll_windows.shape[:2]
+        metric = None if metric_windows is None else metric_windows.flatten(0, 1)
+        features = self.encode_windows(roll_windows.flatten(0, 1), metric)
+        return self.decode(features.view(b, t, -1), state)
+
+
+@dataclass
+class GenerationSettings:
+    """How raw network output becomes motion: smoothing, edges, pixel rounding."""
+
+    smoothing_frames: int = 7  # centred moving average; 1 = none
+    edge: str = "silence"  # "silence": pad the roll with silence; "authors": mean pose at the ends
+    truncate_pixels: bool = False  # the authors' code casts pixels to int
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.edge not in ("silence", "authors"):
+            raise ValueError(f"edge must be 'silence' or 'authors', not {self.edge!r}")
+        if self.smoothing_frames < 1 or self.smoothing_frames % 2 == 0:
+            raise ValueError("smoothing_frames must be a positive odd number")

@@ -1,0 +1,1 @@
+"""MIDI to notes and piano roll; beat annotations to per-frame metric features."""

@@ -1,0 +1,1 @@
+"""Excerpts, audio, drawing, encoding and the manifest of a study's clips."""

@@ -1,0 +1,30 @@
+"""Shared fixtures: paths into ../shared (read in place, never copied) and small inputs made in code."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+SHARED = PROJECT_ROOT.parent / "shared"
+REFERENCE = SHARED / "reference" / "skeleton-pianist"
+ASAP = SHARED / "data" / "asap-sample"
+
+
+def _require(path: Path) -> Path:
+    if not path.exists():
+        pytest.skip(f"{path} is absent (the shared folder beside the project)")
+    return path
+
+
+@pytest.fixture(scope="session")
+def reference_dir() -> Path:
+    """The authors' pretrained network and their reference outputs."""
+    return _require(REFERENCE)
+
+
+@pytest.fixture(scope="session")
+def asap_dir() -> Path:
+    """The ASAP sample: real performances with beat annotations."""
+    return _require(ASAP)

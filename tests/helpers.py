@@ -1,0 +1,53 @@
+"""Small inputs made in code, shared by several test modules."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mido
+import numpy as np
+
+
+def write_notes_midi(
+    path: Path,
+    notes: list[tuple[float, float, int, int]],
+    bpm: float = 120.0,
+    ticks_per_beat: int = 480,
+    channel: int = 0,
+) -> Path:
+    """A type-0 MIDI file of (onset_s, offset_s, pitch, velocity) notes at a constant tempo."""
+    tempo = mido.bpm2tempo(bpm)
+    seconds_per_tick = tempo / 1e6 / ticks_per_beat
+    events = [(0, mido.MetaMessage("set_tempo", tempo=tempo))]
+    for onset, offset, pitch, velocity in notes:
+        events.append(
+            (
+                round(onset / seconds_per_tick),
+                mido.Message("note_on", note=pitch, velocity=velocity, channel=channel),
+            )
+        )
+        events.append(
+            (
+                round(offset / seconds_per_tick),
+                mido.Message("note_off", note=pitch, velocity=0, channel=channel),
+            )
+        )
+    events.sort(key=lambda e: (e[0], e[1].type != "note_off"))
+    track, tick = mido.MidiTrack(), 0
+    for at, message in events:
+        track.append(message.copy(time=at - tick))
+        tick = at
+    midi = mido.MidiFile(type=0, ticks_per_beat=ticks_per_beat)
+    midi.tracks.append(track)
+    midi.save(path)
+    return path
+
+
+def random_notes(seconds: float, seed: int, notes_per_second: float = 6.0) -> np.ndarray:
+    """Seeded random notes (onset_s, offset_s, pitch, velocity) within [0, seconds)."""
+    rng = np.random.default_rng(seed)
+    n = int(seconds * notes_per_second)
+    onsets = np.sort(rng.uniform(0, seconds - 1.0, n))
+    offsets = onsets + rng.uniform(0.05, 0.9, n)
+    pitches = rng.integers(36, 96, n)
+    return np.column_stack([onsets, offsets, pitches, np.full(n, 64)]).astype(np.float64)
