@@ -25,7 +25,11 @@ demo: setup
 	$(BIN)/m2p-eval generate $(DEMO)/authors.pt $(REFERENCE)/midi/Mozart_K545_Ch2.mid -o $(DEMO)/mozart_pose.csv
 	$(BIN)/m2p-eval generate $(DEMO)/authors.pt $(SHARED)/data/asap-sample/Chopin/Etudes_op_10/4/ADIG02.mid \
 		-o $(DEMO)/chopin_pose.csv
-	@echo "demo: motion for two performances in $(DEMO)/ (pose CSV, pixels of the authors' 720x480 frame)"
+	$(BIN)/m2p-eval synth-data $(DEMO)/data
+	$(BIN)/m2p-eval train $(DEMO)/data -o $(DEMO)/model.pt --hold-out-piece P08 --epochs 5
+	$(BIN)/m2p-eval evaluate $(DEMO)/model.pt $(DEMO)/data --pieces P08 --out $(DEMO)/evaluation
+	@echo "demo: the authors' motion for two performances in $(DEMO)/*_pose.csv; a model trained on the"
+	@echo "synthetic virtual pianist in $(DEMO)/model.pt, evaluated on a held-out piece in $(DEMO)/evaluation/"
 
 test: setup lint
 	$(BIN)/python -m pytest

@@ -61,6 +61,88 @@ def _inspect(args: argparse.Namespace) -> int:
     return inspect_command(args)
 
 
+def _synth_data(args: argparse.Namespace) -> int:
+    from m2p_eval.data.virtual_pianist import SynthConfig, synthesize_dataset
+
+    try:
+        low, _, high = args.takes.partition("-")
+        takes = (int(low), int(high or low))
+    except ValueError:
+        raise InputError(
+            f"--takes must be a number or a range like 3-5, not {args.takes!r}."
+        ) from None
+    if args.performers < 1 or args.pieces < 1 or not 1 <= takes[0] <= takes[1]:
+        raise InputError(
+            "--performers, --pieces and --takes must be at least 1 (and --takes MIN-MAX ordered)."
+        )
+    config = SynthConfig(
+        performers=args.performers,
+        pieces=args.pieces,
+        takes_min=takes[0],
+        takes_max=takes[1],
+        seed=args.seed,
+    )
+    path = synthesize_dataset(args.output, config)
+    print(
+        f"wrote {path}: a synthetic virtual-pianist data set (not real pianists), seed {args.seed}"
+    )
+    return 0
+
+
+def _train(args: argparse.Namespace) -> int:
+    from m2p_eval.experiments.commands import train_command
+
+    return train_command(args)
+
+
+def _experiment(args: argparse.Namespace) -> int:
+    from m2p_eval.experiments.commands import experiment_command
+
+    return experiment_command(args)
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from m2p_eval.experiments.commands import evaluate_command
+
+    return evaluate_command(args)
+
+
+def _training_options(p: argparse.ArgumentParser, epochs: int = 15) -> None:
+    p.add_argument(
+        "--epochs",
+        type=int,
+        default=epochs,
+        help=f"training epochs (default {epochs}, as the paper)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of everything random (default 0)")
+    p.add_argument("--device", default="cpu", help="cpu (default) or cuda")
+    p.add_argument(
+        "--tau",
+        type=int,
+        default=30,
+        help="window half-length in frames: the delay (default 30 = 1 s)",
+    )
+    p.add_argument("--lr", type=float, default=1e-3, help="Adam's learning rate (default 1e-3)")
+    p.add_argument(
+        "--lr-decay", type=float, default=0.85, help="learning rate factor an epoch (default 0.85)"
+    )
+    p.add_argument(
+        "--beta",
+        type=float,
+        default=1e-6,
+        help="weight of the beta*|theta|^2 penalty (default 1e-6)",
+    )
+    p.add_argument(
+        "--chunk-frames",
+        type=int,
+        default=150,
+        help="truncated back-propagation length (default 150)",
+    )
+    p.add_argument(
+        "--batch-takes", type=int, default=8, help="takes trained side by side (default 8)"
+    )
+
+
 def _bench(args: argparse.Namespace) -> int:
     from m2p_eval.model.bench import run_benchmark
 
@@ -134,6 +216,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--duration-s", type=float, help="use only the first SECONDS of the performance")
     p.add_argument(
+        "--like",
+        metavar="POSE.csv",
+        help="draw at the position and size of this recorded pose file",
+    )
+    p.add_argument(
         "--edge", choices=["silence", "authors"], help="edge handling (default: the checkpoint's)"
     )
     p.add_argument("--online", action="store_true", help="stream: feed note events in time order")
@@ -147,6 +234,114 @@ def build_parser() -> argparse.ArgumentParser:
         "--port",
         help="with --online: read a live MIDI input port instead of a file ('list' lists them)",
     )
+
+    p = _add(
+        sub,
+        "synth-data",
+        "write the synthetic virtual-pianist data set (MIDI, beats, poses) for training",
+        "m2p-eval synth-data data/\nm2p-eval synth-data small/ --performers 2 --pieces 3 --takes 2 --seed 1",
+        _synth_data,
+        description=(
+            "Write a synthetic data set shaped like the paper's: performers x pieces x takes, each "
+            "take a MIDI performance, its beat annotations and the virtual pianist's motion (pose "
+            "CSV in pixels of a 720x480 frame, 30 fps). Every file says it is synthetic. See "
+            "m2p_eval/data/virtual_pianist.py for the generative model."
+        ),
+    )
+    p.add_argument("output", help="folder to write (takes.csv, midi/, beats/, poses/)")
+    p.add_argument("--performers", type=int, default=2, help="number of performers (default 2)")
+    p.add_argument(
+        "--pieces", type=int, default=8, help="pieces, each played by every performer (default 8)"
+    )
+    p.add_argument(
+        "--takes", default="3-5", help="takes a performer and piece: N or MIN-MAX (default 3-5)"
+    )
+    p.add_argument(
+        "--seed", type=int, default=0, help="seed (default 0); the same seed gives the same files"
+    )
+
+    p = _add(
+        sub,
+        "train",
+        "train MIDI2Pose on a data set (L1 loss + beta|theta|^2, Adam, best validation epoch)",
+        "m2p-eval train data/ -o model.pt\n"
+        "m2p-eval train data/ -o a_only.pt --performer A --hold-out-piece P03 --no-beat --epochs 5",
+        _train,
+        description=(
+            "Train on the takes of a data set (takes.csv); one take of each performer and piece is "
+            "held out for validation, and the epoch with the lowest validation MAE is kept. Writes "
+            "the checkpoint and, beside it, NAME_log.csv with each epoch's loss and MAE."
+        ),
+    )
+    p.add_argument("data", help="data set folder (with takes.csv)")
+    p.add_argument("-o", "--output", required=True, help="checkpoint to write (.pt)")
+    p.add_argument(
+        "--no-beat",
+        action="store_true",
+        help="drop the metric (beat) branch (the paper's ablation)",
+    )
+    p.add_argument("--performer", help="train on this performer's takes only")
+    p.add_argument(
+        "--hold-out-piece", action="append", metavar="ID", help="leave this piece out (repeatable)"
+    )
+    _training_options(p)
+
+    p = _add(
+        sub,
+        "experiment",
+        "run the paper's experiments: beat (Exp. 1), performer (Exp. 2), latency",
+        "m2p-eval experiment beat data/ --out results/beat\n"
+        "m2p-eval experiment performer data/ --out results/performer\n"
+        "m2p-eval experiment latency data/ --tau-list 5,10,15,30 --out results/latency\n"
+        "m2p-eval experiment beat data/ --quick      # two held-out pieces, 4 epochs",
+        _experiment,
+        description=(
+            "beat: leave one piece out, train with and without the metric branch, MAE on the "
+            "held-out piece (the paper: 0.180 without, 0.173 with). performer: train on one "
+            "performer's pieces but one, MAE on that performer's held-out piece and on the other "
+            "performer's rendition of it (the paper: 0.170 same, 0.269 other). latency: MAE "
+            "against the online delay, one training per tau. MAE is in normalised coordinates."
+        ),
+    )
+    p.add_argument("name", choices=["beat", "performer", "latency"], help="which experiment")
+    p.add_argument("data", help="data set folder (with takes.csv)")
+    p.add_argument("--out", help="write DIR/results.csv and DIR/results.md")
+    p.add_argument(
+        "--quick", action="store_true", help="a reduced run: two held-out pieces, at most 4 epochs"
+    )
+    p.add_argument("--pieces", help="held-out pieces, comma-separated (default: every piece)")
+    p.add_argument(
+        "--tau-list",
+        dest="taus",
+        default="5,10,15,30",
+        help="latency: window half-lengths (frames)",
+    )
+    _training_options(p)
+
+    p = _add(
+        sub,
+        "evaluate",
+        "objective metrics of a checkpoint on a data set: MAE and PCK per joint, agility, head motion",
+        "m2p-eval evaluate model.pt data/ --out eval/\nm2p-eval evaluate model.pt data/ --pieces P01,P02",
+        _evaluate,
+        description=(
+            "Generate every take (or those chosen) and compare with the recorded motion in "
+            "normalised coordinates: MAE per joint, PCK at 0.1 and 0.2 of the skeleton size, "
+            "speed / acceleration / jerk of generated relative to recorded motion, and the head's "
+            "vertical displacement around downbeats and phrase boundaries against elsewhere."
+        ),
+    )
+    p.add_argument("checkpoint", help="an m2p-eval checkpoint (.pt)")
+    p.add_argument("data", help="data set folder (with takes.csv)")
+    p.add_argument("--pieces", help="only these pieces, comma-separated")
+    p.add_argument("--performer", help="only this performer's takes")
+    p.add_argument(
+        "--bars-per-phrase",
+        type=int,
+        default=4,
+        help="phrase length for the boundary metric (default 4)",
+    )
+    p.add_argument("--out", help="write DIR/metrics.csv, DIR/per_take.csv and DIR/motion.png")
 
     p = _add(
         sub,

@@ -17,7 +17,16 @@ from m2p_eval.pose.joints import POSE_COLUMNS
 from m2p_eval.pose.normalization import Normalization
 from tests.helpers import write_notes_midi
 
-COMMANDS = ["import-weights", "generate", "inspect", "bench"]
+COMMANDS = [
+    "import-weights",
+    "generate",
+    "synth-data",
+    "train",
+    "experiment",
+    "evaluate",
+    "inspect",
+    "bench",
+]
 
 
 def test_help_lists_every_command_and_each_has_an_example(capsys):

@@ -118,3 +118,13 @@ def test_a_beat_model_needs_metric_windows():
     model = MIDI2Pose(ModelConfig()).eval()
     with pytest.raises(ValueError, match="beat"):
         model.encode_windows(torch.zeros(1, 128, 60))
+
+
+@pytest.mark.parametrize("tau", [5, 10, 15, 45])
+def test_short_and_long_windows_get_time_kernels_that_tile(tau):
+    config = ModelConfig(window_half=tau).fitted()
+    model = MIDI2Pose(config)
+    assert model.performance.can_slide and model.metric.can_slide
+    # the pitch side of the paper's layers is untouched; time kernels change only where needed
+    assert [layer.kernel[0] for layer in config.performance_layers] == [5, 5]
+    assert ModelConfig(window_half=30).fitted() == ModelConfig(window_half=30)

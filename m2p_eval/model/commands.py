@@ -22,7 +22,8 @@ from m2p_eval.music.beats import Beats, beats_from_midi, metric_features, read_b
 from m2p_eval.music.midi import MidiPerformance, read_midi
 from m2p_eval.music.piano_roll import piano_roll
 from m2p_eval.pose.joints import POSE_COLUMNS
-from m2p_eval.pose.pose_file import write_pose_csv
+from m2p_eval.pose.normalization import fit_normalization
+from m2p_eval.pose.pose_file import read_pose_csv, write_pose_csv
 
 
 @dataclasses.dataclass
@@ -88,6 +89,7 @@ def _provenance(
         "checkpoint": f"{args.checkpoint} (sha256 {_file_sha256(args.checkpoint)[:16]})",
         "midi": f"{args.midi} (sha256 {_file_sha256(args.midi)[:16]})",
         "beats": data.beats_source,
+        "scaled_like": args.like or "the checkpoint's training data (mean position and size)",
         "coordinates": "normalised (network output)"
         if args.normalized
         else "pixels of the training camera frame",
@@ -126,6 +128,10 @@ def _real_time_clock(speed: float):
 
 def generate_command(args: argparse.Namespace) -> int:
     checkpoint = _with_edge(Checkpoint.load(args.checkpoint), args.edge)
+    if args.like:
+        # draw in the position and size of a recorded take, as the stimuli do
+        recorded = read_pose_csv(args.like, checkpoint.config.fps)
+        checkpoint = dataclasses.replace(checkpoint, normalization=fit_normalization(recorded.xy))
     if args.port is not None:
         if not args.online:
             raise InputError("--port reads a live MIDI input, which needs --online.")

@@ -20,7 +20,8 @@ sequence, which computes each convolution once per input column instead of once 
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+import itertools
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import torch
@@ -77,6 +78,14 @@ class ModelConfig:
         object.__setattr__(self, "metric_layers", _layers(self.metric_layers))
         object.__setattr__(self, "lstm_sizes", tuple(int(s) for s in self.lstm_sizes))
 
+    def fitted(self) -> ModelConfig:
+        """This configuration with time kernels that fit its window (see :func:`fit_to_window`)."""
+        return replace(
+            self,
+            performance_layers=fit_to_window(self.performance_layers, self.window_frames),
+            metric_layers=fit_to_window(self.metric_layers, self.window_frames),
+        )
+
     @property
     def window_frames(self) -> int:
         """Frames in one input window (2 tau)."""
@@ -88,6 +97,35 @@ class ModelConfig:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> ModelConfig:
         return cls(**data)
+
+
+def fit_to_window(layers: tuple[ConvLayer, ...], window_frames: int) -> tuple[ConvLayer, ...]:
+    """The layers with time kernels changed as little as possible so that they fit the window.
+
+    Every stage's convolution must leave at least one column and its pooling must tile the
+    columns exactly (what the sliding and streaming forms need). The paper's layers fit a
+    60-frame window (tau = 30); shorter windows (the latency experiment) need narrower kernels.
+    """
+    layers = _layers(layers)
+    best, best_cost = None, None
+    candidates = [range(max(1, layer.kernel[1]), 0, -1) for layer in layers]
+    for widths in itertools.product(*candidates):
+        frames, fits = window_frames, True
+        for layer, width in zip(layers, widths, strict=True):
+            frames -= width - 1
+            if frames < 1 or frames % layer.pool[1]:
+                fits = False
+                break
+            frames //= layer.pool[1]
+        cost = sum(layer.kernel[1] - width for layer, width in zip(layers, widths, strict=True))
+        if fits and (best_cost is None or cost < best_cost):
+            best, best_cost = widths, cost
+    if best is None:
+        raise ValueError(f"no time kernels fit a window of {window_frames} frames")
+    return tuple(
+        ConvLayer(layer.channels, (layer.kernel[0], width), layer.pool)
+        for layer, width in zip(layers, best, strict=True)
+    )
 
 
 def _pooled_size(size: int, pool: int) -> int:
@@ -144,14 +182,19 @@ class ConvBranch(nn.Module):
         """Features of every window of a sequence (rows, L) -> (L - window + 1, out_features).
 
         Row ``s`` of the result equals ``forward(sequence[:, s:s + window])``. Each convolution runs
-        once over the whole sequence for each pooling phase instead of once per window.
+        once over the whole sequence for each pooling phase instead of once per window. A batch of
+        sequences (B, rows, L) gives (B, L - window + 1, out_features).
         """
-        n_out = sequence.shape[1] - self.window_frames + 1
+        if sequence.dim() == 2:
+            return self.slide(sequence.unsqueeze(0), chunk_frames)[0]
+        batch, n_out = sequence.shape[0], sequence.shape[-1] - self.window_frames + 1
         if n_out <= 0:
-            return sequence.new_zeros((0, self.linear.out_features))
+            return sequence.new_zeros((batch, 0, self.linear.out_features))
         if not self.can_slide:
-            windows = sequence.unfold(1, self.window_frames, 1).permute(1, 0, 2)
-            return torch.cat([self.forward(w) for w in windows.split(chunk_frames)])
+            windows = sequence.unfold(2, self.window_frames, 1).permute(0, 2, 1, 3)
+            flat = windows.reshape(-1, *windows.shape[2:])
+            features = torch.cat([self.forward(w) for w in flat.split(chunk_frames)])
+            return features.view(batch, n_out, -1)
         step = 1
         for pool in self.pools:
             step *= pool[1]
@@ -159,15 +202,15 @@ class ConvBranch(nn.Module):
         parts = []
         for start in range(0, n_out, chunk_frames):
             stop = min(n_out, start + chunk_frames)
-            piece = sequence[:, start : stop + self.window_frames - 1]
+            piece = sequence[..., start : stop + self.window_frames - 1]
             parts.append(self._slide_chunk(piece, stop - start))
-        return torch.cat(parts)
+        return torch.cat(parts, dim=1)
 
     def _slide_chunk(self, sequence: torch.Tensor, n_out: int) -> torch.Tensor:
         # Window s's pooled columns are every pool-th column from its first, so the windows split
         # into `pool` phases by s mod pool; within a phase, consecutive windows are one pooled
         # column apart, and the next stage slides over that phase's pooled sequence.
-        streams = [(sequence.unsqueeze(0).unsqueeze(0), 0, 1)]  # (tensor, first window, spacing)
+        streams = [(sequence.unsqueeze(1), 0, 1)]  # (tensor (B, 1, rows, L), first window, spacing)
         for i in range(len(self.convs)):
             x_all = [
                 F.leaky_relu(self.norms[i](self.convs[i](x)), self.leaky_slope)
@@ -184,16 +227,18 @@ class ConvBranch(nn.Module):
             streams = next_streams
         channels, rows, frames = self.out_shape
         kernel = self.linear.weight.view(-1, channels, rows, frames)
-        out = sequence.new_empty((n_out, self.linear.out_features))
+        parts = []
         for x, offset, spacing in streams:
             if x.shape[-1] < frames or offset >= n_out:
                 continue
-            y = F.conv2d(x, kernel, self.linear.bias)[
-                0, :, 0, :
-            ].T  # (windows of this phase, features)
+            y = F.conv2d(x, kernel, self.linear.bias)[:, :, 0, :]  # (B, features, phase windows)
             count = len(range(offset, n_out, spacing))
-            out[offset::spacing] = y[:count]
-        return F.leaky_relu(out, self.leaky_slope)
+            parts.append((offset, spacing, y[:, :, :count]))
+        # interleave the phases back into window order
+        out = sequence.new_empty((sequence.shape[0], self.linear.out_features, n_out))
+        for offset, spacing, y in parts:
+            out[:, :, offset::spacing] = y
+        return F.leaky_relu(out.transpose(1, 2), self.leaky_slope)
 
 
 class MIDI2Pose(nn.Module):
@@ -240,13 +285,13 @@ class MIDI2Pose(nn.Module):
         """Per-frame features for every window of a sequence.
 
         ``padded_roll`` is (128, n + 2 tau - 1) with frame f's window at columns [f, f + 2 tau);
-        returns (n, features).
+        returns (n, features). Batches (B, 128, n + 2 tau - 1) give (B, n, features).
         """
         features = self.performance.slide(padded_roll)
         if self.metric is not None:
             if padded_metric is None:
                 raise ValueError("this model uses beat features: pass the metric features")
-            features = torch.cat([features, self.metric.slide(padded_metric)], dim=1)
+            features = torch.cat([features, self.metric.slide(padded_metric)], dim=-1)
         return features
 
     def decode(

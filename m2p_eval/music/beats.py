@@ -39,7 +39,8 @@ def read_beat_annotations(path: str | PathLike[str]) -> Beats:
     """Read an ASAP beat file: ``time_s<TAB>time_s<TAB>label`` a line, label ``db`` or ``b``.
 
     A label may go on with ``,TIME_SIGNATURE,KEY`` (either part may be empty); these are not read.
-    Blank lines are skipped. Raises :class:`InputError` naming the file and line for anything else.
+    Blank lines and lines starting with ``#`` (comments, such as a synthetic data set's label) are
+    skipped. Raises :class:`InputError` naming the file and line for anything else.
     """
     path = Path(path)
     if not path.is_file():
@@ -52,7 +53,7 @@ def read_beat_annotations(path: str | PathLike[str]) -> Beats:
     times: list[float] = []
     downbeats: list[bool] = []
     for line_number, line in enumerate(text.splitlines(), start=1):
-        if not line.strip():
+        if not line.strip() or line.lstrip().startswith("#"):
             continue
         where = f"{path}, line {line_number}"
         fields = line.split("\t")

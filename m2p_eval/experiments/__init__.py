@@ -1,0 +1,1 @@
+"""The paper's experiments and objective evaluation: train, generate and measure on a data set."""

@@ -1,0 +1,208 @@
+"""Training MIDI2Pose as the paper does: L1 joint-position loss plus beta * |theta|^2, Adam, 15
+epochs, keeping the epoch with the lowest validation MAE.
+
+Each take is one sequence. The LSTM state is carried from the first frame of a take to its last,
+as generation carries it, and the sequence is cut into chunks of ``chunk_frames`` for truncated
+back-propagation: the state passes from chunk to chunk, its gradient does not. A batch holds
+several takes side by side; frames past a take's end are masked out of the loss. The CNN runs in
+its sliding form, with silence before and after each take (the ``"silence"`` edge of generation).
+
+Adam's learning rate decays by ``lr_decay`` each epoch (not in the paper, which names Adam only:
+it steadies the late epochs, so the best-epoch choice is less a matter of luck).
+
+Validation MAE is the mean absolute error, in each take's normalised coordinates, of what
+``m2p-eval generate`` would write for the validation takes (the smoothed output), over all their
+frames and coordinates. Deterministic for a seed on the CPU.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.nn import functional as F
+from tqdm import tqdm
+
+from m2p_eval.data.takes import TakeData, mean_normalization
+from m2p_eval.model.checkpoint import Checkpoint
+from m2p_eval.model.generate import generate_normalized, pad_for_windows
+from m2p_eval.model.network import GenerationSettings, MIDI2Pose, ModelConfig
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """How to train; the defaults follow the paper where it says, and keep CPU training short."""
+
+    epochs: int = 15
+    learning_rate: float = 1e-3
+    lr_decay: float = 0.85  # learning rate times this after each epoch (steadier late epochs)
+    beta: float = 1e-6  # weight of the squared-weights penalty, beta * sum(theta^2)
+    chunk_frames: int = 150  # truncated back-propagation length, frames (5 s at 30 fps)
+    batch_takes: int = 8
+    seed: int = 0
+    device: str = "cpu"
+
+
+def split_validation(data: Sequence[TakeData], seed: int) -> tuple[list[TakeData], list[TakeData]]:
+    """Hold one take of every (performer, piece) with two or more takes out for validation."""
+    rng = np.random.default_rng(seed)
+    groups: dict[tuple[str, str], list[TakeData]] = {}
+    for item in data:
+        groups.setdefault((item.take.performer, item.take.piece), []).append(item)
+    train, validation = [], []
+    for key in sorted(groups):
+        items = sorted(groups[key], key=lambda d: d.take.take_id)
+        held = int(rng.integers(len(items))) if len(items) >= 2 else -1
+        for i, item in enumerate(items):
+            (validation if i == held else train).append(item)
+    return train, validation
+
+
+def mean_absolute_error(
+    model: MIDI2Pose, settings: GenerationSettings, data: Sequence[TakeData]
+) -> float:
+    """MAE of generated against recorded motion, normalised coordinates, over all frames."""
+    total, count = 0.0, 0
+    for item in data:
+        generated = generate_normalized(model, settings, item.piano_roll, item.metric)
+        total += float(np.abs(generated - item.target).sum())
+        count += item.target.size
+    return total / max(count, 1)
+
+
+def _batch_tensors(items: Sequence[TakeData], tau: int, device: torch.device):
+    """Padded inputs (B, rows, n + 2 tau - 1), targets (B, n, 16), mask (B, n, 1) for a batch."""
+    longest = max(item.n_frames for item in items)
+    rolls, metrics, targets, masks = [], [], [], []
+    for item in items:
+        extra = longest - item.n_frames
+        roll = np.pad(item.piano_roll, ((0, 0), (0, extra)))
+        metric = np.pad(item.metric, ((0, 0), (0, extra)))
+        rolls.append(pad_for_windows(roll, tau, "silence"))
+        metrics.append(pad_for_windows(metric, tau, "silence"))
+        targets.append(np.pad(item.target, ((0, extra), (0, 0))))
+        mask = np.zeros((longest, 1), np.float32)
+        mask[: item.n_frames] = 1
+        masks.append(mask)
+    as_tensor = lambda a: torch.from_numpy(np.stack(a)).to(device)  # noqa: E731
+    return as_tensor(rolls), as_tensor(metrics), as_tensor(targets), as_tensor(masks), longest
+
+
+def train_model(
+    train_data: Sequence[TakeData],
+    validation_data: Sequence[TakeData],
+    model_config: ModelConfig,
+    config: TrainConfig = TrainConfig(),
+    log_path: str | Path | None = None,
+    progress: bool = True,
+    description: str = "training",
+) -> Checkpoint:
+    """Train a fresh network; returns the checkpoint of the best validation epoch."""
+    if not train_data:
+        raise ValueError("no takes to train on")
+    torch.manual_seed(config.seed)
+    rng = np.random.default_rng(config.seed)
+    device = torch.device(config.device)
+    model = MIDI2Pose(model_config).to(device)
+    optimizer = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
+    scheduler = torch.optim.lr_scheduler.ExponentialLR(optimizer, gamma=config.lr_decay)
+    settings = GenerationSettings(smoothing_frames=7, edge="silence", truncate_pixels=False)
+    tau = model_config.window_half
+    history: list[dict[str, float]] = []
+    best_state, best_score, best_epoch = None, float("inf"), 0
+    orders = [rng.permutation(len(train_data)) for _ in range(config.epochs)]
+    total_chunks = sum(
+        -(
+            -max(train_data[j].n_frames for j in order[i : i + config.batch_takes])
+            // config.chunk_frames
+        )
+        for order in orders
+        for i in range(0, len(order), config.batch_takes)
+    )
+    bar = tqdm(
+        total=total_chunks, desc=description, unit="chunk", disable=not progress, leave=False
+    )
+    for epoch, order in enumerate(orders, start=1):
+        started = time.perf_counter()
+        model.train()
+        loss_sum, frame_sum = 0.0, 0.0
+        for first in range(0, len(order), config.batch_takes):
+            batch = [train_data[i] for i in order[first : first + config.batch_takes]]
+            rolls, metrics, targets, masks, longest = _batch_tensors(batch, tau, device)
+            state = None
+            for start in range(0, longest, config.chunk_frames):
+                stop = min(longest, start + config.chunk_frames)
+                window = slice(start, stop + 2 * tau - 1)
+                features = model.encode_sequence(
+                    rolls[..., window], metrics[..., window] if model_config.use_beats else None
+                )
+                out, state = model.decode(features, state)
+                state = [(h.detach(), c.detach()) for h, c in state]
+                mask = masks[:, start:stop]
+                frames = float(mask.sum())
+                if frames == 0:
+                    continue
+                l1 = (F.l1_loss(out, targets[:, start:stop], reduction="none") * mask).sum()
+                l1 = l1 / (frames * out.shape[-1])
+                penalty = sum((p**2).sum() for p in model.parameters())
+                loss = l1 + config.beta * penalty
+                optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                optimizer.step()
+                loss_sum += float(l1.detach()) * frames
+                frame_sum += frames
+                bar.update(1)
+                bar.set_postfix(epoch=epoch, l1=f"{loss_sum / frame_sum:.4f}")
+        scheduler.step()
+        model.eval()
+        train_l1 = loss_sum / max(frame_sum, 1.0)
+        validation_mae = (
+            mean_absolute_error(model, settings, validation_data)
+            if validation_data
+            else float("nan")
+        )
+        score = validation_mae if validation_data else train_l1
+        improved = score < best_score
+        if improved:
+            best_score, best_epoch = score, epoch
+            best_state = copy.deepcopy(model.state_dict())
+        history.append(
+            {
+                "epoch": epoch,
+                "train_l1": round(train_l1, 6),
+                "validation_mae": round(validation_mae, 6),
+                "best": int(improved),
+                "seconds": round(time.perf_counter() - started, 2),
+            }
+        )
+        if log_path is not None:
+            _write_log(log_path, history)
+    bar.close()
+    model.load_state_dict(best_state)
+    model.to("cpu").eval()
+    return Checkpoint(
+        model=model,
+        normalization=mean_normalization(train_data),
+        settings=settings,
+        history={
+            "best_epoch": best_epoch,
+            "best_validation_mae": best_score,
+            "epochs": history,
+            "train_config": asdict(config),
+        },
+    )
+
+
+def _write_log(path: str | Path, history: list[dict[str, float]]) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as stream:
+        writer = csv.DictWriter(stream, fieldnames=list(history[0]))
+        writer.writeheader()
+        writer.writerows(history)
