@@ -401,3 +401,16 @@ def test_plot_motion_report_rejects_other_formats_and_bad_tables(tmp_path: Path)
     with pytest.raises(InputError, match="lacks the columns jerk_ratio"):
         plot_motion_report(table.drop(columns="jerk_ratio"), tmp_path / "motion.png", "x")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_measurement_jitter_does_not_pass_for_agility() -> None:
+    # the recorded joint is the generated motion plus 1 unit of frame-to-frame jitter
+    rng = np.random.default_rng(0)
+    t = np.arange(300) / 30.0
+    generated = np.zeros((300, 8, 2))
+    generated[:, :, 0] = 20 * np.sin(2 * np.pi * 0.5 * t)[:, None]
+    recorded = generated + rng.normal(0, 1.0, generated.shape)
+    raw = derivative_ratios(recorded, generated, fps=30.0, smoothing_frames=1)["speed"]["all"]
+    smoothed = derivative_ratios(recorded, generated, fps=30.0)["speed"]["all"]
+    assert raw < 0.8  # unsmoothed, the jitter makes the recording look far more agile
+    assert abs(smoothed - 1) < abs(raw - 1) and smoothed > 0.85

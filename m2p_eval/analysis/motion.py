@@ -169,8 +169,16 @@ def _derivative_magnitudes(poses: np.ndarray, order: int, fps: float) -> np.ndar
     return np.sqrt(np.sum(difference**2, axis=-1))
 
 
+def _moving_average(poses: np.ndarray, frames: int) -> np.ndarray:
+    """Centred moving average over ``frames`` frames, only where the window is full."""
+    if frames <= 1 or len(poses) < frames + len(DERIVATIVES):
+        return poses
+    kernel = np.ones(frames) / frames
+    return np.apply_along_axis(lambda column: np.convolve(column, kernel, "valid"), 0, poses)
+
+
 def derivative_ratios(
-    recorded: np.ndarray, generated: np.ndarray, fps: float
+    recorded: np.ndarray, generated: np.ndarray, fps: float, smoothing_frames: int = 7
 ) -> dict[str, dict[str, float]]:
     """Generated over recorded mean speed, acceleration and jerk, per joint and ``"all"``.
 
@@ -178,11 +186,15 @@ def derivative_ratios(
     the k-th finite difference (``np.diff``) times fps**k, units/s**k, of the generated joint,
     divided by that of the recorded joint. Below 1 the generated joint is less agile; ``"all"``
     divides the means pooled over every joint. NaN where the recorded mean is 0.
+
+    Both sequences are first smoothed by the same centred moving average of ``smoothing_frames``
+    frames (7, as generation smooths; 1 = none), so that frame-to-frame measurement jitter in a
+    recording (pose estimators jitter by pixels) does not pass for agility.
     """
     validate(recorded, generated)
     fps = _check_fps(fps)
-    recorded = np.asarray(recorded, dtype=float)
-    generated = np.asarray(generated, dtype=float)
+    recorded = _moving_average(np.asarray(recorded, dtype=float), smoothing_frames)
+    generated = _moving_average(np.asarray(generated, dtype=float), smoothing_frames)
     result = {}
     for order, name in enumerate(DERIVATIVES, start=1):
         recorded_mag = _derivative_magnitudes(recorded, order, fps)
