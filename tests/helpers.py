@@ -7,6 +7,9 @@ from pathlib import Path
 import mido
 import numpy as np
 
+from m2p_eval.data.virtual_pianist import SynthConfig, synthesize_dataset
+from m2p_eval.model.network import ModelConfig
+
 
 def write_notes_midi(
     path: Path,
@@ -51,3 +54,27 @@ def random_notes(seconds: float, seed: int, notes_per_second: float = 6.0) -> np
     offsets = onsets + rng.uniform(0.05, 0.9, n)
     pitches = rng.integers(36, 96, n)
     return np.column_stack([onsets, offsets, pitches, np.full(n, 64)]).astype(np.float64)
+
+
+# A network small enough to train in seconds in tests (the paper's sizes are ModelConfig()).
+SMALL_MODEL = ModelConfig(
+    window_half=10,
+    performance_layers=((4, (5, 5), (3, 2)), (6, (5, 5), (2, 2))),
+    metric_layers=((4, (3, 5), (1, 2)),),
+    lstm_sizes=(24, 16),
+    performance_features=16,
+)
+
+
+def small_virtual_pianist(
+    root: Path, pieces: int = 2, takes: tuple[int, int] = (2, 2), bars: int = 6
+) -> Path:
+    """A small synthetic data set (2 performers) written under root; returns root."""
+    synthesize_dataset(
+        root,
+        SynthConfig(
+            performers=2, pieces=pieces, takes_min=takes[0], takes_max=takes[1], bars=(bars, bars)
+        ),
+        progress=False,
+    )
+    return root

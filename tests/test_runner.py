@@ -7,7 +7,6 @@ import pytest
 
 from m2p_eval.cli import main
 from m2p_eval.data.takes import load_takes, read_takes
-from m2p_eval.data.virtual_pianist import SynthConfig, synthesize_dataset
 from m2p_eval.experiments.runner import (
     ExperimentOptions,
     beat_experiment,
@@ -18,6 +17,7 @@ from m2p_eval.experiments.runner import (
     to_markdown,
 )
 from m2p_eval.model.train import TrainConfig
+from tests.helpers import small_virtual_pianist
 
 OPTIONS = ExperimentOptions(
     train=TrainConfig(epochs=6, chunk_frames=90, batch_takes=4), quick=False, progress=False
@@ -27,11 +27,7 @@ OPTIONS = ExperimentOptions(
 @pytest.fixture(scope="module")
 def small_data(tmp_path_factory):
     root = tmp_path_factory.mktemp("vp")
-    synthesize_dataset(
-        root,
-        SynthConfig(performers=2, pieces=3, takes_min=2, takes_max=3, bars=(8, 8)),
-        progress=False,
-    )
+    small_virtual_pianist(root, pieces=3, takes=(2, 3), bars=8)
     return root
 
 

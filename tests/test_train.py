@@ -9,28 +9,17 @@ import torch
 
 from m2p_eval.cli import main
 from m2p_eval.data.takes import load_takes, read_takes
-from m2p_eval.data.virtual_pianist import SynthConfig, synthesize_dataset
 from m2p_eval.model.checkpoint import Checkpoint
-from m2p_eval.model.network import ModelConfig
 from m2p_eval.model.train import TrainConfig, mean_absolute_error, split_validation, train_model
+from tests.helpers import SMALL_MODEL, small_virtual_pianist
 
-SMALL = ModelConfig(
-    window_half=10,
-    performance_layers=((4, (5, 5), (3, 2)), (6, (5, 5), (2, 2))),
-    metric_layers=((4, (3, 5), (1, 2)),),
-    lstm_sizes=(24, 16),
-    performance_features=16,
-)
+SMALL = SMALL_MODEL
 
 
 @pytest.fixture(scope="module")
 def small_data(tmp_path_factory):
     root = tmp_path_factory.mktemp("vp")
-    synthesize_dataset(
-        root,
-        SynthConfig(performers=2, pieces=2, takes_min=2, takes_max=2, bars=(6, 6)),
-        progress=False,
-    )
+    small_virtual_pianist(root)
     return root
 
 
