@@ -1,0 +1,30 @@
+"""One stimulus clip: a skeleton over a background, an excerpt's fixed-velocity audio, one MP4.
+
+Both conditions of a piece are drawn with the same style, over the same background, with the
+same audio, so that only the motion differs.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from m2p_eval.stimuli.drawing import SkeletonStyle, draw_frames
+from m2p_eval.stimuli.encode import encode_mp4
+
+
+def render_clip(
+    path: str | Path,
+    background: np.ndarray,
+    poses_px: np.ndarray,
+    audio: np.ndarray,
+    fps: float,
+    sample_rate: int = 44100,
+    style: SkeletonStyle | None = None,
+) -> Path:
+    """Draw ``poses_px`` (frames, 8, 2) over ``background`` and encode with ``audio`` (n, 2)."""
+    style = style or SkeletonStyle()
+    frames = draw_frames(background, poses_px, style)
+    encode_mp4(path, frames, fps, audio, sample_rate=sample_rate)
+    return Path(path)

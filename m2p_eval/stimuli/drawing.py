@@ -1,0 +1,194 @@
+"""The stick figure drawn over a still background, one RGB frame per pose.
+
+Every image here is RGB (not OpenCV's BGR) and uint8, shaped (height, width, 3). Poses are the
+eight joints of :mod:`m2p_eval.pose.joints` in pixels, shaped (8, 2) as (x, y); a joint with a NaN
+coordinate is left out together with its limbs. Lines and circles are anti-aliased and placed with
+sub-pixel precision (OpenCV's ``shift``), so slow motion moves smoothly instead of in 1 px steps.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+from os import PathLike
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from m2p_eval.errors import InputError
+from m2p_eval.pose.joints import LIMBS, N_JOINTS
+
+RGB = tuple[int, int, int]
+
+# Fractional bits for cv2.line / cv2.circle coordinates: 1/16 px.
+SHIFT_BITS = 4
+_SCALE = 1 << SHIFT_BITS
+
+# Joints coloured alike: head and neck, the pianist's right arm, the pianist's left arm.
+_CENTRE_JOINTS = (0, 1)
+_RIGHT_JOINTS = (2, 3, 4)
+_LEFT_JOINTS = (5, 6, 7)
+
+# The authors' hand mark: an ellipse beyond each wrist, (wrist, elbow) index pairs.
+_HANDS = ((4, 3), (7, 6))
+HAND_OFFSET = 0.45
+HAND_MINOR_AXIS_PX = 18.0
+HAND_ALPHA = 0.6
+
+
+@dataclass(frozen=True)
+class SkeletonStyle:
+    """How the stick figure looks; every colour is RGB (0..255), every size in pixels."""
+
+    line_color: RGB = (40, 40, 40)
+    line_thickness: int = 4
+    joint_radius: int = 5
+    center_color: RGB = (220, 40, 40)  # head and neck
+    right_color: RGB = (40, 160, 40)  # the pianist's right shoulder, elbow, wrist
+    left_color: RGB = (40, 80, 220)  # the pianist's left shoulder, elbow, wrist
+    hand_color: RGB = (230, 180, 120)
+    hand_marks: bool = False
+
+    def joint_color(self, joint: int) -> RGB:
+        """The colour of joint ``joint`` (an index into JOINT_NAMES)."""
+        if joint in _CENTRE_JOINTS:
+            return self.center_color
+        if joint in _RIGHT_JOINTS:
+            return self.right_color
+        return self.left_color
+
+
+def default_background(width: int = 720, height: int = 480) -> np.ndarray:
+    """A plain wall above a piano keyboard seen from above, drawn by code; always the same image."""
+    if width <= 0 or height <= 0:
+        raise ValueError(f"background size must be positive, got {width}x{height}")
+    image = np.empty((height, width, 3), np.uint8)
+    image[:] = (214, 206, 190)  # wall
+    top = int(round(height * 0.68))  # keyboard's far edge
+    bottom = int(round(height * 0.92))  # keys' near edge
+    image[top - max(2, height // 60) : top] = (70, 45, 30)  # the case's fallboard rim
+    image[bottom:] = (60, 38, 25)  # the case below the keys
+    image[top:bottom] = (246, 246, 240)  # white keys
+    n_white = 28  # four octaves
+    key_w = width / n_white
+    black_bottom = top + int(round((bottom - top) * 0.62))
+    for k in range(1, n_white):
+        x = int(round(k * key_w))
+        image[top:bottom, x] = (120, 120, 120)  # gap between white keys
+    for k in range(n_white - 1):
+        if k % 7 in (2, 6):  # no black key between E-F and B-C
+            continue
+        centre = (k + 1) * key_w
+        x0 = int(round(centre - key_w * 0.3))
+        x1 = int(round(centre + key_w * 0.3))
+        image[top:black_bottom, x0:x1] = (20, 20, 22)
+    return image
+
+
+def load_background(path: str | PathLike[str], width: int, height: int) -> np.ndarray:
+    """An image file as an RGB uint8 background of ``width`` x ``height`` (resized if needed)."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"background image {path} does not exist.", path)
+    image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if image is None:
+        raise InputError(f"background image {path} is not an image OpenCV can read.", path)
+    image = cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
+    if image.shape[:2] != (height, width):
+        image = cv2.resize(image, (width, height), interpolation=cv2.INTER_AREA)
+    return np.ascontiguousarray(image)
+
+
+def _fixed(point: np.ndarray) -> tuple[int, int]:
+    return int(round(float(point[0]) * _SCALE)), int(round(float(point[1]) * _SCALE))
+
+
+def _draw_hand_marks(frame: np.ndarray, xy: np.ndarray, style: SkeletonStyle) -> None:
+    overlay = frame.copy()
+    drawn = False
+    for wrist, elbow in _HANDS:
+        w, e = xy[wrist], xy[elbow]
+        if not (np.all(np.isfinite(w)) and np.all(np.isfinite(e))):
+            continue
+        forearm = w - e
+        length = float(np.hypot(forearm[0], forearm[1]))
+        if length <= 0:
+            continue
+        centre = (1.0 + HAND_OFFSET) * w - HAND_OFFSET * e
+        angle = float(np.degrees(np.arctan2(forearm[1], forearm[0])))
+        axes = (int(round(length / 3 * _SCALE)), int(round(HAND_MINOR_AXIS_PX * _SCALE)))
+        cv2.ellipse(
+            overlay,
+            _fixed(centre),
+            axes,
+            angle,
+            0,
+            360,
+            style.hand_color,
+            thickness=-1,
+            lineType=cv2.LINE_AA,
+            shift=SHIFT_BITS,
+        )
+        drawn = True
+    if drawn:
+        cv2.addWeighted(overlay, HAND_ALPHA, frame, 1.0 - HAND_ALPHA, 0.0, dst=frame)
+
+
+def draw_skeleton(
+    background: np.ndarray, xy: np.ndarray, style: SkeletonStyle | None = None
+) -> np.ndarray:
+    """A new RGB frame: ``background`` with the pose ``xy`` (8, 2) pixels drawn on it."""
+    style = style or SkeletonStyle()
+    xy = np.asarray(xy, dtype=np.float64)
+    if xy.shape != (N_JOINTS, 2):
+        raise ValueError(f"a pose must be shaped ({N_JOINTS}, 2), got {xy.shape}")
+    if background.ndim != 3 or background.shape[2] != 3 or background.dtype != np.uint8:
+        raise ValueError("the background must be an RGB uint8 image shaped (height, width, 3)")
+    frame = np.ascontiguousarray(background).copy()
+    valid = np.all(np.isfinite(xy), axis=1)
+    if style.hand_marks:
+        _draw_hand_marks(frame, xy, style)
+    for a, b in LIMBS:
+        if valid[a] and valid[b]:
+            cv2.line(
+                frame,
+                _fixed(xy[a]),
+                _fixed(xy[b]),
+                style.line_color,
+                thickness=style.line_thickness,
+                lineType=cv2.LINE_AA,
+                shift=SHIFT_BITS,
+            )
+    for j in range(N_JOINTS):
+        if valid[j]:
+            cv2.circle(
+                frame,
+                _fixed(xy[j]),
+                style.joint_radius * _SCALE,
+                style.joint_color(j),
+                thickness=-1,
+                lineType=cv2.LINE_AA,
+                shift=SHIFT_BITS,
+            )
+    return frame
+
+
+def draw_frames(
+    background: np.ndarray,
+    poses: np.ndarray | Iterable[np.ndarray],
+    style: SkeletonStyle | None = None,
+) -> Iterator[np.ndarray]:
+    """One frame per pose of ``poses`` (n, 8, 2), drawn lazily."""
+    for xy in poses:
+        yield draw_skeleton(background, xy, style)
+
+
+__all__ = [
+    "SHIFT_BITS",
+    "SkeletonStyle",
+    "default_background",
+    "draw_frames",
+    "draw_skeleton",
+    "load_background",
+]
