@@ -143,6 +143,18 @@ def _training_options(p: argparse.ArgumentParser, epochs: int = 15) -> None:
     )
 
 
+def _study_init(args: argparse.Namespace) -> int:
+    from m2p_eval.stimuli.commands import study_init_command
+
+    return study_init_command(args)
+
+
+def _render(args: argparse.Namespace) -> int:
+    from m2p_eval.stimuli.commands import render_command
+
+    return render_command(args)
+
+
 def _bench(args: argparse.Namespace) -> int:
     from m2p_eval.model.bench import run_benchmark
 
@@ -342,6 +354,46 @@ def build_parser() -> argparse.ArgumentParser:
         help="phrase length for the boundary metric (default 4)",
     )
     p.add_argument("--out", help="write DIR/metrics.csv, DIR/per_take.csv and DIR/motion.png")
+
+    p = _add(
+        sub,
+        "study",
+        "write a study file (study.toml) for a data set: every piece, sensible defaults, comments",
+        "m2p-eval study init data/ --model model.pt -o study.toml\n"
+        "m2p-eval study init data/ --model model.pt -o study.toml --performer A --pieces P01,P02 --take 2",
+        _study_init,
+    )
+    p.add_argument("action", choices=["init"], help="init: write a new study file")
+    p.add_argument("data", help="data set folder (with takes.csv)")
+    p.add_argument("--model", help="checkpoint for the generated condition")
+    p.add_argument("-o", "--output", required=True, help="study file to write (study.toml)")
+    p.add_argument("--pieces", help="only these pieces, comma-separated")
+    p.add_argument("--performer", help="only this performer's takes")
+    p.add_argument(
+        "--take", type=int, default=1, help="which take of each performer and piece (default 1)"
+    )
+    p.add_argument("--name", help="study name (default: the data folder's name)")
+    p.add_argument(
+        "--seed", type=int, default=0, help="study seed: excerpts and stimulus ids (default 0)"
+    )
+    p.add_argument("--clip-s", type=float, default=15.0, help="clip length in seconds (default 15)")
+
+    p = _add(
+        sub,
+        "render",
+        "render the study's clips (MP4, H.264/AAC) and stimuli/manifest.csv",
+        "m2p-eval render study.toml\nm2p-eval render study.toml --out stimuli/ --jobs 2 --force",
+        _render,
+        description=(
+            "Render one MP4 per piece and condition: the same excerpt and the same fixed-velocity "
+            "FluidSynth audio for both conditions, the skeleton from the recorded pose (human) or "
+            "the model (generated). Clips whose inputs have not changed are kept."
+        ),
+    )
+    p.add_argument("study", help="the study file (study.toml)")
+    p.add_argument("--out", help="output folder (default: stimuli/ beside the study file)")
+    p.add_argument("--jobs", type=int, default=1, help="clips rendered in parallel (default 1)")
+    p.add_argument("--force", action="store_true", help="render every clip again")
 
     p = _add(
         sub,

@@ -1,0 +1,85 @@
+"""`m2p-eval study init` and `m2p-eval render` on a small virtual-pianist set: real clips."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from m2p_eval.cli import main
+from m2p_eval.data.takes import load_takes, read_takes
+from m2p_eval.model.train import TrainConfig, split_validation, train_model
+from m2p_eval.stimuli.encode import decode_audio, probe
+from m2p_eval.stimuli.manifest import read_manifest
+from tests.helpers import SMALL_MODEL, small_virtual_pianist
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    root = small_virtual_pianist(tmp_path_factory.mktemp("vp"), pieces=1, bars=8)
+    data = load_takes(read_takes(root), 30.0, progress=False)
+    train, validation = split_validation(data, 0)
+    checkpoint = train_model(
+        train, validation, SMALL_MODEL, TrainConfig(epochs=1, chunk_frames=60), progress=False
+    )
+    checkpoint.save(root / "model.pt")
+    study_file = root / "study" / "study.toml"
+    assert (
+        main(
+            [
+                "study",
+                "init",
+                str(root),
+                "--model",
+                str(root / "model.pt"),
+                "-o",
+                str(study_file),
+                "--clip-s",
+                "3",
+            ]
+        )
+        == 0
+    )
+    return study_file
+
+
+def test_study_init_lists_every_performer_and_piece(study):
+    text = study.read_text()
+    assert 'id = "A_P01"' in text and 'id = "B_P01"' in text and "velocity = 64" in text
+    assert "# clip length in seconds" in text
+
+
+def test_render_makes_playable_blind_clips_with_shared_audio(study, capsys):
+    out = study.parent / "stimuli"
+    assert main(["render", str(study), "--out", str(out)]) == 0
+    rows = read_manifest(out / "manifest.csv")
+    assert len(rows) == 4 and {r.condition for r in rows} == {"human", "generated"}
+    for row in rows:
+        assert row.file == f"{row.stimulus_id}.mp4"
+        assert row.piece not in row.file and row.condition not in row.file
+        info = probe(out / row.file)
+        assert (info["video_codec"], info["audio_codec"], info["n_frames"]) == ("h264", "aac", 90)
+        data = (out / row.file).read_bytes()
+        assert row.condition.encode() not in data and row.piece.encode() not in data
+    by_piece = {}
+    for row in rows:
+        by_piece.setdefault(row.piece, []).append(row)
+    for pair in by_piece.values():
+        assert len({r.start_s for r in pair}) == 1  # one excerpt for both conditions
+        sounds = [decode_audio(out / r.file) for r in pair]
+        assert np.array_equal(sounds[0], sounds[1]) and np.abs(sounds[0]).max() > 0.001
+    before = {r.stimulus_id: (out / r.file).stat().st_mtime_ns for r in rows}
+    capsys.readouterr()
+    assert main(["render", str(study), "--out", str(out)]) == 0
+    assert "0 clips rendered, 4 unchanged" in capsys.readouterr().out
+    assert before == {r.stimulus_id: (out / r.file).stat().st_mtime_ns for r in rows}
+
+
+def test_a_clip_longer_than_the_piece_is_one_sentence(study, tmp_path, capsys):
+    long_clip = tmp_path / "study.toml"
+    long_clip.write_text(
+        study.read_text()
+        .replace("clip_s = 3.0", "clip_s = 500.0")
+        .replace('"../', f'"{study.parent.parent}/')
+    )
+    assert main(["render", str(long_clip), "--out", str(tmp_path / "s")]) == 2
+    assert "shorter than the 500 s clip" in capsys.readouterr().err
