@@ -67,6 +67,14 @@ def test_render_makes_playable_blind_clips_with_shared_audio(study, capsys):
         assert len({r.start_s for r in pair}) == 1  # one excerpt for both conditions
         sounds = [decode_audio(out / r.file) for r in pair]
         assert np.array_equal(sounds[0], sounds[1]) and np.abs(sounds[0]).max() > 0.001
+    gallery = (out / "index.html").read_text()
+    assert (
+        all(r.stimulus_id in gallery and r.file in gallery for r in rows)
+        and "Experimenter only" in gallery
+    )
+    for piece in by_piece:
+        sheet = out / "contact" / f"{piece}.png"
+        assert sheet.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and sheet.stat().st_size > 5000
     before = {r.stimulus_id: (out / r.file).stat().st_mtime_ns for r in rows}
     capsys.readouterr()
     assert main(["render", str(study), "--out", str(out)]) == 0

@@ -61,4 +61,5 @@ def render_command(args: argparse.Namespace) -> int:
     study = read_study(args.study)
     manifest, rendered, kept = render_study(study, args.out, jobs=args.jobs, force=args.force)
     print(f"wrote {manifest}: {rendered} clips rendered, {kept} unchanged and kept")
+    print(f"check them before the study: {manifest.parent / 'index.html'} (experimenter only)")
     return 0

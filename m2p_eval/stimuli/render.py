@@ -31,6 +31,7 @@ from m2p_eval.stimuli.audio import default_soundfont, render_excerpt
 from m2p_eval.stimuli.clip import render_clip
 from m2p_eval.stimuli.drawing import SkeletonStyle, default_background, load_background
 from m2p_eval.stimuli.excerpt import choose_excerpt
+from m2p_eval.stimuli.gallery import write_gallery
 from m2p_eval.stimuli.manifest import (
     ManifestRow,
     file_sha256,
@@ -227,4 +228,5 @@ def render_study(
         "clips": str(len(rows)),
     }
     write_manifest(manifest_path, rows, provenance)
+    write_gallery(rows, out, study.width, study.height)
     return manifest_path, len(todo), len(all_jobs) - len(todo)
