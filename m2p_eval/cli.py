@@ -156,6 +156,11 @@ def _render(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
+    if args.what == "stimuli":
+        from m2p_eval.stimuli.bench import run_stimuli_benchmark
+
+        run_stimuli_benchmark(clips=args.clips, jobs=args.jobs, seed=args.seed)
+        return 0
     from m2p_eval.model.bench import run_benchmark
 
     run_benchmark(seconds=args.seconds, checkpoint_path=args.checkpoint, seed=args.seed)
@@ -431,10 +436,17 @@ def build_parser() -> argparse.ArgumentParser:
         sub,
         "bench",
         "measure generation speed: offline, online, and a frame-by-frame reference loop",
-        "m2p-eval bench model\nm2p-eval bench model --checkpoint authors.pt --seconds 60",
+        "m2p-eval bench model\nm2p-eval bench model --checkpoint authors.pt --seconds 60\n"
+        "m2p-eval bench stimuli --clips 32 --jobs 2",
         _bench,
     )
-    p.add_argument("what", choices=["model"], help="what to measure")
+    p.add_argument("what", choices=["model", "stimuli"], help="what to measure")
+    p.add_argument(
+        "--clips", type=int, default=0, help="stimuli: also render this many clips in parallel"
+    )
+    p.add_argument(
+        "--jobs", type=int, default=2, help="stimuli: worker processes for --clips (default 2)"
+    )
     p.add_argument(
         "--seconds", type=float, default=300.0, help="length of the test performance (default 300)"
     )

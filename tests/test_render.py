@@ -91,3 +91,12 @@ def test_a_clip_longer_than_the_piece_is_one_sentence(study, tmp_path, capsys):
     )
     assert main(["render", str(long_clip), "--out", str(tmp_path / "s")]) == 2
     assert "shorter than the 500 s clip" in capsys.readouterr().err
+
+
+def test_parallel_rendering_gives_the_same_files(study):
+    serial, parallel = study.parent / "serial", study.parent / "parallel"
+    assert main(["render", str(study), "--out", str(serial)]) == 0
+    assert main(["render", str(study), "--out", str(parallel), "--jobs", "2"]) == 0
+    first = {r.stimulus_id: r.sha256 for r in read_manifest(serial / "manifest.csv")}
+    second = {r.stimulus_id: r.sha256 for r in read_manifest(parallel / "manifest.csv")}
+    assert first == second and len(first) == 4  # byte-identical clips, whoever renders them

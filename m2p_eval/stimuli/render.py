@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import multiprocessing
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,6 +43,9 @@ from m2p_eval.stimuli.manifest import (
 from m2p_eval.stimuli.study import Study, StudyPiece
 
 SAMPLE_RATE = 44100
+# Fresh worker processes: a forked copy of a process that already ran FluidSynth, PyTorch or
+# OpenMP threads can hang.
+_SPAWN = multiprocessing.get_context("spawn")
 
 
 @dataclass
@@ -210,7 +214,7 @@ def render_study(
     bar = tqdm(total=len(todo), desc="rendering", unit="clip", disable=not progress)
     if jobs > 1 and len(todo) > 1:
         with ProcessPoolExecutor(
-            max_workers=jobs, initializer=_init, initargs=(background,)
+            max_workers=jobs, mp_context=_SPAWN, initializer=_init, initargs=(background,)
         ) as pool:
             for row in pool.map(_render, todo):
                 rows.append(row)
