@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -100,3 +102,54 @@ def test_parallel_rendering_gives_the_same_files(study):
     first = {r.stimulus_id: r.sha256 for r in read_manifest(serial / "manifest.csv")}
     second = {r.stimulus_id: r.sha256 for r in read_manifest(parallel / "manifest.csv")}
     assert first == second and len(first) == 4  # byte-identical clips, whoever renders them
+
+
+def test_an_asap_study_with_the_authors_network(tmp_path, reference_dir, asap_dir):
+    assert (
+        main(
+            [
+                "import-weights",
+                str(reference_dir / "weights.npz"),
+                "--scale",
+                str(reference_dir / "scale_factor.txt"),
+                "-o",
+                str(tmp_path / "authors.pt"),
+            ]
+        )
+        == 0
+    )
+    chopin = asap_dir / "Chopin/Etudes_op_10/4"
+    (tmp_path / "study.toml").write_text(f"""[study]
+name = "asap"
+model = "authors.pt"
+background = "{reference_dir / "canvas.png"}"
+conditions = ["generated"]
+clip_s = 2.0
+
+[[pieces]]
+id = "chopin"
+midi = "{chopin / "ADIG02.mid"}"
+beats = "{chopin / "ADIG02_annotations.txt"}"
+""")
+    assert main(["render", str(tmp_path / "study.toml")]) == 0
+    rows = read_manifest(tmp_path / "stimuli" / "manifest.csv")
+    assert [r.condition for r in rows] == ["generated"]
+    assert probe(tmp_path / "stimuli" / rows[0].file)["n_frames"] == 60
+
+
+def test_missing_files_and_a_pose_that_stops_early(study, tmp_path, capsys):
+    text = study.read_text().replace('"../', f'"{study.parent.parent}/')
+    missing = tmp_path / "missing.toml"
+    missing.write_text(text.replace("A_P01_t1.mid", "nowhere.mid", 1))
+    assert main(["render", str(missing)]) == 2
+    assert "nowhere.mid does not exist" in capsys.readouterr().err
+    pose_line = next(line for line in text.splitlines() if line.startswith("pose = "))
+    pose_path = pose_line.split('"')[1]
+    lines = Path(pose_path).read_text().splitlines()
+    short = tmp_path / "short.csv"
+    short.write_text("\n".join(lines[: len(lines) // 2]) + "\n")
+    shortened = tmp_path / "short.toml"
+    shortened.write_text(text.replace(pose_path, str(short), 1))
+    assert main(["render", str(shortened), "--out", str(tmp_path / "s")]) == 2
+    assert "expected the pose to cover the performance" in capsys.readouterr().err
+    assert not (tmp_path / "s" / "manifest.csv").exists()
