@@ -9,7 +9,7 @@ import pytest
 
 from m2p_eval.stimuli.audio import render_excerpt
 from m2p_eval.stimuli.clip import render_clip
-from m2p_eval.stimuli.drawing import default_background
+from m2p_eval.stimuli.drawing import EXAMPLE_POSE_PX, default_background
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 FLAGS = [
@@ -32,19 +32,7 @@ def test_a_clip_plays_to_the_end_in_chromium(tmp_path):
     notes = np.array([[0.1 * k, 0.1 * k + 0.2, 60 + k % 12, 64] for k in range(15)])
     audio = render_excerpt(notes, np.zeros((0, 3)), 0.0, 1.5)
     poses = np.repeat(
-        np.array(
-            [
-                [360, 150],
-                [360, 200],
-                [300, 210],
-                [280, 290],
-                [300, 370],
-                [420, 210],
-                [440, 290],
-                [420, 370],
-            ],
-            float,
-        )[None],
+        EXAMPLE_POSE_PX[None],
         45,
         axis=0,
     )

@@ -6,24 +6,12 @@ import numpy as np
 
 from m2p_eval.stimuli.audio import render_excerpt
 from m2p_eval.stimuli.clip import render_clip
-from m2p_eval.stimuli.drawing import default_background
+from m2p_eval.stimuli.drawing import EXAMPLE_POSE_PX, default_background
 from m2p_eval.stimuli.encode import decode_audio, decode_frames, probe
 
 
 def swaying_skeleton(n: int, amplitude_px: float) -> np.ndarray:
-    base = np.array(
-        [
-            [360, 150],
-            [360, 200],
-            [300, 210],
-            [280, 290],
-            [300, 370],
-            [420, 210],
-            [440, 290],
-            [420, 370],
-        ],
-        dtype=np.float64,
-    )
+    base = EXAMPLE_POSE_PX.copy()
     t = np.arange(n) / 30.0
     poses = np.repeat(base[None], n, axis=0)
     poses[:, :, 0] += amplitude_px * np.sin(2 * np.pi * 0.5 * t)[:, None]

@@ -19,7 +19,7 @@ import numpy as np
 
 from m2p_eval.stimuli.audio import render_excerpt
 from m2p_eval.stimuli.clip import render_clip
-from m2p_eval.stimuli.drawing import SkeletonStyle, default_background, draw_frames
+from m2p_eval.stimuli.drawing import EXAMPLE_POSE_PX, SkeletonStyle, default_background, draw_frames
 from m2p_eval.stimuli.encode import encode_mp4, ffmpeg_exe
 
 # Fresh worker processes: a forked copy of a process that already ran FluidSynth or OpenMP
@@ -32,19 +32,7 @@ FPS, WIDTH, HEIGHT, SECONDS = 30.0, 720, 480, 15.0
 def _inputs(seed: int) -> tuple[np.ndarray, np.ndarray]:
     rng = np.random.default_rng(seed)
     n = int(SECONDS * FPS)
-    base = np.array(
-        [
-            [360, 150],
-            [360, 200],
-            [300, 210],
-            [280, 290],
-            [300, 370],
-            [420, 210],
-            [440, 290],
-            [420, 370],
-        ],
-        dtype=np.float64,
-    )
+    base = EXAMPLE_POSE_PX.copy()
     t = np.arange(n) / FPS
     poses = (
         base[None] + 20 * np.sin(2 * np.pi * 0.5 * t)[:, None, None] + rng.normal(0, 1, (n, 8, 2))

@@ -37,6 +37,23 @@ HAND_MINOR_AXIS_PX = 18.0
 HAND_ALPHA = 0.6
 
 
+# A pianist at rest in the 720 x 480 frame (pixels, JOINT_NAMES order): for previews, benchmarks
+# and tests.
+EXAMPLE_POSE_PX = np.array(
+    [
+        [360, 150],
+        [360, 200],
+        [300, 210],
+        [280, 290],
+        [300, 370],
+        [420, 210],
+        [440, 290],
+        [420, 370],
+    ],
+    dtype=np.float64,
+)
+
+
 @dataclass(frozen=True)
 class SkeletonStyle:
     """How the stick figure looks; every colour is RGB (0..255), every size in pixels."""
