@@ -68,7 +68,6 @@ import io
 import json
 import math
 import os
-import tempfile
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
@@ -77,6 +76,7 @@ import numpy as np
 from tqdm import tqdm
 
 from m2p_eval import __version__
+from m2p_eval.files import write_atomically
 from m2p_eval.pose.joints import JOINT_NAMES, N_JOINTS
 from m2p_eval.pose.pose_file import write_pose_csv
 
@@ -811,8 +811,8 @@ def synthesize_dataset(
         midi_rel = f"midi/{take.take_id}.mid"
         beats_rel = f"beats/{take.take_id}_annotations.txt"
         pose_rel = f"poses/{take.take_id}.csv"
-        _write_atomically(out / midi_rel, _midi_bytes(take, label))
-        _write_atomically(out / beats_rel, _beat_text(take, label).encode("utf-8"))
+        write_atomically(out / midi_rel, _midi_bytes(take, label))
+        write_atomically(out / beats_rel, _beat_text(take, label).encode("utf-8"))
         write_pose_csv(out / pose_rel, xy, config.fps, provenance=_pose_provenance(take, config))
         rows.append(
             [take.take_id, style.name, piece.piece_id, midi_rel, pose_rel, beats_rel]
@@ -843,16 +843,16 @@ def synthesize_dataset(
         "takes": take_summaries,
         "total_frames": total_frames,
     }
-    _write_atomically(
+    write_atomically(
         out / "dataset.json", (json.dumps(description, indent=2) + "\n").encode("utf-8")
     )
-    _write_atomically(out / "README.md", _readme(config, styles, pieces, rows, total_frames))
+    write_atomically(out / "README.md", _readme(config, styles, pieces, rows, total_frames))
     table = io.StringIO()
     writer = csv.writer(table, lineterminator="\n")
     writer.writerow(TAKES_COLUMNS)
     writer.writerows(rows)
     takes_csv = out / "takes.csv"
-    _write_atomically(takes_csv, table.getvalue().encode("utf-8"))
+    write_atomically(takes_csv, table.getvalue().encode("utf-8"))
     return takes_csv
 
 
@@ -1048,21 +1048,6 @@ Body lengths (torso to forearm) in px, multiplied by body_scale; other `_px` in 
 Configuration: `{json.dumps(asdict(config))}`
 """
     return text.encode("utf-8")
-
-
-def _write_atomically(path: Path, data: bytes) -> None:
-    """Write to a temporary file beside ``path``, then rename it over ``path``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(handle, "wb") as stream:
-            stream.write(data)
-        os.chmod(temp_name, 0o644)
-        os.replace(temp_name, path)
-    except BaseException:
-        if os.path.exists(temp_name):
-            os.unlink(temp_name)
-        raise
 
 
 __all__ = [

@@ -8,8 +8,6 @@ no timestamp, so the same inputs and seed give the same file, byte for byte.
 from __future__ import annotations
 
 import io
-import os
-import tempfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,6 +16,7 @@ import torch
 
 from m2p_eval import __version__
 from m2p_eval.errors import InputError
+from m2p_eval.files import write_atomically
 from m2p_eval.model.network import GenerationSettings, MIDI2Pose, ModelConfig
 from m2p_eval.pose.normalization import Normalization
 
@@ -57,15 +56,7 @@ class Checkpoint:
         }
         buffer = io.BytesIO()  # saved to memory: torch names the archive after a file's name
         torch.save(payload, buffer)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as stream:
-                stream.write(buffer.getvalue())
-            os.chmod(tmp, 0o644)
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+        write_atomically(path, buffer.getvalue())
 
     @classmethod
     def load(cls, path: str | Path) -> Checkpoint:

@@ -17,11 +17,8 @@ silently smoothed over.
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import math
-import os
-import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from os import PathLike
@@ -30,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from m2p_eval.errors import InputError
+from m2p_eval.files import write_atomically
 from m2p_eval.pose.joints import CONF_COLUMNS, JOINT_NAMES, N_JOINTS, POSE_COLUMNS
 
 StrPath = str | PathLike[str]
@@ -254,7 +252,7 @@ def write_pose_csv(
         cells = np.concatenate([cells, _format_cells(confidence, decimals)], axis=1)
     lines.append(",".join(header))
     lines.extend(f"{frame}," + ",".join(row) for frame, row in enumerate(cells.tolist()))
-    _write_atomically(path, "\n".join(lines) + "\n")
+    write_atomically(path, "\n".join(lines) + "\n")
     return path
 
 
@@ -372,20 +370,6 @@ def _format_cells(values: np.ndarray, decimals: int | None) -> np.ndarray:
     out = np.asarray(out, dtype=object)
     out[missing] = ""
     return out
-
-
-def _write_atomically(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8", newline="\n") as stream:
-            stream.write(text)
-        os.chmod(temp_name, 0o644)  # mkstemp makes it private; a pose file is not secret
-        os.replace(temp_name, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(temp_name)
-        raise
 
 
 def _one_line(value: object) -> str:

@@ -13,8 +13,7 @@ sustain-pedal (CC64) events of every channel act on it: the clips render one pia
 
 from __future__ import annotations
 
-import os
-import tempfile
+import io
 import wave
 from os import PathLike
 from pathlib import Path
@@ -24,6 +23,7 @@ import numpy as np
 import pretty_midi
 
 from m2p_eval.errors import InputError
+from m2p_eval.files import write_atomically
 
 DEFAULT_SOUNDFONT = Path(pretty_midi.__file__).parent / "TimGM6mb.sf2"
 SUSTAIN_PEDAL_CONTROL = 64
@@ -210,16 +210,10 @@ def write_wav(path: str | PathLike[str], audio: np.ndarray, sample_rate: int) ->
             f"Audio for {path} must be (n,) or (n, channels); got shape {audio.shape}.", path
         )
     pcm = np.round(np.clip(audio, -1.0, 1.0) * 32767.0).astype("<i2")
-    descriptor, temporary = tempfile.mkstemp(
-        dir=path.parent, prefix=f".{path.name}.", suffix=".tmp"
-    )
-    try:
-        with os.fdopen(descriptor, "wb") as file, wave.open(file, "wb") as writer:
-            writer.setnchannels(audio.shape[1])
-            writer.setsampwidth(2)
-            writer.setframerate(int(sample_rate))
-            writer.writeframes(pcm.tobytes())
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
+    buffer = io.BytesIO()
+    with wave.open(buffer, "wb") as writer:
+        writer.setnchannels(audio.shape[1])
+        writer.setsampwidth(2)
+        writer.setframerate(int(sample_rate))
+        writer.writeframes(pcm.tobytes())
+    write_atomically(path, buffer.getvalue())

@@ -20,7 +20,7 @@ import numpy as np
 from m2p_eval.stimuli.audio import render_excerpt
 from m2p_eval.stimuli.clip import render_clip
 from m2p_eval.stimuli.drawing import EXAMPLE_POSE_PX, SkeletonStyle, default_background, draw_frames
-from m2p_eval.stimuli.encode import encode_mp4, ffmpeg_exe
+from m2p_eval.stimuli.encode import encode_mp4, ffmpeg_exe, video_codec_args
 
 # Fresh worker processes: a forked copy of a process that already ran FluidSynth or OpenMP
 # threads can hang.
@@ -85,18 +85,7 @@ def run_stimuli_benchmark(clips: int = 0, jobs: int = 2, seed: int = 0) -> dict[
             f"{FPS:g}",
             "-i",
             str(raw),
-            "-c:v",
-            "libx264",
-            "-pix_fmt",
-            "yuv420p",
-            "-profile:v",
-            "high",
-            "-crf",
-            "20",
-            "-preset",
-            "medium",
-            "-threads",
-            "1",
+            *video_codec_args(),  # the clips' own settings, so the floor is comparable
             "-f",
             "mp4",
             str(tmp / "floor.mp4"),

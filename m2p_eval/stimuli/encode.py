@@ -65,6 +65,12 @@ def _sized(frames: Iterable[np.ndarray]) -> Sequence[np.ndarray]:
     return list(frames)
 
 
+def video_codec_args(crf: int = 20, preset: str = "medium", threads: int = 1) -> list[str]:
+    """ffmpeg's video encoder arguments for the clips: H.264 High, yuv420p (what browsers play)."""
+    return ["-c:v", "libx264", "-pix_fmt", "yuv420p", "-profile:v", "high", "-crf", str(crf),
+            "-preset", preset, "-threads", str(threads)]  # fmt: skip
+
+
 def encode_mp4(
     path: str | PathLike[str],
     frames: Iterable[np.ndarray],
@@ -124,18 +130,7 @@ def encode_mp4(
         cmd += [
             "-map_metadata",
             "-1",
-            "-c:v",
-            "libx264",
-            "-pix_fmt",
-            "yuv420p",
-            "-profile:v",
-            "high",
-            "-crf",
-            str(crf),
-            "-preset",
-            preset,
-            "-threads",
-            str(threads),
+            *video_codec_args(crf, preset, threads),
             # x264 writes its version and settings into an SEI NAL unit: drop SEI units.
             "-bsf:v",
             "filter_units=remove_types=6",

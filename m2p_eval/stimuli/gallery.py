@@ -15,6 +15,7 @@ import cv2
 import numpy as np
 
 from m2p_eval import __version__
+from m2p_eval.files import write_atomically
 from m2p_eval.stimuli.encode import ffmpeg_exe
 from m2p_eval.stimuli.manifest import ManifestRow
 
@@ -109,5 +110,4 @@ figure{{margin:0}}img{{max-width:100%;margin-top:.5em}}.warn{{background:#fff3cd
 <p><small>made by m2p-eval {__version__} render</small></p></body></html>
 """
     path = clip_dir / "index.html"
-    path.write_text(page, encoding="utf-8")
-    return path
+    return write_atomically(path, page)

@@ -16,13 +16,12 @@ import csv
 import hashlib
 import hmac
 import io
-import os
-import tempfile
 from collections.abc import Iterable, Mapping
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 from m2p_eval.errors import InputError
+from m2p_eval.files import write_atomically
 
 CONDITIONS = ("human", "generated")
 
@@ -75,16 +74,7 @@ def write_manifest(
         record["start_s"] = f"{row.start_s:.6f}"
         record["duration_s"] = f"{row.duration_s:.6f}"
         writer.writerow(record)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temp = tempfile.mkstemp(prefix=".manifest.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8") as stream:
-            stream.write(buffer.getvalue())
-        os.chmod(temp, 0o644)
-        os.replace(temp, path)
-    finally:
-        if os.path.exists(temp):
-            os.unlink(temp)
+    write_atomically(path, buffer.getvalue())
     return path
 
 
