@@ -7,7 +7,7 @@ BIN := $(VENV)/bin
 TORCH ?= torch==2.13.0
 DEMO ?= demo
 
-.PHONY: setup demo test lint bench screenshots clean
+.PHONY: setup demo test test-quick lint bench screenshots clean
 
 setup: $(VENV)/.installed
 
@@ -24,6 +24,11 @@ demo: setup
 test: setup lint
 	$(BIN)/python -m pytest
 
+# The quick lane while you work: every module but the slow tests (the demo, the survey under load,
+# the browser, the paper's experiments); make test remains the whole suite, what CI runs.
+test-quick: setup lint
+	$(BIN)/python -m pytest -m "not slow" -q
+
 lint: setup
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
@@ -36,7 +41,7 @@ bench: setup
 # (a Japanese font first, so the phone's Japanese pages are legible).
 screenshots: setup
 	scripts/install-system-packages.sh fonts-ipafont-gothic:/usr/share/fonts/opentype/ipafont-gothic/ipag.ttf
-	M2P_UPDATE_SCREENSHOTS=1 $(BIN)/python -m pytest tests/test_survey_browser.py -q
+	M2P_UPDATE_SCREENSHOTS=1 $(BIN)/python -m pytest tests/survey/test_browser.py -q
 
 clean:
 	rm -rf $(VENV) $(DEMO) .pytest_cache .ruff_cache *.egg-info

@@ -37,3 +37,21 @@ def postgres_url():
 
     with throwaway_postgres() as url:
         yield url
+
+
+@pytest.fixture(scope="session")
+def small_study_template(tmp_path_factory) -> Path:
+    """``tests.helpers.small_study`` made once a session (its model is trained once); use
+    :func:`small_study_copy` for a copy of one's own."""
+    from tests.helpers import small_study
+
+    return small_study(tmp_path_factory.mktemp("small-study-template"))
+
+
+def small_study_copy(template: Path, root: Path) -> Path:
+    """A copy of the session's small study (data, model, study file) under ``root``."""
+    import shutil
+
+    source = template.parents[1]
+    shutil.copytree(source, root, dirs_exist_ok=True)
+    return root / template.relative_to(source)

@@ -120,8 +120,9 @@ def tiny_survey_study(
 ) -> Path:
     """A study file with real H.264/AAC clips (a moving square, a tone) and their manifest, for
     survey tests that need no model or SoundFont; returns the study file."""
+    from m2p_eval.provenance import file_sha256
     from m2p_eval.stimuli.encode import encode_mp4
-    from m2p_eval.stimuli.manifest import ManifestRow, file_sha256, stimulus_id, write_manifest
+    from m2p_eval.study import ManifestRow, stimulus_id, write_manifest
 
     fps, seed = 30.0, 7
     stimuli = root / "stimuli"

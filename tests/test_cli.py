@@ -2,50 +2,148 @@
 
 from __future__ import annotations
 
+import argparse
+import re
 import shutil
 import subprocess
 import sys
+from inspect import signature
 from pathlib import Path
 
 import mido
 import pytest
 
+from m2p_eval import cli
+from m2p_eval.analysis.settings import AnalysisSettings
 from m2p_eval.cli import build_parser, main
 from m2p_eval.model.checkpoint import Checkpoint
+from m2p_eval.model.config import TrainConfig
 from m2p_eval.model.network import MIDI2Pose, ModelConfig
+from m2p_eval.pose.importers import read_pose
 from m2p_eval.pose.joints import POSE_COLUMNS
 from m2p_eval.pose.normalization import Normalization
 from tests.helpers import write_notes_midi
+from tests.pose.test_importers import person, write_frame
 
-COMMANDS = [
-    "import-weights",
-    "generate",
-    "synth-data",
-    "train",
-    "experiment",
-    "evaluate",
-    "inspect",
-    "bench",
-]
+HEAVY = ("torch", "scipy", "pandas", "matplotlib", "cv2", "flask", "sqlalchemy")
 
 
-def test_help_lists_every_command_and_each_has_an_example(capsys):
+def subparsers(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    (group,) = (a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return dict(group.choices)
+
+
+def every_command() -> dict[str, argparse.ArgumentParser]:
+    """Every command's parser, bench's targets as 'bench model' and so on."""
+    commands = subparsers(build_parser())
+    for target, parser in subparsers(commands["bench"]).items():
+        commands[f"bench {target}"] = parser
+    return commands
+
+
+def test_the_registry_lists_every_command_in_flow_order_each_with_an_example(capsys):
     with pytest.raises(SystemExit) as exit_info:
         main(["--help"])
     assert exit_info.value.code == 0
     listing = capsys.readouterr().out
-    for command in COMMANDS:
-        assert command in listing
-        with pytest.raises(SystemExit):
-            main([command, "--help"])
+    places = [re.search(rf"^    {name}( |$)", listing, re.M).start() for name in cli.COMMANDS]
+    assert places == sorted(places)  # --help lists them as the registry does: the study's flow
+    assert set(every_command()) == {*cli.COMMANDS, "bench model", "bench stimuli", "bench survey"}
+    for command in every_command():
+        with pytest.raises(SystemExit) as exit_info:
+            main([*command.split(), "--help"])
+        assert exit_info.value.code == 0
         text = capsys.readouterr().out
-        assert "example:" in text and f"m2p-eval {command}" in text
+        assert "example:" in text and f"m2p-eval {command}" in text, command
+
+
+def test_cli_declares_no_option():
+    source = Path(cli.__file__).read_text()
+    assert ".add_argument(" not in source.replace('parser.add_argument("--version"', "")
+    assert ".add_parser(" not in source
+
+
+@pytest.mark.parametrize("command", ["", *cli.COMMANDS, "bench model"])
+def test_help_imports_nothing_heavy(command):
+    """--help stays fast: building any command's parser imports no heavy library."""
+    code = (
+        "import sys; from m2p_eval.cli import build_parser; "
+        f"build_parser({command.split()[0] if command else None!r}).format_help(); "
+        f"print([m for m in {HEAVY!r} if m in sys.modules])"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    )
+    assert result.stdout.strip() == "[]", command
+
+
+def test_every_stated_default_is_the_one_used():
+    """A help text that names a default names the parser's own (through %(default)s), and a
+    default the parser uses is in its help."""
+    for command, parser in every_command().items():
+        for action in parser._actions:
+            if action.help is None or action.option_strings == ["-h", "--help"]:
+                continue
+            if action.default not in (None, False, argparse.SUPPRESS) and not action.required:
+                assert "%(default)s" in action.help, (command, action.dest)
+            rendered = action.help % {"default": action.default, "prog": "m2p-eval"}
+            if "(default " in rendered and action.default not in (None, False):
+                assert f"default {action.default}" in rendered or (
+                    f"default: {action.default}" in rendered
+                ), (command, action.dest)
+
+
+def defaults(command: str) -> dict[str, object]:
+    return {a.dest: a.default for a in every_command()[command]._actions}
+
+
+def test_command_line_defaults_are_the_library_defaults():
+    training, network, analysis = TrainConfig(), ModelConfig(), AnalysisSettings()
+    for command in ("train", "experiment"):
+        got = defaults(command)
+        assert (got["epochs"], got["lr"], got["lr_decay"], got["beta"]) == (
+            training.epochs,
+            training.learning_rate,
+            training.lr_decay,
+            training.beta,
+        )
+        assert (got["chunk_frames"], got["batch_takes"], got["seed"], got["device"]) == (
+            training.chunk_frames,
+            training.batch_takes,
+            training.seed,
+            training.device,
+        )
+        assert got["tau"] == network.window_half
+    got = defaults("analyze")
+    for field in ("alpha", "correction", "zero_method", "fast_ms", "power_difference"):
+        assert got[field] == getattr(analysis, field), field
+    assert (got["simulations"], got["seed"]) == (analysis.simulations, analysis.seed)
+    read_pose_default = signature(read_pose).parameters["min_confidence"].default
+    assert defaults("import-pose")["min_confidence"] == read_pose_default
+    assert defaults("inspect")["min_confidence"] == read_pose_default
+
+
+def test_min_confidence_means_the_same_in_inspect_and_import_pose(tmp_path, capsys):
+    """A point scored 0.07 is kept by both commands' default (0.05), missing for both at 0.1."""
+    folder = tmp_path / "json"
+    for k in range(4):
+        points = person(25, offset=100 + k, confidence=0.8)
+        if k == 2:
+            points[2] = 0.07  # the nose (head): above the default floor, below 0.1
+        write_frame(folder, k, [points])
+    for floor, missing in ((None, 0), ("0.1", 1)):
+        option = [] if floor is None else ["--min-confidence", floor]
+        assert main(["inspect", str(folder), *option]) == 0
+        inspected = capsys.readouterr().out
+        out = tmp_path / f"pose-{floor}.csv"
+        assert main(["import-pose", str(folder), "--fps", "30", "-o", str(out), *option]) == 0
+        imported = capsys.readouterr().out
+        assert f"interpolated joint-frames: {missing} of 32" in inspected
+        assert f"; {missing} joint-frames" in imported, imported
 
 
 def test_generate_help_states_the_online_delay():
-    text = " ".join(
-        build_parser()._subparsers._group_actions[0].choices["generate"].format_help().split()
-    )
+    text = " ".join(every_command()["generate"].format_help().split())
     assert "33 frames = 1.1 s" in text
 
 

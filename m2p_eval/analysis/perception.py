@@ -10,32 +10,15 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 from scipy.stats import rankdata
 
+from m2p_eval.analysis.settings import CORRECTIONS, AnalysisSettings
 from m2p_eval.analysis.signed_rank import EXACT_LIMIT, exact_null_counts, signed_rank
 
-CORRECTIONS = ("none", "holm", "bonferroni", "fdr_bh")
 POWER_GRID = (6, 8, 10, 12, 15, 18, 20, 25, 30, 40, 50, 60, 80, 100, 150, 200)
-
-
-@dataclass(frozen=True)
-class AnalysisSettings:
-    alpha: float = 0.05
-    correction: str = "none"
-    zero_method: str = "wilcox"
-    continuity: bool = False
-    equivalence_margin: float | None = None
-    exclude_flagged: bool = False
-    fast_ms: float = 400.0  # a median answer sooner than this after the clip ended is flagged
-    min_watched_fraction: float = 0.9
-    power: bool = False
-    power_difference: float = 0.5
-    simulations: int = 1000
-    seed: int = 0
 
 
 def natural_key(text: str) -> list:

@@ -16,9 +16,9 @@ import numpy as np
 import pandas as pd
 
 from m2p_eval.errors import InputError
+from m2p_eval.study.ids import CONDITIONS
 
 REQUIRED = ("participant_id", "piece", "condition", "rating")
-CONDITIONS = ("human", "generated")
 
 
 def _rows(numbers: list[int], limit: int = 8) -> str:

@@ -25,7 +25,8 @@ from functools import lru_cache
 import numpy as np
 from scipy.stats import norm, rankdata
 
-ZERO_METHODS = ("wilcox", "pratt", "zsplit")
+from m2p_eval.analysis.settings import ZERO_METHODS
+
 EXACT_LIMIT = 50
 
 

@@ -14,10 +14,12 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
+from types import ModuleType
 
 from tqdm import tqdm
 
 from m2p_eval import __version__
+from m2p_eval.command import run_command
 from m2p_eval.errors import InputError
 
 NOTE = "synthetic data (the virtual pianist) and simulated raters (m2p-eval demo), not people"
@@ -39,11 +41,14 @@ def _step(number: int, total: int, text: str) -> None:
     print(f"\n[{number}/{total}] {text}", flush=True)
 
 
-def _run(argv: list[str]) -> None:
-    from m2p_eval.cli import main
-
-    status = main(argv)
-    sys.stdout.flush()  # keep the steps' lines in order when the output goes to a file
+def _run(commands: ModuleType, argv: list[str]) -> None:
+    """Run a step as the command ``m2p-eval ARGV`` of the stage whose ``commands`` module it is."""
+    try:
+        status = run_command(commands, argv)
+    except InputError as error:
+        raise InputError(f"the demo's step 'm2p-eval {' '.join(argv)}' failed: {error}") from None
+    finally:
+        sys.stdout.flush()  # keep the steps' lines in order when the output goes to a file
     if status != 0:
         raise InputError(f"the demo's step 'm2p-eval {' '.join(argv)}' failed (status {status}).")
 
@@ -51,8 +56,13 @@ def _run(argv: list[str]) -> None:
 def run_demo(
     out: Path, participants: int = 18, quick: bool = False, seed: int = 0, jobs: int = 2
 ) -> int:
+    from m2p_eval.analysis import commands as analysis_commands
+    from m2p_eval.data import commands as data_commands
     from m2p_eval.demo.raters import EnergyCache, MotionRater, reference_energy
-    from m2p_eval.stimuli.manifest import read_manifest
+    from m2p_eval.model import commands as model_commands
+    from m2p_eval.stimuli import commands as stimuli_commands
+    from m2p_eval.study import Workspace, clip_path, read_manifest
+    from m2p_eval.study import commands as study_commands
     from m2p_eval.survey.export import export_results
     from m2p_eval.survey.server import production_server
     from m2p_eval.survey.simulate import SimulatedParticipant
@@ -68,6 +78,7 @@ def run_demo(
 
     _step(1, total, "the virtual pianist: a synthetic data set of MIDI, beats and poses")
     _run(
+        data_commands,
         [
             "synth-data",
             str(data),
@@ -79,16 +90,20 @@ def run_demo(
             size.takes,
             "--seed",
             str(seed),
-        ]
+        ],
     )
 
     _step(2, total, f"training MIDI2Pose ({size.epochs} epochs on 2 CPU cores)")
-    _run(["train", str(data), "-o", str(model), "--epochs", str(size.epochs), "--seed", str(seed)])
+    _run(
+        model_commands,
+        ["train", str(data), "-o", str(model), "--epochs", str(size.epochs), "--seed", str(seed)],
+    )
 
     _step(
         3, total, "the study file: one take a performer and piece that the model never trained on"
     )
     _run(
+        study_commands,
         [
             "study",
             "init",
@@ -102,7 +117,7 @@ def run_demo(
             "virtual-pianist demo",
             "--seed",
             str(seed),
-        ]
+        ],
     )
     with study.open("a", encoding="utf-8") as stream:
         stream.write(
@@ -115,13 +130,14 @@ def run_demo(
     _step(
         4, total, "rendering the clips (15 s, H.264/AAC, one excerpt a piece for both conditions)"
     )
-    _run(["render", str(study), "--jobs", str(jobs)])
-    rows = read_manifest(out / "stimuli" / "manifest.csv")
+    _run(stimuli_commands, ["render", str(study), "--jobs", str(jobs)])
+    workspace = Workspace.of(study)
+    rows = read_manifest(workspace.manifest())
 
     _step(5, total, f"the survey on localhost, taken by {participants} simulated raters over HTTP")
     cache = EnergyCache()
-    reference = reference_energy([out / "stimuli" / r.file for r in rows], cache)
-    database = out / "survey" / "simulated.sqlite"
+    reference = reference_energy([clip_path(workspace.manifest(), r) for r in rows], cache)
+    database = workspace.database.with_name("simulated.sqlite")
     for stale in database.parent.glob("simulated.sqlite*"):
         stale.unlink()
     url = f"sqlite:///{database.resolve()}"
@@ -157,6 +173,7 @@ def run_demo(
         7, total, "the analysis: per-piece Wilcoxon signed-rank tests, the paper's figure, a report"
     )
     _run(
+        analysis_commands,
         [
             "analyze",
             str(out / "results.csv"),
@@ -166,7 +183,7 @@ def run_demo(
             "0.5",
             "--note",
             NOTE,
-        ]
+        ],
     )
 
     _write_readme(out, participants, size, seed)
@@ -175,9 +192,9 @@ def run_demo(
         f"\ndemo finished in {minutes:.1f} min; all of it is {NOTE}.\n"
         f"  report:   {out / 'analysis' / 'report.html'}  (and report.md)\n"
         f"  figure:   {out / 'analysis' / 'figure.png'}  (and figure.pdf)\n"
-        f"  clips:    {out / 'stimuli'}/  (gallery, experimenter only: {out / 'stimuli' / 'index.html'})\n"
+        f"  clips:    {workspace.stimuli_dir()}/  (gallery, experimenter only: {workspace.stimuli_dir() / 'index.html'})\n"
         f"  ratings:  {out / 'results.csv'}\n"
-        f"rate the clips yourself in a browser (your answers go to {out / 'survey' / 'survey.sqlite'}):\n"
+        f"rate the clips yourself in a browser (your answers go to {workspace.database}):\n"
         f"  m2p-eval serve {study}      # then open http://127.0.0.1:5000/ (laptop or phone)\n"
         f"  m2p-eval export {study} -o my_results.csv && m2p-eval analyze my_results.csv -o my_analysis/"
     )

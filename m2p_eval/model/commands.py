@@ -1,273 +1,305 @@
-"""What ``m2p-eval generate`` and ``m2p-eval inspect`` do, behind the argument parsing."""
+"""``m2p-eval import-weights``, ``train`` and ``generate``, and ``m2p-eval bench model``.
+
+The training options' defaults are :class:`~m2p_eval.model.config.TrainConfig`'s and
+:class:`~m2p_eval.model.config.ModelConfig`'s, so the library and the command line agree.
+"""
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
-import hashlib
 import sys
-import time
-from collections.abc import Iterator
 from pathlib import Path
-from typing import TextIO
 
-import numpy as np
-
-from m2p_eval import __version__
+from m2p_eval.command import add_command, add_seed
 from m2p_eval.errors import InputError
-from m2p_eval.model.checkpoint import Checkpoint
-from m2p_eval.model.generate import generate_normalized, to_pixels
-from m2p_eval.model.online import OnlineGenerator, OnlinePose, collect, delay_frames, stream_notes
-from m2p_eval.music.beats import Beats, beats_from_midi, metric_features, read_beat_annotations
-from m2p_eval.music.midi import MidiPerformance, read_midi
-from m2p_eval.music.piano_roll import piano_roll
-from m2p_eval.pose.joints import POSE_COLUMNS
-from m2p_eval.pose.normalization import fit_normalization
-from m2p_eval.pose.pose_file import read_pose_csv, write_pose_csv
+from m2p_eval.model.config import ModelConfig, TrainConfig
+
+TRAINING = TrainConfig()
+NETWORK = ModelConfig()
 
 
-@dataclasses.dataclass
-class GenerationInput:
-    """A performance prepared for a checkpoint: notes, frame count, piano roll, metric features."""
-
-    notes: np.ndarray
-    n_frames: int
-    end_s: float
-    piano_roll: np.ndarray
-    metric: np.ndarray | None
-    beats_source: str
-
-
-def prepare_input(
-    checkpoint: Checkpoint,
-    performance: MidiPerformance,
-    beats: Beats | None = None,
-    duration_s: float | None = None,
-) -> GenerationInput:
-    """Piano roll and metric features at the checkpoint's frame rate.
-
-    The performance lasts until its last note ends (the authors' convention), or ``duration_s``.
-    """
-    fps = checkpoint.config.fps
-    hop_s = 1 / fps
-    notes = performance.notes
-    if duration_s is not None:
-        if not duration_s > 0:
-            raise InputError(
-                f"--duration-s must be a positive number of seconds, not {duration_s}."
-            )
-        notes = notes[notes[:, 0] < duration_s]
-        if len(notes) == 0:
-            raise InputError(
-                f"{performance.path} has no note in its first {duration_s:g} s.", performance.path
-            )
-        end_s = float(duration_s)
-    else:
-        end_s = float(notes[:, 1].max())
-    n_frames = int(end_s / hop_s)
-    roll = piano_roll(notes, fps, n_frames)
-    metric = None
-    source = "not used (the model has no beat branch)"
-    if checkpoint.config.use_beats:
-        if beats is None:
-            beats = beats_from_midi(performance)
-        metric = metric_features(beats, n_frames, fps)
-        source = beats.source
-    return GenerationInput(notes, n_frames, end_s, roll, metric, source)
+def add_import_weights(sub: argparse._SubParsersAction) -> None:
+    p = add_command(
+        sub,
+        "import-weights",
+        "turn the authors' pretrained Chainer network into an m2p-eval checkpoint",
+        "m2p-eval import-weights ../shared/reference/skeleton-pianist/weights.npz \\\n"
+        "    --scale ../shared/reference/skeleton-pianist/scale_factor.txt -o authors.pt",
+        import_weights_command,
+        description=(
+            "Turn the authors' pretrained tutorial network (Chainer .npz) and their "
+            "de-normalisation file into a checkpoint. Generation with it reproduces their code: "
+            "7-frame smoothing, the mean pose for the first and last second, pixels truncated "
+            "to integers."
+        ),
+    )
+    p.add_argument("weights", help="the authors' weights.npz")
+    p.add_argument(
+        "--scale", required=True, help="their scale_factor.txt (mean x, mean y, std in pixels)"
+    )
+    p.add_argument("-o", "--output", required=True, help="checkpoint to write (.pt)")
 
 
-def _file_sha256(path: str | Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+def import_weights_command(args: argparse.Namespace) -> int:
+    from m2p_eval.model.authors_weights import import_authors_weights
+
+    checkpoint = import_authors_weights(args.weights, args.scale)
+    checkpoint.save(args.output)
+    print(
+        f"wrote {args.output}: the authors' network (no beat branch), "
+        f"mean pose ({checkpoint.normalization.mean_x:.2f}, {checkpoint.normalization.mean_y:.2f}) px, "
+        f"std {checkpoint.normalization.std:.2f} px"
+    )
+    return 0
 
 
-def _provenance(
-    args: argparse.Namespace, checkpoint: Checkpoint, data: GenerationInput
-) -> dict[str, str]:
-    return {
-        "made_by": f"m2p-eval {__version__} generate{' --online' if args.online else ''}",
-        "command": " ".join(sys.argv) if sys.argv else "",
-        "checkpoint": f"{args.checkpoint} (sha256 {_file_sha256(args.checkpoint)[:16]})",
-        "midi": f"{args.midi} (sha256 {_file_sha256(args.midi)[:16]})",
-        "beats": data.beats_source,
-        "scaled_like": args.like or "the checkpoint's training data (mean position and size)",
-        "coordinates": "normalised (network output)"
-        if args.normalized
-        else "pixels of the training camera frame",
-        "edge": checkpoint.settings.edge,
-        "smoothing_frames": str(checkpoint.settings.smoothing_frames),
-        "frames": str(data.n_frames),
-        **checkpoint.describe(),
+def add_training_options(p: argparse.ArgumentParser) -> None:
+    """The options of every command that trains (``train``, ``experiment``)."""
+    p.add_argument(
+        "--epochs",
+        type=int,
+        default=TRAINING.epochs,
+        help="training epochs (default %(default)s, as the paper)",
+    )
+    add_seed(p)
+    p.add_argument("--device", default=TRAINING.device, help="cpu or cuda (default %(default)s)")
+    p.add_argument(
+        "--tau",
+        type=int,
+        default=NETWORK.window_half,
+        help="window half-length in frames: the delay (default %(default)s = 1 s at 30 fps)",
+    )
+    p.add_argument(
+        "--lr",
+        type=float,
+        default=TRAINING.learning_rate,
+        help="Adam's learning rate (default %(default)s)",
+    )
+    p.add_argument(
+        "--lr-decay",
+        type=float,
+        default=TRAINING.lr_decay,
+        help="learning rate factor an epoch (default %(default)s)",
+    )
+    p.add_argument(
+        "--beta",
+        type=float,
+        default=TRAINING.beta,
+        help="weight of the beta*|theta|^2 penalty (default %(default)s)",
+    )
+    p.add_argument(
+        "--chunk-frames",
+        type=int,
+        default=TRAINING.chunk_frames,
+        help="truncated back-propagation length in frames (default %(default)s)",
+    )
+    p.add_argument(
+        "--batch-takes",
+        type=int,
+        default=TRAINING.batch_takes,
+        help="takes trained side by side (default %(default)s)",
+    )
+
+
+def _device(name: str) -> str:
+    import torch
+
+    if name == "cuda" and not torch.cuda.is_available():
+        raise InputError("--device cuda was asked for, but PyTorch sees no CUDA device here.")
+    if name not in ("cpu", "cuda") and not name.startswith("cuda:"):
+        raise InputError(f"--device must be cpu or cuda, not {name!r}.")
+    return name
+
+
+def train_config_from(args: argparse.Namespace) -> TrainConfig:
+    if args.epochs < 1:
+        raise InputError(f"--epochs must be at least 1, not {args.epochs}.")
+    return TrainConfig(
+        epochs=args.epochs,
+        learning_rate=args.lr,
+        lr_decay=args.lr_decay,
+        beta=args.beta,
+        chunk_frames=args.chunk_frames,
+        batch_takes=args.batch_takes,
+        seed=args.seed,
+        device=_device(args.device),
+    )
+
+
+def model_config_from(args: argparse.Namespace, fps: float) -> ModelConfig:
+    if args.tau < 3:
+        raise InputError(f"--tau must be at least 3 frames, not {args.tau}.")
+    config = ModelConfig(
+        fps=fps, window_half=args.tau, use_beats=not getattr(args, "no_beat", False)
+    )
+    return config.fitted()  # the paper's layers, with narrower time kernels for a short window
+
+
+def add_train(sub: argparse._SubParsersAction) -> None:
+    p = add_command(
+        sub,
+        "train",
+        "train MIDI2Pose on a data set (L1 loss + beta|theta|^2, Adam, best validation epoch)",
+        "m2p-eval train data/ -o model.pt\n"
+        "m2p-eval train data/ -o a_only.pt --performer A --hold-out-piece P03 --no-beat --epochs 5",
+        train_command,
+        description=(
+            "Train on the takes of a data set (takes.csv); one take of each performer and piece is "
+            "held out for validation, and the epoch with the lowest validation MAE is kept. Writes "
+            "the checkpoint and, beside it, NAME_log.csv with each epoch's loss and MAE."
+        ),
+    )
+    p.add_argument("data", help="data set folder (with takes.csv)")
+    p.add_argument("-o", "--output", required=True, help="checkpoint to write (.pt)")
+    p.add_argument(
+        "--no-beat",
+        action="store_true",
+        help="drop the metric (beat) branch (the paper's ablation)",
+    )
+    p.add_argument("--performer", help="train on this performer's takes only")
+    p.add_argument(
+        "--hold-out-piece", action="append", metavar="ID", help="leave this piece out (repeatable)"
+    )
+    add_training_options(p)
+
+
+def train_command(args: argparse.Namespace) -> int:
+    from m2p_eval.data.takes import fingerprint, load_takes, read_takes, select_takes
+    from m2p_eval.model.train import split_validation, train_model
+    from m2p_eval.provenance import made_by
+
+    takes = read_takes(args.data)
+    chosen = select_takes(takes, performer=args.performer, exclude_pieces=args.hold_out_piece or ())
+    if args.performer and not any(t.performer == args.performer for t in takes):
+        performers = sorted({t.performer for t in takes})
+        raise InputError(
+            f"no takes of performer {args.performer!r}; the data set has {', '.join(performers)}."
+        )
+    for piece in args.hold_out_piece or ():
+        if not any(t.piece == piece for t in takes):
+            raise InputError(f"--hold-out-piece {piece}: no takes of that piece in {args.data}.")
+    if not chosen:
+        raise InputError("no takes are left to train on after --performer / --hold-out-piece.")
+    train_config = train_config_from(args)
+    model_config = model_config_from(args, chosen[0].fps)
+    data = load_takes(chosen, model_config.fps)
+    train, validation = split_validation(data, train_config.seed)
+    output = Path(args.output)
+    log_path = output.with_name(output.stem + "_log.csv")
+    print(
+        f"training on {len(train)} takes ({sum(d.n_frames for d in train)} frames), validating on "
+        f"{len(validation)}; {'with' if model_config.use_beats else 'without'} beat features, "
+        f"tau {model_config.window_half} frames, {train_config.epochs} epochs, seed {train_config.seed}",
+        file=sys.stderr,
+    )
+    checkpoint = train_model(train, validation, model_config, train_config, log_path=log_path)
+    checkpoint.training_data = {
+        "data": str(args.data),
+        "fingerprint_sha256": fingerprint(chosen),
+        "train_takes": ",".join(d.take.take_id for d in train),
+        "validation_takes": ",".join(d.take.take_id for d in validation),
+        "performer": args.performer or "all",
+        "held_out_pieces": ",".join(args.hold_out_piece or []) or "none",
+        "seed": str(train_config.seed),
+        "command": " ".join(sys.argv),
+        "made_by": made_by("train"),
     }
+    checkpoint.save(output)
+    best = checkpoint.history["best_epoch"]
+    score = checkpoint.history["best_validation_mae"]
+    print(f"wrote {output} (best epoch {best}, validation MAE {score:.4f}) and the log {log_path}")
+    return 0
 
 
-def _format_row(frame: int, values: np.ndarray, integers: bool) -> str:
-    cells = (str(int(v)) for v in values) if integers else (f"{float(v):.6f}" for v in values)
-    return f"{frame}," + ",".join(cells)
-
-
-def _with_edge(checkpoint: Checkpoint, edge: str | None) -> Checkpoint:
-    if edge is None or edge == checkpoint.settings.edge:
-        return checkpoint
-    settings = dataclasses.replace(checkpoint.settings, edge=edge)
-    return dataclasses.replace(checkpoint, settings=settings)
-
-
-def _real_time_clock(speed: float):
-    """A clock for stream_notes: sleeps until an event's time at ``speed`` x real time."""
-    if speed <= 0:
-        return None
-    started = time.monotonic()
-
-    def wait(time_s: float) -> None:
-        delay = started + time_s / speed - time.monotonic()
-        if delay > 0:
-            time.sleep(delay)
-
-    return wait
+def add_generate(sub: argparse._SubParsersAction) -> None:
+    p = add_command(
+        sub,
+        "generate",
+        "generate pianist motion for a MIDI performance, offline or online",
+        "m2p-eval generate authors.pt performance.mid -o pose.csv\n"
+        "m2p-eval generate model.pt performance.mid --beats performance_annotations.txt -o pose.csv\n"
+        "m2p-eval generate authors.pt performance.mid --online -o -     # rows as they are made",
+        generate_command,
+        description=(
+            "Generate a pose CSV (frame, then x/y of head, neck, shoulders, elbows, wrists; "
+            "frame i at i/fps seconds) in pixels of the training camera frame. Online mode "
+            "feeds the notes in time order to a streaming generator that carries the LSTM "
+            "state and emits each pose a fixed delay after its frame: window_half + "
+            "smoothing/2 frames, 33 frames = 1.1 s for the paper's model at 30 fps (34 frames "
+            "with the authors' edge handling, which must know where the piece ends). "
+            "Online output equals offline output."
+        ),
+    )
+    p.add_argument("checkpoint", help="an m2p-eval checkpoint (.pt)")
+    p.add_argument("midi", nargs="?", help="the performance (.mid); omit with --port")
+    p.add_argument(
+        "-o", "--output", required=True, help="pose CSV to write, or - for standard output"
+    )
+    p.add_argument(
+        "--beats", help="beat annotations (ASAP format); default: the MIDI's tempo and metre map"
+    )
+    p.add_argument(
+        "--normalized",
+        action="store_true",
+        help="write the network's normalised coordinates, not pixels",
+    )
+    p.add_argument("--duration-s", type=float, help="use only the first SECONDS of the performance")
+    p.add_argument(
+        "--like",
+        metavar="POSE.csv",
+        help="draw at the position and size of this recorded pose file",
+    )
+    p.add_argument(
+        "--edge", choices=["silence", "authors"], help="edge handling (default: the checkpoint's)"
+    )
+    p.add_argument("--online", action="store_true", help="stream: feed note events in time order")
+    p.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        help="with --online: playback speed of the file (1 = real time, 0 = as fast as possible; "
+        "default %(default)s)",
+    )
+    p.add_argument(
+        "--port",
+        help="with --online: read a live MIDI input port instead of a file ('list' lists them)",
+    )
 
 
 def generate_command(args: argparse.Namespace) -> int:
-    checkpoint = _with_edge(Checkpoint.load(args.checkpoint), args.edge)
-    if args.like:
-        # draw in the position and size of a recorded take, as the stimuli do
-        recorded = read_pose_csv(args.like, checkpoint.config.fps)
-        checkpoint = dataclasses.replace(checkpoint, normalization=fit_normalization(recorded.xy))
-    if args.port is not None:
-        if not args.online:
-            raise InputError("--port reads a live MIDI input, which needs --online.")
-        from m2p_eval.model.live import run_live
+    from m2p_eval.model.generation import generate_command as generate
 
-        return run_live(checkpoint, args.port, args.output, args.normalized)
-    if args.midi is None:
-        raise InputError(
-            "give a MIDI file to generate from (or --online --port NAME for live input)."
-        )
-    performance = read_midi(args.midi)
-    beats = read_beat_annotations(args.beats) if args.beats else None
-    if beats is not None and not checkpoint.config.use_beats:
-        print(
-            f"note: {args.checkpoint} has no beat branch; {args.beats} is not used.",
-            file=sys.stderr,
-        )
-    data = prepare_input(checkpoint, performance, beats, args.duration_s)
-    provenance = _provenance(args, checkpoint, data)
-    integers = checkpoint.settings.truncate_pixels and not args.normalized
+    return generate(args)
 
-    if args.online:
-        generator = OnlineGenerator(checkpoint, data.metric)
-        provenance["delay"] = f"{delay_frames(checkpoint)} frames"
-        poses = stream_notes(generator, data.notes, data.end_s, _real_time_clock(args.speed))
-        if args.output == "-":
-            _stream_rows(poses, sys.stdout, provenance, args.normalized, integers)
-            return 0
-        normalized, pixels = collect(poses)
-    else:
-        normalized = generate_normalized(
-            checkpoint.model, checkpoint.settings, data.piano_roll, data.metric
-        )
-        pixels = to_pixels(
-            normalized, checkpoint.normalization, checkpoint.settings.truncate_pixels
-        )
-    values = normalized if args.normalized else pixels
-    if args.output == "-":
-        _stream_rows(
-            (OnlinePose(i, normalized[i], pixels[i]) for i in range(len(normalized))),
-            sys.stdout,
-            provenance,
-            args.normalized,
-            integers,
-        )
-        return 0
-    write_pose_csv(
-        args.output, values, checkpoint.config.fps, provenance, decimals=None if integers else 3
+
+def add_bench(sub: argparse._SubParsersAction) -> None:
+    p = add_command(
+        sub,
+        "model",
+        "the model's speed: offline, online (per frame), and a frame-by-frame reference loop",
+        "m2p-eval bench model\nm2p-eval bench model --checkpoint authors.pt --seconds 60",
+        bench_command,
     )
-    print(
-        f"wrote {args.output}: {len(values)} frames ({len(values) / checkpoint.config.fps:.1f} s) "
-        f"at {checkpoint.config.fps:g} fps, {'normalised' if args.normalized else 'pixels'}",
-        file=sys.stderr,
+    p.add_argument(
+        "--seconds",
+        type=float,
+        default=300.0,
+        help="length of the test performance in seconds (default %(default)s)",
     )
+    p.add_argument(
+        "--checkpoint",
+        help="checkpoint to time (default: the authors' architecture, seeded weights)",
+    )
+    add_seed(p, "seed of the test performance and weights")
+
+
+def bench_command(args: argparse.Namespace) -> int:
+    from m2p_eval.model.bench import run_benchmark
+
+    if not args.seconds > 0:
+        raise InputError(f"--seconds must be a positive number, not {args.seconds}.")
+    run_benchmark(seconds=args.seconds, checkpoint_path=args.checkpoint, seed=args.seed)
     return 0
 
 
-def _stream_rows(
-    poses: Iterator[OnlinePose],
-    out: TextIO,
-    provenance: dict[str, str],
-    normalized: bool,
-    integers: bool,
-) -> None:
-    """Write CSV rows to a stream as the poses come, flushing each (for a live consumer)."""
-    for key, value in provenance.items():
-        out.write(f"# {key}: {' '.join(str(value).split())}\n")
-    out.write("frame," + ",".join(POSE_COLUMNS) + "\n")
-    out.flush()
-    for pose in poses:
-        values = pose.normalized if normalized else pose.pixels.reshape(-1)
-        out.write(_format_row(pose.frame, values, integers) + "\n")
-        out.flush()
-
-
-def _guess_kind(path: Path) -> str:
-    suffix = path.suffix.lower()
-    if suffix in (".mid", ".midi", ".smf"):
-        return "midi"
-    if path.is_dir() or suffix in (".csv", ".npy", ".npz", ".json"):
-        return "pose"
-    if suffix in (".txt", ".tsv") or "annotation" in path.name:
-        return "beats"
-    raise InputError(
-        f"{path}: cannot tell from its name what it is; pass --kind midi, beats or pose.", path
-    )
-
-
-def inspect_command(args: argparse.Namespace) -> int:
-    path = Path(args.path)
-    kind = args.kind or _guess_kind(path)
-    if kind == "midi":
-        perf = read_midi(path)
-        roll = piano_roll(perf.notes, args.fps)
-        beats = beats_from_midi(perf)
-        print(f"{path}: MIDI performance")
-        print(
-            f"  notes: {len(perf.notes)} (pitches {int(perf.notes[:, 2].min())}-{int(perf.notes[:, 2].max())}, "
-            f"channels {sorted(set(perf.channels.tolist()))})"
-        )
-        print(
-            f"  duration: {perf.notes[:, 1].max():.2f} s to the last note-off; piano roll {roll.shape[1]} frames at {args.fps:g} fps"
-        )
-        print(f"  sustain pedal events: {len(perf.pedal)}")
-        print(
-            f"  tempo changes: {len(perf.tempo_changes)}; time signatures: "
-            + ", ".join(f"{n}/{d}" for _, n, d in perf.time_signatures)
-        )
-        print(
-            f"  beats from the tempo map: {len(beats.times_s)} ({int(beats.is_downbeat.sum())} downbeats)"
-        )
-    elif kind == "beats":
-        beats = read_beat_annotations(path)
-        gaps = np.diff(beats.times_s)
-        print(f"{path}: beat annotations")
-        print(
-            f"  beats: {len(beats.times_s)} ({int(beats.is_downbeat.sum())} downbeats), "
-            f"{beats.times_s[0]:.2f}-{beats.times_s[-1]:.2f} s"
-        )
-        if len(gaps):
-            print(
-                f"  median beat period: {np.median(gaps):.3f} s ({60 / np.median(gaps):.1f} beats a minute)"
-            )
-    else:
-        from m2p_eval.pose.importers import read_pose
-
-        kwargs = {
-            k: v
-            for k, v in (("layout", args.layout), ("width", args.width), ("height", args.height))
-            if v
-        }
-        pose = read_pose(path, args.fps, **kwargs)
-        print(
-            f"{path}: pose, {pose.n_frames} frames ({pose.n_frames / args.fps:.2f} s at {args.fps:g} fps)"
-        )
-        print(f"  interpolated joint-frames: {pose.n_interpolated} of {pose.n_frames * 8}")
-        lo, hi = pose.xy.reshape(-1, 2).min(0), pose.xy.reshape(-1, 2).max(0)
-        print(f"  x {lo[0]:.1f}-{hi[0]:.1f} px, y {lo[1]:.1f}-{hi[1]:.1f} px")
-    return 0
+COMMANDS = {"import-weights": add_import_weights, "train": add_train, "generate": add_generate}

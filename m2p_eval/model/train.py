@@ -21,7 +21,7 @@ import copy
 import csv
 import time
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -31,22 +31,18 @@ from tqdm import tqdm
 
 from m2p_eval.data.takes import TakeData, mean_normalization
 from m2p_eval.model.checkpoint import Checkpoint
+from m2p_eval.model.config import TrainConfig
 from m2p_eval.model.generate import generate_normalized, pad_for_windows
 from m2p_eval.model.network import GenerationSettings, MIDI2Pose, ModelConfig
 
-
-@dataclass(frozen=True)
-class TrainConfig:
-    """How to train; the defaults follow the paper where it says, and keep CPU training short."""
-
-    epochs: int = 15
-    learning_rate: float = 1e-3
-    lr_decay: float = 0.85  # learning rate times this after each epoch (steadier late epochs)
-    beta: float = 1e-6  # weight of the squared-weights penalty, beta * sum(theta^2)
-    chunk_frames: int = 150  # truncated back-propagation length, frames (5 s at 30 fps)
-    batch_takes: int = 8
-    seed: int = 0
-    device: str = "cpu"
+__all__ = [
+    "DEFAULT_TRAINING",
+    "TrainConfig",
+    "mean_absolute_error",
+    "split_validation",
+    "train_model",
+]
+DEFAULT_TRAINING = TrainConfig()
 
 
 def split_validation(data: Sequence[TakeData], seed: int) -> tuple[list[TakeData], list[TakeData]]:
@@ -98,7 +94,7 @@ def train_model(
     train_data: Sequence[TakeData],
     validation_data: Sequence[TakeData],
     model_config: ModelConfig,
-    config: TrainConfig = TrainConfig(),
+    config: TrainConfig = DEFAULT_TRAINING,
     log_path: str | Path | None = None,
     progress: bool = True,
     description: str = "training",

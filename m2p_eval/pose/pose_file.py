@@ -1,6 +1,6 @@
 """The pose file: one CSV row per video frame, the eight joints' x and y in pixels.
 
-Format (DESIGN.md, "Formats")::
+Format (``docs/formats.md``)::
 
     # made_by: m2p-eval 0.1.0          <- comment lines: provenance, "# key: value"
     # fps: 30.0
@@ -29,6 +29,7 @@ import numpy as np
 from m2p_eval.errors import InputError
 from m2p_eval.files import write_atomically
 from m2p_eval.pose.joints import CONF_COLUMNS, JOINT_NAMES, N_JOINTS, POSE_COLUMNS
+from m2p_eval.provenance import header_lines, parse_header
 
 StrPath = str | PathLike[str]
 
@@ -141,9 +142,7 @@ def read_pose_csv(path: StrPath, fps: float) -> PoseSequence:
         if not stripped:
             continue
         if stripped.startswith("#"):
-            key, sep, value = stripped[1:].partition(":")
-            if sep and key.strip():
-                provenance[key.strip()] = value.strip()
+            provenance.update(parse_header([stripped]))
             continue
         cells = [cell.strip() for cell in next(csv.reader([line]))]
         if header is None:
@@ -239,11 +238,7 @@ def write_pose_csv(
     if np.isinf(xy).any() or (confidence is not None and np.isinf(confidence).any()):
         raise ValueError("pose values must be finite (NaN is written as a missing point)")
 
-    lines = [
-        f"# {_one_line(key)}: {_one_line(value)}"
-        for key, value in (provenance or {}).items()
-        if str(key).strip() != "fps"
-    ]
+    lines = header_lines({k: v for k, v in (provenance or {}).items() if str(k).strip() != "fps"})
     lines.append(f"# fps: {fps!r}")
     header = ["frame", *POSE_COLUMNS]
     cells = _format_cells(xy.reshape(len(xy), 2 * N_JOINTS), decimals)
@@ -370,10 +365,6 @@ def _format_cells(values: np.ndarray, decimals: int | None) -> np.ndarray:
     out = np.asarray(out, dtype=object)
     out[missing] = ""
     return out
-
-
-def _one_line(value: object) -> str:
-    return " ".join(str(value).split())
 
 
 def _quoted(names: list[str]) -> str:

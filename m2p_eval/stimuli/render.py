@@ -28,19 +28,21 @@ from m2p_eval.music.midi import read_midi
 from m2p_eval.music.piano_roll import piano_roll
 from m2p_eval.pose.normalization import fit_normalization
 from m2p_eval.pose.pose_file import read_pose_csv
+from m2p_eval.provenance import file_sha256, made_by
 from m2p_eval.stimuli.audio import default_soundfont, render_excerpt
 from m2p_eval.stimuli.clip import render_clip
 from m2p_eval.stimuli.drawing import SkeletonStyle, default_background, load_background
 from m2p_eval.stimuli.excerpt import choose_excerpt
 from m2p_eval.stimuli.gallery import write_gallery
-from m2p_eval.stimuli.manifest import (
+from m2p_eval.study import (
     ManifestRow,
-    file_sha256,
+    Study,
+    StudyPiece,
+    Workspace,
     read_manifest,
     stimulus_id,
     write_manifest,
 )
-from m2p_eval.stimuli.study import Study, StudyPiece
 
 SAMPLE_RATE = 44100
 # Fresh worker processes: a forked copy of a process that already ran FluidSynth, PyTorch or
@@ -104,7 +106,7 @@ def _piece_jobs(
         soundfont=study.soundfont,
         sample_rate=SAMPLE_RATE,
     )
-    settings = {k: str(v) for k, v in vars(study).items() if k not in ("pieces", "path")}
+    settings = study.render_settings()
     files = _hash_files(
         [
             piece.midi,
@@ -174,7 +176,9 @@ def render_study(
     progress: bool = True,
 ) -> tuple[Path, int, int]:
     """Render what is missing or changed; returns (manifest path, clips rendered, clips kept)."""
-    out = Path(out_dir) if out_dir else study.path.parent / "stimuli"
+    study.check_render_inputs()
+    workspace = Workspace.of(study.path)
+    out = workspace.stimuli_dir(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     checkpoint = None
     if "generated" in study.conditions:
@@ -191,7 +195,7 @@ def render_study(
         background = default_background(study.width, study.height)
     style = SkeletonStyle(hand_marks=study.hand_marks)
     previous = {}
-    manifest_path = out / "manifest.csv"
+    manifest_path = workspace.manifest(out)
     if manifest_path.exists() and not force:
         previous = {r.stimulus_id: r for r in read_manifest(manifest_path)}
     all_jobs = []
@@ -226,7 +230,7 @@ def render_study(
             bar.update(1)
     bar.close()
     provenance = {
-        "made_by": f"m2p-eval {__version__} render",
+        "made_by": made_by("render"),
         "study": str(study.path),
         "seed": str(study.seed),
         "clips": str(len(rows)),

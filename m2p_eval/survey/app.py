@@ -26,8 +26,9 @@ from flask import Flask
 from flask_wtf.csrf import CSRFProtect
 
 from m2p_eval.errors import InputError
+from m2p_eval.study import Workspace
 from m2p_eval.survey.config import read_survey_config
-from m2p_eval.survey.storage import Store, default_database_url, make_engine
+from m2p_eval.survey.storage import Store, make_engine
 from m2p_eval.survey.views import register
 
 
@@ -44,7 +45,7 @@ def create_app(
     if not study:
         raise InputError("no study given; pass study.toml or set M2P_STUDY.")
     config = read_survey_config(study, stimuli or os.environ.get("M2P_STIMULI") or None)
-    url = db or os.environ.get("M2P_DB") or default_database_url(config.study_path)
+    url = db or os.environ.get("M2P_DB") or Workspace.of(config.study_path).database_url
     store = Store(make_engine(url))
     store.create(config)
     token = admin_token or os.environ.get("M2P_ADMIN_TOKEN")

@@ -19,31 +19,29 @@ import numpy as np
 import requests
 
 from m2p_eval import __version__
-from m2p_eval.survey.config import derived_id
+from m2p_eval.provenance import file_sha256, made_by
+from m2p_eval.study import CONDITIONS, ManifestRow, Workspace, stimulus_id, write_manifest
 from m2p_eval.survey.server import production_server
 from m2p_eval.survey.simulate import SimulatedParticipant
 
 
 def placeholder_study(root: Path, pieces: int) -> Path:
     """A study file and manifest over placeholder clips (the benchmark never plays them)."""
-    import hashlib
-
-    stimuli = root / "stimuli"
-    stimuli.mkdir(parents=True)
-    lines = [
-        "# made_by: m2p-eval bench survey (placeholder clips)",
-        "stimulus_id,piece,condition,performer,take,start_s,duration_s,file,sha256",
-    ]
-    for index in range(pieces):
-        for condition in ("human", "generated"):
-            clip_id = derived_id("bench", 0, f"P{index:02d}", condition)
-            data = f"placeholder {clip_id}".encode()
-            (stimuli / f"{clip_id}.mp4").write_bytes(data)
-            lines.append(
-                f"{clip_id},P{index:02d},{condition},,,0,15,{clip_id}.mp4,{hashlib.sha256(data).hexdigest()}"
-            )
-    (stimuli / "manifest.csv").write_text("\n".join(lines) + "\n")
     study = root / "study.toml"
+    workspace = Workspace.of(study)
+    stimuli = workspace.stimuli_dir()
+    stimuli.mkdir(parents=True)
+    rows = []
+    for index in range(pieces):
+        for condition in CONDITIONS:
+            clip_id = stimulus_id("bench", 0, f"P{index:02d}", condition)
+            clip = stimuli / f"{clip_id}.mp4"
+            clip.write_bytes(f"placeholder {clip_id}".encode())
+            row = (clip_id, f"P{index:02d}", condition, "", "", 0.0, 15.0, clip.name)
+            rows.append(ManifestRow(*row, file_sha256(clip), ""))
+    write_manifest(
+        workspace.manifest(), rows, {"made_by": made_by("bench survey (placeholder clips)")}
+    )
     study.write_text('[study]\nname = "bench"\nseed = 0\n')
     return study
 

@@ -1,4 +1,4 @@
-"""``m2p-eval serve`` and ``m2p-eval export``."""
+"""``m2p-eval serve`` (the survey), ``m2p-eval export`` (results.csv) and ``m2p-eval bench survey``."""
 
 from __future__ import annotations
 
@@ -7,19 +7,111 @@ import os
 import sys
 from pathlib import Path
 
-import sqlalchemy as sa
-
+from m2p_eval.command import add_command, add_seed
 from m2p_eval.errors import InputError
-from m2p_eval.survey.storage import Store, default_database_url, make_engine, participants
+
+
+def add_serve(sub: argparse._SubParsersAction) -> None:
+    p = add_command(
+        sub,
+        "serve",
+        "run the survey: participants rate the rendered clips in a browser",
+        "m2p-eval serve study.toml\n"
+        "m2p-eval serve study.toml --host 0.0.0.0 --port 8000 --workers 4 "
+        "--db postgresql+psycopg://survey@localhost/survey",
+        serve_command,
+        description=(
+            "Serve the study's survey (consent, about you, instructions, practice, every clip in "
+            "each participant's own random order, a completion code) and the experimenter's "
+            "/admin page. Ratings are kept in a SQLite database under survey/ beside the study "
+            "file unless --db names another. Behind HTTPS in production, set "
+            "M2P_SECURE_COOKIES=1 and M2P_PROXY_HOPS=1 (see m2p_eval/survey/app.py)."
+        ),
+    )
+    p.add_argument("study", help="the study file (study.toml), rendered with 'm2p-eval render'")
+    p.add_argument(
+        "--db", help="database URL (default: sqlite:///survey/survey.sqlite beside the study)"
+    )
+    p.add_argument(
+        "--stimuli", help="the rendered clips' folder (default: stimuli/ beside the study)"
+    )
+    p.add_argument("--host", default="127.0.0.1", help="address to listen on (default %(default)s)")
+    p.add_argument("--port", type=int, default=5000, help="port (default %(default)s)")
+    p.add_argument(
+        "--workers", type=int, default=1, help="server processes (gunicorn; default %(default)s)"
+    )
+    p.add_argument("--threads", type=int, default=8, help="threads a process (default %(default)s)")
+    p.add_argument("--access-log", action="store_true", help="print one line per request")
+
+
+def add_export(sub: argparse._SubParsersAction) -> None:
+    p = add_command(
+        sub,
+        "export",
+        "write the survey's ratings to results.csv (one row per rating)",
+        "m2p-eval export study.toml -o results.csv\n"
+        "m2p-eval export --db postgresql+psycopg://survey@localhost/survey -o results.csv",
+        export_command,
+    )
+    p.add_argument("study", nargs="?", help="the study file (its default database)")
+    p.add_argument("--db", help="database URL, as given to 'm2p-eval serve'")
+    p.add_argument("-o", "--output", required=True, help="the CSV to write (results.csv)")
+    p.add_argument(
+        "--completed-only", action="store_true", help="only participants who finished the study"
+    )
+    p.add_argument("--note", help="a line to record in the file, e.g. 'pilot, lab 2'")
+
+
+COMMANDS = {"serve": add_serve, "export": add_export}
+
+
+def add_bench(sub: argparse._SubParsersAction) -> None:
+    p = add_command(
+        sub,
+        "survey",
+        "the survey under load: ratings a second and response times, against a /healthz baseline",
+        "m2p-eval bench survey\nm2p-eval bench survey --participants 100 --workers 4",
+        bench_command,
+    )
+    p.add_argument(
+        "--participants",
+        type=int,
+        default=100,
+        help="simulated participants at once (default %(default)s)",
+    )
+    p.add_argument("--workers", type=int, default=4, help="gunicorn workers (default %(default)s)")
+    p.add_argument("--study", help="a rendered study to serve (default: placeholder clips)")
+    p.add_argument("--db", help="database URL (default: a throwaway SQLite file)")
+    add_seed(p, "seed of the simulated participants")
+
+
+def bench_command(args: argparse.Namespace) -> int:
+    from m2p_eval.survey.bench import run_survey_benchmark
+
+    if args.participants < 1 or args.workers < 1:
+        raise InputError("--participants and --workers must be at least 1.")
+    run_survey_benchmark(
+        participants=args.participants,
+        workers=args.workers,
+        study=args.study,
+        db=args.db,
+        seed=args.seed,
+    )
+    return 0
 
 
 def _database_error(url: str, error: Exception) -> InputError:
+    import sqlalchemy as sa
+
     shown = sa.engine.make_url(url).render_as_string(hide_password=True)
     reason = " ".join(str(getattr(error, "orig", error)).split())[:200]
     return InputError(f"cannot use the database {shown} ({reason}).")
 
 
 def serve_command(args: argparse.Namespace) -> int:
+    import sqlalchemy as sa
+
+    from m2p_eval.study import Workspace
     from m2p_eval.survey.app import create_app
 
     try:
@@ -43,7 +135,7 @@ def serve_command(args: argparse.Namespace) -> int:
     print("  stop with Ctrl-C", flush=True)
     environment = {
         "M2P_STUDY": str(Path(args.study).resolve()),
-        "M2P_DB": args.db or default_database_url(config.study_path),
+        "M2P_DB": args.db or Workspace.of(config.study_path).database_url,
         "M2P_ADMIN_TOKEN": survey["admin_token"],
         "M2P_SECRET_KEY": app.config["SECRET_KEY"],
     }
@@ -74,7 +166,11 @@ def serve_command(args: argparse.Namespace) -> int:
 
 
 def export_command(args: argparse.Namespace) -> int:
+    import sqlalchemy as sa
+
+    from m2p_eval.study import Workspace
     from m2p_eval.survey.export import export_results
+    from m2p_eval.survey.storage import Store, make_engine, participants
 
     if args.db:
         url = args.db
@@ -82,10 +178,10 @@ def export_command(args: argparse.Namespace) -> int:
         study = Path(args.study)
         if not study.is_file():
             raise InputError(f"{study} does not exist; expected the study file (study.toml).")
-        url = default_database_url(study)
-        database = sa.engine.make_url(url).database
-        if not Path(database).is_file():
+        database = Workspace.of(study).database
+        if not database.is_file():
             raise InputError(f"{database} does not exist; no one has taken the survey yet.")
+        url = Workspace.of(study).database_url
     else:
         raise InputError("give the study file or --db URL of the survey's database.")
     if url.startswith("sqlite"):

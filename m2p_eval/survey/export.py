@@ -1,4 +1,4 @@
-"""``results.csv``: one row per rating of a study clip, in DESIGN.md's column order.
+"""``results.csv``: one row per rating of a study clip, in the column order of ``docs/formats.md``.
 
 Practice trials are left out; attention checks are summarised per participant
 (``checks_total``, ``checks_failed``) on each of their rows. Leading lines starting with ``#`` say
@@ -13,12 +13,12 @@ import json
 from collections import defaultdict
 from pathlib import Path
 
-from m2p_eval import __version__
 from m2p_eval.files import write_atomically
-from m2p_eval.survey.config import RATING_LABELS
+from m2p_eval.provenance import header_text, made_by
+from m2p_eval.study import RATING_LABELS
 from m2p_eval.survey.storage import Store
 
-#: DESIGN.md's columns first, then the rest; answers to other questions follow ``language``.
+#: The documented columns first (``docs/formats.md``), then the rest; answers to other questions follow ``language``.
 FIRST = (
     "participant_id",
     "stimulus_id",
@@ -139,17 +139,16 @@ def results_csv(
         if row.completed_at:
             completed.add(row.participant_id)
         last_rated = max(last_rated, row.rated_at)
-    buffer.write(f"# made_by: m2p-eval {__version__} export\n")
-    buffer.write(f"# study: {study}\n")
+    provenance = {"made_by": made_by("export"), "study": study}
     if note:
-        buffer.write(f"# note: {' '.join(note.split())}\n")
-    buffer.write(
-        f"# ratings: {written} from {len(people)} participant(s), {len(completed)} completed; "
+        provenance["note"] = note
+    provenance["ratings"] = (
+        f"{written} from {len(people)} participant(s), {len(completed)} completed; "
         f"last rating at {last_rated or '-'}; practice trials left out"
         + ("; only completed participants" if completed_only else "")
-        + "\n"
     )
-    buffer.write(f"# rating: {'; '.join(f'{k} = {v}' for k, v in RATING_LABELS.items())}\n")
+    provenance["rating"] = "; ".join(f"{k} = {v}" for k, v in RATING_LABELS.items())
+    buffer.write(header_text(provenance))
     buffer.write(body.getvalue())
     counts = {"rows": written, "participants": len(people), "completed": len(completed)}
     return buffer.getvalue(), counts

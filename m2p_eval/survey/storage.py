@@ -103,10 +103,6 @@ def now() -> str:
     return datetime.now(timezone.utc).isoformat(timespec="milliseconds").replace("+00:00", "Z")
 
 
-def default_database_url(study_path: Path) -> str:
-    return f"sqlite:///{(study_path.parent / 'survey' / 'survey.sqlite').resolve()}"
-
-
 def make_engine(url: str) -> Engine:
     """An engine for ``url``; SQLite files get WAL and immediate (queued) write transactions."""
     if url.startswith("sqlite"):

@@ -1,0 +1,445 @@
+"""What ``m2p-eval analyze results.csv`` does: the per-piece table, the paper's figure, the report."""
+
+from __future__ import annotations
+
+import argparse
+import io
+import os
+import platform
+import tempfile
+from pathlib import Path
+
+import matplotlib
+import numpy as np
+import pandas as pd
+import scipy
+
+from m2p_eval import __version__
+from m2p_eval.analysis import perception_plots as plots
+from m2p_eval.analysis.perception import (
+    POWER_GRID,
+    AnalysisSettings,
+    overall,
+    per_piece,
+    power_analysis,
+    rater_flags,
+)
+from m2p_eval.analysis.ratings import parse_condition_map, read_results
+from m2p_eval.analysis.report import format_value, write_report
+from m2p_eval.errors import InputError
+from m2p_eval.provenance import header_text
+
+FORMATS = ("md", "html", "json")
+TABLE_COLUMNS = (
+    "piece",
+    "n_pairs",
+    "mean_human",
+    "sd_human",
+    "mean_generated",
+    "sd_generated",
+    "median_human",
+    "median_generated",
+    "statistic",
+    "p_value",
+    "p_adjusted",
+    "rank_biserial",
+    "significant",
+)
+
+
+def settings_from(args: argparse.Namespace) -> AnalysisSettings:
+    if not 0 < args.alpha < 1:
+        raise InputError(f"--alpha {args.alpha}: expected a number between 0 and 1.")
+    if args.equivalence_margin is not None and not args.equivalence_margin > 0:
+        raise InputError(
+            f"--equivalence-margin {args.equivalence_margin}: expected a positive number of rating points."
+        )
+    if args.simulations < 100:
+        raise InputError(f"--simulations {args.simulations}: expected at least 100.")
+    return AnalysisSettings(
+        alpha=args.alpha,
+        correction=args.correction,
+        zero_method=args.zero_method,
+        continuity=args.continuity,
+        equivalence_margin=args.equivalence_margin,
+        exclude_flagged=args.exclude_failed_checks,
+        fast_ms=args.fast_ms,
+        power=args.power,
+        power_difference=args.power_difference,
+        simulations=args.simulations,
+        seed=args.seed,
+    )
+
+
+def summary_sentence(table: pd.DataFrame, settings: AnalysisSettings) -> str:
+    tested = table[table["n_pairs"] > 0]
+    different = int(tested["significant"].sum())
+    same = len(tested) - different
+    test = "p" if settings.correction == "none" else f"{settings.correction}-adjusted p"
+    sentence = f"no significant difference for {same} of {len(tested)} pieces ({test} >= {settings.alpha:g})"
+    untested = len(table) - len(tested)
+    if untested:
+        sentence += f"; {untested} piece(s) had no participant who rated both clips"
+    return sentence
+
+
+def methods_text(settings: AnalysisSettings, table: pd.DataFrame, participants: int) -> str:
+    zero = {
+        "wilcox": "pairs with equal ratings were dropped (as R's wilcox.test does)",
+        "pratt": "pairs with equal ratings were ranked and then left out of the rank sums (Pratt)",
+        "zsplit": "the ranks of pairs with equal ratings were split between the two sums",
+    }[settings.zero_method]
+    methods = sorted(set(table["method"]) - {"all differences zero", "no pairs"})
+    how = " and ".join(methods) if methods else "none"
+    correction = (
+        "without correction for multiple comparisons"
+        if settings.correction == "none"
+        else {
+            "holm": "with Holm's step-down correction",
+            "bonferroni": "with Bonferroni's correction",
+            "fdr_bh": "with the Benjamini-Hochberg false discovery rate",
+        }[settings.correction]
+    )
+    continuity = " with a continuity correction" if settings.continuity else ""
+    return (
+        f"Each of {participants} participants rated the recorded (human) and the generated motion "
+        f"of {len(table)} pieces on a five-point scale (1 = clearly generated, 5 = clearly human). "
+        "For each piece, each participant's two ratings were compared with a two-sided Wilcoxon "
+        f"signed-rank test on the differences human - generated; {zero}; p-values are exact when "
+        "there are no ties or zero differences and otherwise from the normal approximation with "
+        f"the tie-corrected variance{continuity} (here: {how}); alpha = {settings.alpha:g}, "
+        f"{correction}. The statistic is R+ (R's V), the sum of the ranks of positive "
+        "differences; the effect size is the matched-pairs rank-biserial correlation "
+        "(R+ - R-) / (R+ + R-)."
+    )
+
+
+def _print_table(table: pd.DataFrame) -> None:
+    print(
+        f"{'piece':<14}{'n':>4}{'human':>13}{'generated':>13}{'V':>7}{'p':>9}{'p adj':>9}{'r':>7}"
+    )
+    for row in table.itertuples():
+        mark = " *" if row.significant else ""
+        print(
+            f"{str(row.piece)[:13]:<14}{row.n_pairs:>4}"
+            f"{row.mean_human:>7.2f} ±{_sd(row.sd_human):>4}{row.mean_generated:>7.2f} ±{_sd(row.sd_generated):>4}"
+            f"{format_value(row.statistic):>7}{row.p_value:>9.4f}{row.p_adjusted:>9.4f}{format_value(row.rank_biserial):>7}{mark}"
+        )
+
+
+def _sd(value: float) -> str:
+    return "–" if pd.isna(value) else f"{value:.2f}"
+
+
+def _csv_with_provenance(table: pd.DataFrame, provenance: dict[str, str]) -> str:
+    buffer = io.StringIO()
+    buffer.write(header_text(provenance))
+    table.to_csv(buffer, index=False, lineterminator="\n", float_format="%.10g")
+    return buffer.getvalue()
+
+
+def analyze_command(args: argparse.Namespace) -> int:
+    settings = settings_from(args)
+    formats = {f.strip() for f in args.format.split(",") if f.strip()}
+    if not formats or formats - set(FORMATS):
+        raise InputError(
+            f"--format {args.format!r}: expected some of {', '.join(FORMATS)}, comma-separated."
+        )
+    frame, facts = read_results(args.results, parse_condition_map(args.condition_map), args.keep)
+    flags = rater_flags(frame, settings)
+    excluded = flags["participant_id"].tolist() if settings.exclude_flagged else []
+    if excluded:
+        frame = frame[~frame["participant_id"].isin(excluded)]
+        if frame.empty:
+            raise InputError(
+                f"{args.results}: every participant was flagged; nothing is left to analyse."
+            )
+    table = per_piece(frame, settings)
+    whole = overall(frame, settings)
+    power = power_analysis(frame, settings) if settings.power else None
+    sentence = summary_sentence(table, settings)
+    participants = int(frame["participant_id"].nunique())
+    out = Path(args.out)
+
+    description = (
+        f"m2p-eval {__version__} analyze {Path(args.results).name} (sha256 {facts['sha256'][:16]}); "
+        f"alpha {settings.alpha:g}, correction {settings.correction}, zeros {settings.zero_method}, "
+        f"continuity {'on' if settings.continuity else 'off'}"
+    )
+    provenance = {
+        "made_by": f"m2p-eval {__version__} analyze",
+        "input": f"{facts['path']} (sha256 {facts['sha256']})",
+        "settings": (
+            f"alpha={settings.alpha:g} correction={settings.correction} zero_method={settings.zero_method} "
+            f"continuity={settings.continuity} equivalence_margin={settings.equivalence_margin} "
+            f"exclude_flagged={settings.exclude_flagged} seed={settings.seed}"
+        ),
+        "difference": "human - generated (1 = clearly generated ... 5 = clearly human)",
+    }
+    if args.note:
+        provenance["note"] = " ".join(args.note.split())
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix=".analyze-", dir=out.parent) as staging_name:
+        staging = Path(staging_name)
+        ordered = list(TABLE_COLUMNS) + [c for c in table.columns if c not in TABLE_COLUMNS]
+        (staging / "per_piece.csv").write_text(_csv_with_provenance(table[ordered], provenance))
+        (staging / "flags.csv").write_text(
+            _csv_with_provenance(
+                flags.assign(excluded=flags["participant_id"].isin(excluded)), provenance
+            )
+        )
+        plots.figure3(
+            table,
+            staging / "figure",
+            description,
+            settings.alpha,
+            settings.correction,
+            note=provenance.get("note", ""),
+        )
+        plots.answers_figure(whole["answers"], staging / "answers", description)
+        if power is not None:
+            curves = {f"planned difference {settings.power_difference:g}": power["planned_curve"]}
+            for row in power["per_piece"].itertuples():
+                curves[f"{row.piece} (observed {row.observed_difference:+.2f})"] = [
+                    getattr(row, f"n{n}") for n in POWER_GRID
+                ]
+            plots.power_figure(POWER_GRID, curves, staging / "power", description)
+            (staging / "power.csv").write_text(_csv_with_provenance(power["per_piece"], provenance))
+        blocks = _report_blocks(
+            table,
+            whole,
+            flags,
+            excluded,
+            power,
+            settings,
+            facts,
+            sentence,
+            participants,
+            staging,
+            args,
+        )
+        data = {
+            "summary": sentence,
+            "settings": provenance,
+            "per_piece": table[ordered],
+            "overall": {k: v for k, v in whole.items() if k != "answers"},
+            "answers": {c: whole["answers"].loc[c].tolist() for c in whole["answers"].index},
+            "flags": flags,
+            "excluded": excluded,
+            "input": facts,
+            "power": None
+            if power is None
+            else {
+                "grid": list(POWER_GRID),
+                "per_piece": power["per_piece"],
+                "planned_difference": settings.power_difference,
+                "planned_curve": power["planned_curve"],
+                "planned_n_for_80": power["planned_n_for_80"],
+            },
+            "software": _versions(),
+        }
+        write_report(staging, blocks, "Perception study: analysis", formats, data)
+        out.mkdir(parents=True, exist_ok=True)
+        for path in sorted(staging.iterdir()):
+            os.replace(path, out / path.name)
+    _print_table(table)
+    print(sentence)
+    if args.note:
+        print(f"note: {args.note}")
+    if excluded:
+        print(f"excluded {len(excluded)} flagged participant(s): {', '.join(excluded)}")
+    elif len(flags):
+        print(
+            f"{len(flags)} participant(s) flagged (kept; --exclude-failed-checks drops them): see {out / 'flags.csv'}"
+        )
+    print(
+        f"wrote {out}/: per_piece.csv, figure.png/.pdf, answers.png/.pdf, "
+        + ", ".join(
+            f"report.{f}" if f != "json" else "results.json" for f in FORMATS if f in formats
+        )
+        + (", power.csv, power.png/.pdf" if power is not None else "")
+    )
+    return 0
+
+
+def _versions() -> dict[str, str]:
+    return {
+        "m2p-eval": __version__,
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "pandas": pd.__version__,
+        "matplotlib": matplotlib.__version__,
+    }
+
+
+def _report_blocks(
+    table, whole, flags, excluded, power, settings, facts, sentence, participants, staging, args
+) -> list:
+    significant = table.loc[table["significant"], "piece"].tolist()
+    blocks: list = [
+        ("h1", "Perception study: analysis"),
+        *([("p", "Note: " + " ".join(args.note.split()))] if args.note else []),
+        ("p", sentence[0].upper() + sentence[1:] + "."),
+    ]
+    paragraph = methods_text(settings, table, participants)
+    paragraph += (
+        f" The ratings differed significantly for {len(significant)} of {len(table)} pieces"
+        + (f" ({', '.join(significant)})" if significant else "")
+        + f" and not for the other {len(table) - len(significant)}. "
+        f"Across pieces, a participant's mean difference was {whole['mean_difference']:+.2f} rating points "
+        f"(SD {_sd(whole['sd_difference'])}; signed-rank V = {format_value(whole['statistic'])}, "
+        f"p = {format_value(whole['p_value'])}, n = {whole['participants']})."
+    )
+    if settings.equivalence_margin is not None:
+        counts = table["equivalence"].value_counts()
+        paragraph += (
+            f" With an equivalence margin of ±{settings.equivalence_margin:g} rating points (two one-sided "
+            f"signed-rank tests), {counts.get('equivalent', 0)} pieces were equivalent, "
+            f"{counts.get('different', 0)} different and {counts.get('inconclusive', 0)} inconclusive."
+        )
+    blocks += [("h2", "For a paper"), ("p", paragraph)]
+    shown = table[
+        list(TABLE_COLUMNS)
+        + (["p_equivalence", "equivalence"] if settings.equivalence_margin else [])
+    ]
+    blocks += [
+        ("h2", "Per piece"),
+        ("table", shown),
+        ("img", (staging / "figure.png", "Figure: per-piece ratings")),
+    ]
+    notes = [f"{row.piece}: {row.note}" for row in table.itertuples() if row.note]
+    unpaired = [f"{row.piece}: {row.n_unpaired}" for row in table.itertuples() if row.n_unpaired]
+    if notes:
+        blocks.append(("list", notes))
+    blocks += [
+        (
+            "p",
+            "Bars: mean rating of each condition; error bars: sample standard deviation (n - 1); "
+            "* marks pieces whose ratings differ at the chosen alpha.",
+        )
+    ]
+    if settings.equivalence_margin is not None:
+        blocks += [
+            ("h2", "Equivalence"),
+            (
+                "p",
+                (
+                    "'No significant difference' is not evidence that the motions look alike. Equivalent: both "
+                    f"one-sided tests reject a difference of {settings.equivalence_margin:g} rating points or more "
+                    "(p_equivalence < alpha). Different: the two-sided test is significant and equivalence is not "
+                    "shown. Inconclusive: neither — the study cannot tell these motions apart, nor show they are "
+                    "alike."
+                ),
+            ),
+        ]
+    answers = whole["answers"].reset_index()
+    answers.columns = ["condition"] + [
+        f"{k} {label}"
+        for k, label in zip(
+            range(1, 6),
+            (
+                "clearly generated",
+                "probably generated",
+                "can't tell",
+                "probably human",
+                "clearly human",
+            ),
+            strict=True,
+        )
+    ]
+    blocks += [
+        ("h2", "All pieces together"),
+        (
+            "p",
+            (
+                f"Each participant's mean difference (human - generated) over the pieces they rated both clips of: "
+                f"{whole['mean_difference']:+.3f} (SD {_sd(whole['sd_difference'])}), signed-rank V = "
+                f"{format_value(whole['statistic'])}, p = {format_value(whole['p_value'])} ({whole['method']}), "
+                f"rank-biserial r = {format_value(whole['rank_biserial'])}."
+            ),
+        ),
+        ("table", answers),
+        ("img", (staging / "answers.png", "Answers per condition")),
+    ]
+    blocks += [
+        ("h2", "Raters"),
+        (
+            "p",
+            (
+                f"{participants} participants analysed; rules: a failed attention check, the same answer to every "
+                f"clip, a median answer under {settings.fast_ms:.0f} ms after the clip ended, a clip watched less "
+                f"than {settings.min_watched_fraction:.0%} through. "
+                + (
+                    f"Excluded (--exclude-failed-checks): {len(excluded)}."
+                    if excluded
+                    else "Flagged participants are kept unless --exclude-failed-checks is given."
+                )
+            ),
+        ),
+    ]
+    blocks.append(("table", flags) if len(flags) else ("p", "No participant was flagged."))
+    if unpaired:
+        blocks.append(
+            (
+                "p",
+                "Left out of a piece for rating only one of its two clips: "
+                + ", ".join(unpaired)
+                + ".",
+            )
+        )
+    if power is not None:
+        planned = power["planned_n_for_80"]
+        blocks += [
+            ("h2", "Power"),
+            (
+                "p",
+                (
+                    f"Studies simulated by drawing participants' paired differences with replacement from these "
+                    f"ratings ({settings.simulations} studies per size, seed {settings.seed}). To detect a difference "
+                    f"of {settings.power_difference:g} rating points (the observed spread, each piece centred, "
+                    f"shifted by it) with 80% power at alpha {settings.alpha:g}, a piece needs "
+                    + (
+                        f"{planned} participants."
+                        if planned
+                        else f"more than {POWER_GRID[-1]} participants."
+                    )
+                    + " Per piece, to detect its observed difference:"
+                ),
+            ),
+            (
+                "table",
+                power["per_piece"][["piece", "observed_difference", "n_for_80"]].assign(
+                    n_for_80=lambda f: f["n_for_80"].map(
+                        lambda n: f"> {POWER_GRID[-1]}" if pd.isna(n) else str(int(n))
+                    )
+                ),
+            ),
+            ("img", (staging / "power.png", "Power curves")),
+        ]
+    blocks += [
+        ("h2", "Settings and data"),
+        (
+            "list",
+            [
+                f"input: {facts['path']} ({facts['rows']} rows, sha256 {facts['sha256']})",
+                *[f"input says: {line}" for line in facts["provenance"]],
+                f"duplicates dropped (--keep {args.keep}): {facts['duplicates_dropped']}"
+                if facts["duplicates_dropped"]
+                else "duplicate ratings: none",
+                f"alpha {settings.alpha:g}; correction {settings.correction} (raw p-values reported beside it); zero "
+                f"differences: {settings.zero_method}; continuity correction: {'on' if settings.continuity else 'off'}",
+                f"command: m2p-eval analyze {args.results} -o {args.out}"
+                + (f" --correction {settings.correction}" if settings.correction != "none" else "")
+                + (
+                    f" --equivalence-margin {settings.equivalence_margin:g}"
+                    if settings.equivalence_margin
+                    else ""
+                )
+                + (" --exclude-failed-checks" if settings.exclude_flagged else "")
+                + (" --power" if settings.power else ""),
+                "software: " + ", ".join(f"{k} {v}" for k, v in _versions().items()),
+            ],
+        ),
+    ]
+    return blocks

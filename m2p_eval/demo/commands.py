@@ -1,0 +1,47 @@
+"""``m2p-eval demo``: the whole study on the built-in synthetic data, rated by simulated raters."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from m2p_eval.command import add_command, add_seed
+
+
+def add_demo(sub: argparse._SubParsersAction) -> None:
+    p = add_command(
+        sub,
+        "demo",
+        "the whole study on the built-in synthetic data, rated by simulated raters",
+        "m2p-eval demo\nm2p-eval demo --out demo/ --participants 18 --quick",
+        demo_command,
+        description=(
+            "Make the virtual-pianist data set, train MIDI2Pose, write a study, render its clips, "
+            "serve the survey on localhost to simulated raters (who answer from what each clip "
+            "shows, with noise), export results.csv and analyse it. Every output says that its "
+            "data are synthetic and its raters simulated."
+        ),
+    )
+    p.add_argument("--out", default="demo", help="output folder (default %(default)s/)")
+    p.add_argument(
+        "--participants",
+        type=int,
+        default=18,
+        help="simulated raters (default %(default)s, as the paper)",
+    )
+    p.add_argument(
+        "--quick", action="store_true", help="a small data set and model: under a minute"
+    )
+    add_seed(p, "seed of every step")
+    p.add_argument(
+        "--jobs", type=int, default=2, help="clips rendered in parallel (default %(default)s)"
+    )
+
+
+def demo_command(args: argparse.Namespace) -> int:
+    from m2p_eval.demo.run import run_demo
+
+    return run_demo(Path(args.out), args.participants, args.quick, args.seed, args.jobs)
+
+
+COMMANDS = {"demo": add_demo}

@@ -1,0 +1,116 @@
+"""``m2p-eval evaluate``: a checkpoint's generated motion against the recorded takes.
+
+Every take is generated as ``m2p-eval generate`` would (smoothed, silence at the edges) and
+compared in its own normalised coordinates with :func:`m2p_eval.evaluation.motion.evaluate`;
+the per-take results are averaged weighting each take by its frames.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from m2p_eval.data.takes import TakeData, load_takes, read_takes, select_takes
+from m2p_eval.errors import InputError
+from m2p_eval.evaluation import motion
+from m2p_eval.files import write_atomically
+from m2p_eval.model.checkpoint import Checkpoint
+from m2p_eval.model.generate import generate_normalized
+from m2p_eval.provenance import header_text, made_by
+
+
+def generate_take(checkpoint: Checkpoint, item: TakeData) -> np.ndarray:
+    """Generated motion of a take, normalised, (n_frames, 8, 2)."""
+    metric = item.metric if checkpoint.config.use_beats else None
+    poses = generate_normalized(checkpoint.model, checkpoint.settings, item.piano_roll, metric)
+    return poses.reshape(len(poses), -1, 2).astype(np.float64)
+
+
+def evaluate_takes(
+    checkpoint: Checkpoint, data: Sequence[TakeData], bars_per_phrase: int = 4
+) -> tuple[dict, list[dict], dict[str, np.ndarray]]:
+    """Summary over takes, each take's results, and the first take's head traces (for the plot)."""
+    per_take, traces = [], {}
+    for item in data:
+        generated = generate_take(checkpoint, item)
+        recorded = item.target.reshape(item.n_frames, -1, 2).astype(np.float64)
+        downbeats = item.beats.times_s[item.beats.is_downbeat]
+        result = motion.evaluate(recorded, generated, item.take.fps, downbeats, bars_per_phrase)
+        per_take.append(result)
+        if not traces:
+            traces = {
+                "take": item.take.take_id,
+                "time_s": np.arange(item.n_frames) / item.take.fps,
+                "recorded_y": recorded[:, 0, 1],
+                "generated_y": generated[:, 0, 1],
+                "downbeats": downbeats,
+            }
+    weights = [d.n_frames for d in data]
+    return motion.summarize(per_take, weights), per_take, traces
+
+
+def evaluate_checkpoint_command(args: argparse.Namespace) -> int:
+    checkpoint = Checkpoint.load(args.checkpoint)
+    takes = read_takes(args.data)
+    pieces = args.pieces.split(",") if args.pieces else None
+    chosen = select_takes(takes, performer=args.performer, pieces=pieces)
+    if not chosen:
+        raise InputError("no takes match --pieces / --performer in the data set.")
+    data = load_takes(chosen, checkpoint.config.fps)
+    summary, per_take, traces = evaluate_takes(checkpoint, data, args.bars_per_phrase)
+    table = motion.to_table(summary)
+    print(f"{args.checkpoint} on {len(data)} takes of {args.data} (normalised coordinates)")
+    print(table.to_string(float_format=lambda v: f"{v:.3f}"))
+    for key, label in (
+        ("head_at_downbeats", "downbeats"),
+        ("head_at_phrase_boundaries", "phrase boundaries"),
+    ):
+        if key in summary:
+            d = summary[key]
+            print(
+                f"head vertical displacement at {label}: recorded {d['recorded_ratio']:.2f}x "
+                f"elsewhere, generated {d['generated_ratio']:.2f}x; generated/recorded at "
+                f"{label} {d['event_ratio_generated_vs_recorded']:.2f}"
+            )
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        header = header_text(
+            {"made_by": made_by("evaluate"), "checkpoint": args.checkpoint, "data": args.data}
+        )
+        write_atomically(out / "metrics.csv", header + table.to_csv(float_format="%.6f"))
+        rows = []
+        for item, result in zip(data, per_take, strict=True):
+            rows.append(
+                {
+                    "take_id": item.take.take_id,
+                    "performer": item.take.performer,
+                    "piece": item.take.piece,
+                    "n_frames": item.n_frames,
+                    "mae": result["mae"][motion.ALL],
+                    "pck@0.1": result["pck@0.1"][motion.ALL],
+                    "pck@0.2": result["pck@0.2"][motion.ALL],
+                    "speed_ratio": result["speed_ratio"][motion.ALL],
+                }
+            )
+        write_atomically(
+            out / "per_take.csv",
+            header + pd.DataFrame(rows).to_csv(index=False, float_format="%.6f"),
+        )
+        from m2p_eval.evaluation.motion_plots import plot_motion_report
+
+        trace = (traces["time_s"], traces["recorded_y"], traces["generated_y"]) if traces else None
+        plot_motion_report(
+            table,
+            out / "motion.png",
+            title=f"{Path(args.checkpoint).name} on {Path(args.data).name} ({len(data)} takes)",
+            head_trace=trace,
+            fps=checkpoint.config.fps,
+            downbeat_times_s=traces.get("downbeats"),
+        )
+        print(f"wrote {out / 'metrics.csv'}, {out / 'per_take.csv'} and {out / 'motion.png'}")
+    return 0

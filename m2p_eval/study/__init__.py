@@ -1,0 +1,47 @@
+"""The study contract: the study file, its workspace, stimulus ids, conditions and the manifest.
+
+Every stage after the model reads a study through this package and nothing else: ``render``
+(the stimuli), ``serve`` and ``export`` (the survey) and the demo. The study file's keys are in
+``docs/formats.md``.
+"""
+
+from m2p_eval.study.ids import CONDITIONS, derived_id, stimulus_id
+from m2p_eval.study.manifest import (
+    ManifestRow,
+    check_clips,
+    clip_path,
+    read_manifest,
+    write_manifest,
+)
+from m2p_eval.study.schema import (
+    RATING_LABELS,
+    AttentionCheck,
+    Question,
+    Study,
+    StudyPiece,
+    SurveySettings,
+    read_study,
+)
+from m2p_eval.study.workspace import Workspace
+from m2p_eval.study.writer import study_text, write_study
+
+__all__ = [
+    "CONDITIONS",
+    "RATING_LABELS",
+    "AttentionCheck",
+    "ManifestRow",
+    "Question",
+    "Study",
+    "StudyPiece",
+    "SurveySettings",
+    "Workspace",
+    "check_clips",
+    "clip_path",
+    "derived_id",
+    "read_manifest",
+    "read_study",
+    "stimulus_id",
+    "study_text",
+    "write_manifest",
+    "write_study",
+]

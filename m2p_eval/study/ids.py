@@ -1,0 +1,25 @@
+"""Ids that reveal nothing: stimulus ids and every other id the study derives.
+
+An id is HMAC-SHA256 of its parts keyed by the study's name and seed, cut to 12 hex digits: the
+same study gives the same ids (reproducible), and without the seed nobody can tell from an id
+which piece or condition it is. A stimulus id's parts are the piece and the condition.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import hmac
+
+#: The two conditions of a study, in the order the study file and the reports list them.
+CONDITIONS = ("human", "generated")
+
+
+def derived_id(study_name: str, seed: int, *parts: str) -> str:
+    """A 12-hex-digit id of ``parts``, keyed by the study's name and seed."""
+    key = f"{study_name}\x00{seed}".encode()
+    return hmac.new(key, "\x00".join(parts).encode(), hashlib.sha256).hexdigest()[:12]
+
+
+def stimulus_id(study_name: str, seed: int, piece: str, condition: str) -> str:
+    """The id of one piece's clip in one condition (the clip's file is ``<id>.mp4``)."""
+    return derived_id(study_name, seed, piece, condition)

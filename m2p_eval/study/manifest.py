@@ -1,0 +1,135 @@
+"""The stimulus manifest, ``manifest.csv``: the only key from the stimulus ids to the conditions.
+
+Columns: ``stimulus_id, piece, condition, performer, take, start_s, duration_s, file, sha256``
+and, after them, ``inputs_sha256`` (a hash of everything the clip was made from, so rendering
+again can skip clips whose inputs have not changed). Leading ``# key: value`` lines say what made
+the file (:mod:`m2p_eval.provenance`). Rows are sorted by stimulus id, an order that says nothing;
+``file`` is the clip's name beside the manifest, ``<stimulus_id>.mp4``. ``render`` writes it, the
+survey and the demo read it.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from collections.abc import Iterable, Mapping
+from dataclasses import asdict, dataclass, fields
+from os import PathLike
+from pathlib import Path
+
+from m2p_eval.errors import InputError
+from m2p_eval.files import write_atomically
+from m2p_eval.provenance import file_sha256, header_text, strip_header
+from m2p_eval.study.ids import CONDITIONS
+
+
+@dataclass(frozen=True)
+class ManifestRow:
+    """One rendered clip (``start_s`` and ``duration_s`` in seconds of the performance)."""
+
+    stimulus_id: str
+    piece: str
+    condition: str
+    performer: str
+    take: str
+    start_s: float
+    duration_s: float
+    file: str
+    sha256: str
+    inputs_sha256: str
+
+
+COLUMNS = tuple(f.name for f in fields(ManifestRow))
+#: Every column but the last (``inputs_sha256``, only render's own bookkeeping) is required.
+REQUIRED = COLUMNS[:-1]
+
+
+def write_manifest(
+    path: str | PathLike[str], rows: Iterable[ManifestRow], provenance: Mapping[str, object]
+) -> Path:
+    """Write atomically, rows sorted by stimulus id."""
+    buffer = io.StringIO()
+    buffer.write(header_text(provenance))
+    writer = csv.DictWriter(buffer, fieldnames=COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    for row in sorted(rows, key=lambda r: r.stimulus_id):
+        record = asdict(row)
+        record["start_s"] = f"{row.start_s:.6f}"
+        record["duration_s"] = f"{row.duration_s:.6f}"
+        writer.writerow(record)
+    return write_atomically(path, buffer.getvalue())
+
+
+def read_manifest(path: str | PathLike[str]) -> list[ManifestRow]:
+    """Read a manifest, checking its columns and values; InputError names the row."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(
+            f"{path} does not exist; render the study first (run 'm2p-eval render study.toml').",
+            path,
+        )
+    _, table = strip_header(path.read_text(encoding="utf-8"))
+    reader = csv.DictReader(line for line in table.splitlines() if line.strip())
+    missing = [c for c in REQUIRED if c not in (reader.fieldnames or [])]
+    if missing:
+        raise InputError(
+            f"{path} lacks the column(s) {', '.join(missing)}; expected {', '.join(COLUMNS)}.", path
+        )
+    rows, seen = [], set()
+    for number, record in enumerate(reader, start=2):
+        where = f"{path} row {number}"
+        clip_id = (record["stimulus_id"] or "").strip()
+        if not clip_id or not clip_id.isalnum():
+            raise InputError(f"{where}: stimulus_id {clip_id!r} is not a plain id.", path)
+        if clip_id in seen:
+            raise InputError(f"{where}: stimulus_id {clip_id} appears twice.", path)
+        seen.add(clip_id)
+        if record["condition"] not in CONDITIONS:
+            raise InputError(
+                f"{where}: condition {record['condition']!r}; expected human or generated.", path
+            )
+        try:
+            start_s, duration_s = float(record["start_s"]), float(record["duration_s"])
+        except (TypeError, ValueError):
+            raise InputError(
+                f"{where}: start_s and duration_s must be numbers of seconds.", path
+            ) from None
+        rows.append(
+            ManifestRow(
+                clip_id,
+                record["piece"],
+                record["condition"],
+                record["performer"] or "",
+                record["take"] or "",
+                start_s,
+                duration_s,
+                record["file"],
+                record["sha256"],
+                record.get("inputs_sha256", "") or "",
+            )
+        )
+    if not rows:
+        raise InputError(f"{path} lists no clips.", path)
+    return rows
+
+
+def clip_path(manifest_path: str | PathLike[str], row: ManifestRow) -> Path:
+    """The absolute path of a row's clip (beside the manifest)."""
+    return (Path(manifest_path).parent / row.file).resolve()
+
+
+def check_clips(manifest_path: str | PathLike[str], rows: Iterable[ManifestRow]) -> None:
+    """Check that every row's clip is beside the manifest and matches its sha256."""
+    manifest_path = Path(manifest_path)
+    for number, row in enumerate(rows, start=2):
+        where = f"{manifest_path} row {number}"
+        file = clip_path(manifest_path, row)
+        if not file.is_file():
+            raise InputError(
+                f"{where}: clip {row.file} does not exist beside the manifest.", manifest_path
+            )
+        if file_sha256(file) != row.sha256:
+            raise InputError(
+                f"{where}: {row.file} does not match its sha256; render the study again.",
+                manifest_path,
+            )

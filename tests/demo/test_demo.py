@@ -1,0 +1,105 @@
+"""`m2p-eval demo --quick` end to end, checked as a user would look at it: the clips play,
+results.csv has a row per simulated rater and clip, the analysis agrees with results.csv."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from m2p_eval.analysis.signed_rank import signed_rank
+from m2p_eval.cli import main
+from m2p_eval.demo.raters import EnergyCache, MotionRater, motion_energy
+from m2p_eval.stimuli.encode import probe
+from m2p_eval.study.manifest import read_manifest
+
+pytestmark = pytest.mark.slow  # the whole module: make test-quick leaves it out
+
+PARTICIPANTS = 6
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo") / "demo"
+    assert main(["demo", "--out", str(out), "--quick", "--participants", str(PARTICIPANTS)]) == 0
+    return out
+
+
+def test_the_clips_exist_and_play(demo):
+    rows = read_manifest(demo / "stimuli" / "manifest.csv")
+    assert len(rows) == 8 and {r.condition for r in rows} == {"human", "generated"}
+    for row in rows:
+        info = probe(demo / "stimuli" / row.file)
+        assert (info["video_codec"], info["audio_codec"]) == ("h264", "aac")
+        assert info["n_frames"] == 450 and row.duration_s == pytest.approx(15.0)
+    assert (demo / "stimuli" / "index.html").exists()
+
+
+def test_results_have_a_row_per_simulated_rater_and_clip(demo):
+    results = pd.read_csv(demo / "results.csv", comment="#")
+    rows = read_manifest(demo / "stimuli" / "manifest.csv")
+    assert len(results) == PARTICIPANTS * len(rows)
+    assert results.groupby("participant_id").stimulus_id.nunique().eq(len(rows)).all()
+    assert set(results.prolific_pid) == {
+        f"simulated-rater-{k + 1:02d}" for k in range(PARTICIPANTS)
+    }
+    head = (demo / "results.csv").read_text().splitlines()[:5]
+    assert any("simulated raters" in line for line in head)
+    assert (results.completed == "yes").all()
+
+
+def test_the_analysis_agrees_with_the_results(demo):
+    results = pd.read_csv(demo / "results.csv", comment="#")
+    table = pd.read_csv(demo / "analysis" / "per_piece.csv", comment="#")
+    wide = results.pivot_table(
+        index=["piece", "participant_id"], columns="condition", values="rating"
+    )
+    assert sorted(table.piece) == sorted(results.piece.unique())
+    for row in table.itertuples():
+        pairs = wide.loc[row.piece]
+        assert row.n_pairs == PARTICIPANTS
+        assert row.mean_human == pytest.approx(pairs.human.mean())
+        assert row.mean_generated == pytest.approx(pairs.generated.mean())
+        assert row.p_value == pytest.approx(
+            signed_rank((pairs.human - pairs.generated).to_numpy()).p_value
+        )
+    assert (demo / "analysis" / "figure.png").read_bytes()[:4] == b"\x89PNG"
+    report = (demo / "analysis" / "report.md").read_text()
+    assert "simulated raters" in report and "no significant difference for" in report.lower()
+    assert "simulated raters" in (demo / "README.md").read_text()
+
+
+def test_a_simulated_rater_answers_from_the_clip_not_its_condition(demo):
+    rows = read_manifest(demo / "stimuli" / "manifest.csv")
+    clips = {r.stimulus_id: (demo / "stimuli" / r.file).read_bytes() for r in rows}
+    energies = {clip: motion_energy(data) for clip, data in clips.items()}
+    reference = float(np.exp(np.mean(np.log(list(energies.values())))))
+    rater = MotionRater(0, reference, EnergyCache(), noise_sd=0.0, bias_sd=0.0)
+    still = min(energies, key=energies.get)
+    moving = max(energies, key=energies.get)
+    assert rater(still, clips[still]) < rater(moving, clips[moving])
+    # the same clip under another id (as a practice trial) gets the same answer without noise
+    assert rater(still, clips[still]) == rater("ffffffffffff", clips[still])
+
+
+def test_the_demo_again_gives_the_same_model_clips_and_ratings(demo, capsys):
+    before = {
+        "model": (demo / "model.pt").read_bytes(),
+        "manifest": (demo / "stimuli" / "manifest.csv").read_text().splitlines()[-8:],
+        "table": [
+            line
+            for line in (demo / "analysis" / "per_piece.csv").read_text().splitlines()
+            if not line.startswith("# input:")
+        ],
+    }
+    capsys.readouterr()
+    assert main(["demo", "--out", str(demo), "--quick", "--participants", str(PARTICIPANTS)]) == 0
+    assert "0 clips rendered, 8 unchanged and kept" in capsys.readouterr().out
+    assert (demo / "model.pt").read_bytes() == before["model"]
+    assert (demo / "stimuli" / "manifest.csv").read_text().splitlines()[-8:] == before["manifest"]
+    table = [
+        line
+        for line in (demo / "analysis" / "per_piece.csv").read_text().splitlines()
+        if not line.startswith("# input:")
+    ]
+    assert table == before["table"]  # results.csv differs only in its times

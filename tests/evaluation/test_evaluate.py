@@ -1,0 +1,68 @@
+"""`m2p-eval evaluate`: the metrics agree with the training MAE and are written with a plot."""
+
+from __future__ import annotations
+
+import pandas as pd
+import pytest
+
+from m2p_eval.cli import main
+from m2p_eval.data.takes import load_takes, read_takes
+from m2p_eval.evaluation.evaluate import evaluate_takes
+from m2p_eval.model.checkpoint import Checkpoint
+from m2p_eval.model.train import TrainConfig, mean_absolute_error, split_validation, train_model
+from tests.helpers import SMALL_MODEL, small_virtual_pianist
+
+SMALL = SMALL_MODEL
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    root = tmp_path_factory.mktemp("vp")
+    small_virtual_pianist(root)
+    data = load_takes(read_takes(root), 30.0, progress=False)
+    train, validation = split_validation(data, 0)
+    checkpoint = train_model(
+        train, validation, SMALL, TrainConfig(epochs=2, chunk_frames=60), progress=False
+    )
+    path = root / "model.pt"
+    checkpoint.save(path)
+    return root, path, data
+
+
+def test_summary_mae_is_the_training_mae(trained):
+    _, path, data = trained
+    checkpoint = Checkpoint.load(path)
+    summary, per_take, traces = evaluate_takes(checkpoint, data)
+    assert summary["mae"]["all"] == pytest.approx(
+        mean_absolute_error(checkpoint.model, checkpoint.settings, data), rel=1e-6
+    )
+    assert len(per_take) == len(data)
+    assert 0 <= summary["pck@0.1"]["all"] <= summary["pck@0.2"]["all"] <= 1
+    assert (
+        summary["head_at_downbeats"]["recorded_ratio"] > 1.5
+    )  # the virtual pianist nods on downbeats
+    assert len(traces["time_s"]) == data[0].n_frames
+
+
+def test_evaluate_command_prints_and_writes(trained, tmp_path, capsys):
+    root, path, _ = trained
+    out = tmp_path / "eval"
+    assert main(["evaluate", str(path), str(root), "--pieces", "P01", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "speed_ratio" in printed and "head vertical displacement at downbeats" in printed
+    metrics = pd.read_csv(out / "metrics.csv", comment="#", index_col=0)
+    assert list(metrics.index) == [
+        "head",
+        "neck",
+        "r_shoulder",
+        "r_elbow",
+        "r_wrist",
+        "l_shoulder",
+        "l_elbow",
+        "l_wrist",
+        "all",
+    ]
+    per_take = pd.read_csv(out / "per_take.csv", comment="#")
+    assert set(per_take["piece"]) == {"P01"} and len(per_take) == 4
+    assert (out / "motion.png").stat().st_size > 10_000
+    assert main(["evaluate", str(path), str(root), "--pieces", "P77"]) == 2

@@ -1,0 +1,159 @@
+"""`m2p-eval study init` and `m2p-eval render` on a small virtual-pianist set: real clips."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from m2p_eval.cli import main
+from m2p_eval.stimuli.encode import decode_audio, probe
+from m2p_eval.study.manifest import read_manifest
+from tests.conftest import small_study_copy
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory, small_study_template):
+    return small_study_copy(small_study_template, tmp_path_factory.mktemp("vp"))
+
+
+def test_study_init_lists_every_performer_and_piece(study):
+    text = study.read_text()
+    assert 'id = "A_P01"' in text and 'id = "B_P01"' in text and "velocity = 64" in text
+    assert "# clip length in seconds" in text
+
+
+def test_render_makes_playable_blind_clips_with_shared_audio(study, capsys):
+    out = study.parent / "stimuli"
+    assert main(["render", str(study), "--out", str(out)]) == 0
+    rows = read_manifest(out / "manifest.csv")
+    assert len(rows) == 4 and {r.condition for r in rows} == {"human", "generated"}
+    for row in rows:
+        assert row.file == f"{row.stimulus_id}.mp4"
+        assert row.piece not in row.file and row.condition not in row.file
+        info = probe(out / row.file)
+        assert (info["video_codec"], info["audio_codec"], info["n_frames"]) == ("h264", "aac", 90)
+        data = (out / row.file).read_bytes()
+        assert row.condition.encode() not in data and row.piece.encode() not in data
+    by_piece = {}
+    for row in rows:
+        by_piece.setdefault(row.piece, []).append(row)
+    for pair in by_piece.values():
+        assert len({r.start_s for r in pair}) == 1  # one excerpt for both conditions
+        sounds = [decode_audio(out / r.file) for r in pair]
+        assert np.array_equal(sounds[0], sounds[1]) and np.abs(sounds[0]).max() > 0.001
+    gallery = (out / "index.html").read_text()
+    assert (
+        all(r.stimulus_id in gallery and r.file in gallery for r in rows)
+        and "Experimenter only" in gallery
+    )
+    for piece in by_piece:
+        sheet = out / "contact" / f"{piece}.png"
+        assert sheet.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and sheet.stat().st_size > 5000
+    before = {r.stimulus_id: (out / r.file).stat().st_mtime_ns for r in rows}
+    capsys.readouterr()
+    assert main(["render", str(study), "--out", str(out)]) == 0
+    assert "0 clips rendered, 4 unchanged" in capsys.readouterr().out
+    assert before == {r.stimulus_id: (out / r.file).stat().st_mtime_ns for r in rows}
+
+
+def test_a_clip_longer_than_the_piece_is_one_sentence(study, tmp_path, capsys):
+    long_clip = tmp_path / "study.toml"
+    long_clip.write_text(
+        study.read_text()
+        .replace("clip_s = 3.0", "clip_s = 500.0")
+        .replace('"../', f'"{study.parent.parent}/')
+    )
+    assert main(["render", str(long_clip), "--out", str(tmp_path / "s")]) == 2
+    assert "shorter than the 500 s clip" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_parallel_rendering_gives_the_same_files(study):
+    serial, parallel = study.parent / "serial", study.parent / "parallel"
+    assert main(["render", str(study), "--out", str(serial)]) == 0
+    assert main(["render", str(study), "--out", str(parallel), "--jobs", "2"]) == 0
+    first = {r.stimulus_id: r.sha256 for r in read_manifest(serial / "manifest.csv")}
+    second = {r.stimulus_id: r.sha256 for r in read_manifest(parallel / "manifest.csv")}
+    assert first == second and len(first) == 4  # byte-identical clips, whoever renders them
+
+
+def test_an_asap_study_with_the_authors_network(tmp_path, reference_dir, asap_dir):
+    assert (
+        main(
+            [
+                "import-weights",
+                str(reference_dir / "weights.npz"),
+                "--scale",
+                str(reference_dir / "scale_factor.txt"),
+                "-o",
+                str(tmp_path / "authors.pt"),
+            ]
+        )
+        == 0
+    )
+    chopin = asap_dir / "Chopin/Etudes_op_10/4"
+    (tmp_path / "study.toml").write_text(f"""[study]
+name = "asap"
+model = "authors.pt"
+background = "{reference_dir / "canvas.png"}"
+conditions = ["generated"]
+clip_s = 2.0
+
+[[pieces]]
+id = "chopin"
+midi = "{chopin / "ADIG02.mid"}"
+beats = "{chopin / "ADIG02_annotations.txt"}"
+""")
+    assert main(["render", str(tmp_path / "study.toml")]) == 0
+    rows = read_manifest(tmp_path / "stimuli" / "manifest.csv")
+    assert [r.condition for r in rows] == ["generated"]
+    assert probe(tmp_path / "stimuli" / rows[0].file)["n_frames"] == 60
+
+
+def test_missing_files_and_a_pose_that_stops_early(study, tmp_path, capsys):
+    text = study.read_text().replace('"../', f'"{study.parent.parent}/')
+    missing = tmp_path / "missing.toml"
+    missing.write_text(text.replace("A_P01_t1.mid", "nowhere.mid", 1))
+    assert main(["render", str(missing)]) == 2
+    assert "nowhere.mid does not exist" in capsys.readouterr().err
+    pose_line = next(line for line in text.splitlines() if line.startswith("pose = "))
+    pose_path = pose_line.split('"')[1]
+    lines = Path(pose_path).read_text().splitlines()
+    short = tmp_path / "short.csv"
+    short.write_text("\n".join(lines[: len(lines) // 2]) + "\n")
+    shortened = tmp_path / "short.toml"
+    shortened.write_text(text.replace(pose_path, str(short), 1))
+    assert main(["render", str(shortened), "--out", str(tmp_path / "s")]) == 2
+    assert "expected the pose to cover the performance" in capsys.readouterr().err
+    assert not (tmp_path / "s" / "manifest.csv").exists()
+
+
+def test_study_init_from_a_folder_of_performances_is_servable(
+    tmp_path, reference_dir, asap_dir, capsys
+):
+    from m2p_eval.survey.app import create_app
+
+    authors = tmp_path / "authors.pt"
+    weights = ["import-weights", str(reference_dir / "weights.npz"), "--scale"]
+    assert main([*weights, str(reference_dir / "scale_factor.txt"), "-o", str(authors)]) == 0
+    folder = asap_dir / "Chopin"
+    study = tmp_path / "asap" / "study.toml"
+    init = ["study", "init", str(folder), "--model", str(authors), "-o", str(study)]
+    assert main([*init, "--background", str(reference_dir / "canvas.png"), "--clip-s", "2"]) == 0
+    assert "generated condition only" in capsys.readouterr().out
+    text = study.read_text()
+    assert 'conditions = ["generated"]' in text and "ADIG02_annotations.txt" in text
+    assert 'id = "Etudes_op_10_4_ADIG02"' in text and "canvas.png" in text
+    assert main(["render", str(study)]) == 0
+    rows = read_manifest(study.parent / "stimuli" / "manifest.csv")
+    assert len(rows) == len(list(folder.rglob("*.mid"))) and {r.condition for r in rows} == {
+        "generated"
+    }
+    app = create_app(study, admin_token="t", announce=False)
+    config = app.extensions["m2p_survey"]["config"]
+    assert len(config.of_kind("trial")) == len(rows)
+    app.extensions["m2p_survey"]["store"].engine.dispose()
+    assert main(["study", "init", str(tmp_path / "asap"), "-o", str(tmp_path / "x.toml")]) == 2
+    assert "neither a takes.csv" in capsys.readouterr().err

@@ -1,0 +1,187 @@
+"""A participant takes the survey in a real browser (Debian's Chromium, driven by Playwright) on
+a laptop-sized and a phone-sized window: consent, questions, clips played to their end, ratings,
+a reload and a closed tab in mid-study, completion; then the export holds exactly those rows.
+
+The clips are a real rendered study (``m2p-eval study init`` + ``m2p-eval render``) served by the
+real ``m2p-eval serve`` command. Screenshots of every page go to the test's folder, and to
+``docs/screenshots/`` when ``M2P_UPDATE_SCREENSHOTS=1`` (``make screenshots``).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from m2p_eval.cli import main
+from m2p_eval.study.manifest import read_manifest
+from m2p_eval.survey.server import free_port, wait_for_http
+from tests.conftest import small_study_copy
+from tests.helpers import CHROMIUM, CHROMIUM_FLAGS
+
+pytestmark = pytest.mark.slow  # the whole module: make test-quick leaves it out
+
+DOCS = Path(__file__).resolve().parents[2] / "docs" / "screenshots"
+VIEWPORTS = {
+    "laptop": {"viewport": {"width": 1280, "height": 800}, "locale": "en-GB"},
+    "phone": {
+        "viewport": {"width": 390, "height": 844},
+        "device_scale_factor": 2,
+        "is_mobile": True,
+        "has_touch": True,
+        "locale": "ja-JP",
+    },
+}
+
+
+@pytest.fixture(scope="module")
+def served_study(tmp_path_factory, small_study_template):
+    if os.environ.get("M2P_REQUIRE_BROWSER") and not Path(CHROMIUM).exists():
+        raise RuntimeError(f"{CHROMIUM} is missing and M2P_REQUIRE_BROWSER is set")
+    pytest.importorskip("playwright.sync_api")
+    if not Path(CHROMIUM).exists():
+        pytest.skip("Debian's chromium is not installed (make test installs it)")
+    study = small_study_copy(small_study_template, tmp_path_factory.mktemp("browser"))
+    assert main(["render", str(study)]) == 0
+    port = free_port()
+    environment = dict(os.environ, M2P_ADMIN_TOKEN="browser-test-token")
+    server = subprocess.Popen(
+        [sys.executable, "-m", "m2p_eval.cli", "serve", str(study), "--port", str(port)],
+        env=environment,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    base = f"http://127.0.0.1:{port}"
+    try:
+        wait_for_http(base + "/healthz", server)
+        yield study, base
+    finally:
+        server.terminate()
+        server.wait(timeout=30)
+        banner = server.stdout.read()
+        server.stdout.close()
+        assert f"participants:  {base}/" in banner and "browser-test-token" in banner
+
+
+def _shoot(page, folder: Path, name: str) -> None:
+    path = folder / f"{name}.png"
+    page.screenshot(path=str(path), full_page=True)
+    if os.environ.get("M2P_UPDATE_SCREENSHOTS") == "1":
+        DOCS.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(path, DOCS / path.name)
+
+
+def _play_to_end_and_rate(page, rating: int) -> dict:
+    """Press play, wait for the answers to unlock at the clip's end, answer; returns the trial."""
+    trial = page.eval_on_selector("#trial", "e => ({...e.dataset})")
+    assert page.is_disabled(".answer[data-rating='3']")  # locked before the clip has played
+    page.eval_on_selector("#clip", "v => { v.playbackRate = 4; }")
+    page.click("#play")
+    page.wait_for_selector(".answer[data-rating='1']:not([disabled])", timeout=20_000)
+    assert page.eval_on_selector("#clip", "v => v.ended")
+    with page.expect_navigation():
+        page.click(f".answer[data-rating='{rating}']")
+    return trial
+
+
+@pytest.mark.parametrize("device", list(VIEWPORTS))
+def test_a_participant_takes_the_whole_survey(served_study, device, tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    study, base = served_study
+    pid = f"browser-{device}"
+    answers = {}
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_FLAGS)
+        try:
+            context = browser.new_context(**VIEWPORTS[device])
+            page = context.new_page()
+            page.goto(f"{base}/?PROLIFIC_PID={pid}&STUDY_ID=browser&SESSION_ID=s1")
+            japanese = device == "phone"
+            assert page.locator("html").get_attribute("lang") == ("ja" if japanese else "en")
+            _shoot(page, tmp_path, f"{device}-1-consent")
+            page.click("#consent-continue")
+            assert page.locator(".error").is_visible()  # must agree
+            page.check("#agree")
+            page.click("#consent-continue")
+            page.select_option("#q-age_group", "30s")
+            page.select_option("#q-instrument_experience", "over_10y")
+            page.select_option("#q-piano_experience", "5_10y")
+            _shoot(page, tmp_path, f"{device}-2-about")
+            page.click("#about-continue")
+            _shoot(page, tmp_path, f"{device}-3-instructions")
+            page.click("#start")
+            _shoot(page, tmp_path, f"{device}-4-trial")
+            trial = page.eval_on_selector("#trial", "e => ({...e.dataset})")
+            assert trial["replays"] == "0"
+            page.eval_on_selector("#clip", "v => { v.playbackRate = 4; }")
+            page.click("#play")
+            page.wait_for_selector(".answer[data-rating='1']:not([disabled])", timeout=20_000)
+            assert page.is_hidden("#play")  # no replay by default
+            with page.expect_navigation():
+                page.click(".answer[data-rating='2']")
+            first = trial
+            assert first["position"] == "0"  # the practice clip
+            # a browser that refuses to play (as Safari may) is told so, and it is recorded
+            page.evaluate(
+                """() => { const play = HTMLMediaElement.prototype.play; let once = true;
+                   HTMLMediaElement.prototype.play = function () {
+                     if (once) { once = false; return Promise.reject(new DOMException('no', 'NotAllowedError')); }
+                     return play.call(this); }; }"""
+            )
+            page.click("#play")
+            page.wait_for_selector("#play:not([disabled])")
+            assert page.text_content("#status").strip() in (
+                "Your browser did not start the video. Please press Play again.",
+                "ブラウザが動画を再生しませんでした。もう一度「再生」を押してください。",
+            )
+            page.eval_on_selector("#clip", "v => { v.playbackRate = 4; }")
+            page.click("#play")
+            page.wait_for_selector(".answer[data-rating='1']:not([disabled])", timeout=20_000)
+            _shoot(page, tmp_path, f"{device}-5-trial-answer")
+            blocked = page.eval_on_selector("#trial", "e => e.dataset.clip")
+            with page.expect_navigation():
+                page.click(".answer[data-rating='5']")
+            answers[blocked] = 5
+            before = page.eval_on_selector("#trial", "e => e.dataset.position")
+            page.reload()  # in mid-study: the same trial again, locked again
+            assert page.eval_on_selector("#trial", "e => e.dataset.position") == before
+            assert page.is_disabled(".answer[data-rating='1']")
+            page.close()  # a closed tab: the study's address leads back to the same trial
+            page = context.new_page()
+            page.goto(base + "/")
+            assert page.url.endswith("/trial")
+            assert page.eval_on_selector("#trial", "e => e.dataset.position") == before
+            while page.url.endswith("/trial"):
+                trial = _play_to_end_and_rate(page, 4)
+                answers[trial["clip"]] = 4
+            assert page.url.endswith("/done")
+            code = page.text_content("#completion-code")
+            assert code.startswith("M2P-")
+            _shoot(page, tmp_path, f"{device}-6-done")
+        finally:
+            browser.close()
+    out = tmp_path / "results.csv"
+    assert main(["export", str(study), "-o", str(out)]) == 0
+    frame = pd.read_csv(out, comment="#")
+    rows = frame[frame.prolific_pid == pid]
+    manifest = {
+        row.stimulus_id: row for row in read_manifest(study.parent / "stimuli" / "manifest.csv")
+    }
+    assert sorted(rows.stimulus_id) == sorted(manifest)  # exactly one row per stimulus
+    assert dict(zip(rows.stimulus_id, rows.rating, strict=True)) == answers
+    assert set(rows.language) == {"ja" if device == "phone" else "en"}
+    for row in rows.itertuples():
+        assert (row.piece, row.condition) == (
+            manifest[row.stimulus_id].piece,
+            manifest[row.stimulus_id].condition,
+        )
+        assert row.plays == 1 and 2.5 <= row.watched_s <= 3.2 and row.response_ms >= 0
+        assert row.completed == "yes" and row.age_group == "30s"
+    assert list(rows.play_error.fillna("")) == ["NotAllowedError"] + [""] * (len(rows) - 1)

@@ -1,0 +1,125 @@
+"""The tree in the study's flow order: each stage imports only earlier stages, no import cycle,
+the README's stage table matches the packages, and the helpers that once had copies exist once."""
+
+from __future__ import annotations
+
+import ast
+import re
+from pathlib import Path
+
+import m2p_eval
+
+PACKAGE = Path(m2p_eval.__file__).parent
+README = PACKAGE.parent / "README.md"
+#: The stages in flow order; a module may import its own stage, earlier ones and SHARED.
+FLOW = (
+    "music",
+    "pose",
+    "data",
+    "model",
+    "evaluation",
+    "study",
+    "stimuli",
+    "survey",
+    "analysis",
+    "demo",
+)
+SHARED = ("errors", "files", "provenance", "command", "__init__")
+#: The registry and the benchmark runner import stages by name only, at run time.
+REGISTRIES = ("cli", "bench")
+
+
+def modules() -> dict[str, Path]:
+    return {
+        ".".join(path.relative_to(PACKAGE).with_suffix("").parts): path
+        for path in PACKAGE.rglob("*.py")
+    }
+
+
+def imports(path: Path) -> set[str]:
+    """Every m2p_eval module ``path`` imports, at its top or inside functions."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("m2p_eval"):
+            found.add(node.module.removeprefix("m2p_eval").lstrip("."))
+            found.update(
+                f"{node.module.removeprefix('m2p_eval').lstrip('.')}.{a.name}".lstrip(".")
+                for a in node.names
+            )
+        elif isinstance(node, ast.Import):
+            found.update(
+                a.name.removeprefix("m2p_eval.")
+                for a in node.names
+                if a.name.startswith("m2p_eval.")
+            )
+    return {name for name in found if name}
+
+
+def stage(module: str) -> str:
+    return module.split(".")[0]
+
+
+def test_each_stage_imports_only_earlier_stages():
+    known = modules()
+    for module, path in known.items():
+        here = stage(module)
+        if here in REGISTRIES:
+            continue
+        for target in imports(path):
+            if target not in known and target.rsplit(".", 1)[0] not in known:
+                continue  # a name imported from a module, counted by its module
+            there = stage(target)
+            if there in SHARED or there == here:
+                continue
+            assert here in FLOW and there in FLOW, (module, target)
+            assert FLOW.index(there) < FLOW.index(here), f"{module} imports {target}"
+
+
+def test_no_import_cycle():
+    known = modules()
+    graph = {
+        m: {t if t in known else t.rsplit(".", 1)[0] for t in imports(p)} & set(known)
+        for m, p in known.items()
+    }
+    state: dict[str, int] = {}
+
+    def visit(node: str, trail: list[str]) -> None:
+        state[node] = 1
+        for nxt in sorted(graph[node]):
+            assert state.get(nxt) != 1, " -> ".join([*trail, node, nxt])
+            if nxt not in state:
+                visit(nxt, [*trail, node])
+        state[node] = 2
+
+    for node in sorted(graph):
+        if node not in state:
+            visit(node, [])
+
+
+def test_the_readme_stage_table_matches_the_tree():
+    text = README.read_text(encoding="utf-8")
+    table = text[text.index("| stage | package") :].split("\n\n")[0]
+    listed = re.findall(r"`m2p_eval/(\w+)/`", table)
+    packages = sorted(p.name for p in PACKAGE.iterdir() if (p / "__init__.py").is_file())
+    assert sorted(listed) == packages
+    assert [p for p in listed if p in FLOW] == list(FLOW)  # in the study's flow order
+    for command in re.findall(r"`m2p-eval ([a-z-]+)", table):
+        assert command in __import__("m2p_eval.cli").cli.COMMANDS, command
+
+
+def occurrences(pattern: str) -> list[str]:
+    regex = re.compile(pattern)
+    return sorted(
+        name for name, path in modules().items() if regex.search(path.read_text(encoding="utf-8"))
+    )
+
+
+def test_the_once_duplicated_helpers_exist_once():
+    assert occurrences(r"hmac\.new\(") == ["study.ids"]  # the id scheme
+    assert occurrences(r"def \w*sha256\w*\(") == ["provenance"]  # a file's sha256
+    assert occurrences(r"CONDITIONS = \(") == ["study.ids"]
+    assert occurrences(r"def read_manifest\w*\(") == ["study.manifest", "survey.config"]
+    assert occurrences(r"""f["']# \{[^}]*\}: \{""") == ["provenance"]  # "# key: value" lines
+    assert occurrences(r'/ "stimuli"|/ "survey"|STIMULI_DIR =') == ["study.workspace"]
+    assert occurrences(r'"survey\.sqlite"') == ["study.workspace"]
+    assert occurrences(r"DESIGN\.md") == []  # the product documents its own formats
