@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from m2p_eval.errors import InputError
+from m2p_eval.provenance import strip_header
 from m2p_eval.study.ids import CONDITIONS
 
 REQUIRED = ("participant_id", "piece", "condition", "rating")
@@ -57,11 +58,9 @@ def read_results(
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError:
         raise InputError(f"{path} is not UTF-8 text; expected a CSV file.", path) from None
-    lines = text.splitlines()
-    skipped = 0
-    while skipped < len(lines) and lines[skipped].startswith("#"):
-        skipped += 1
-    body = "\n".join(lines[skipped:])
+    _, body = strip_header(text)
+    header = text[: len(text) - len(body)].splitlines()  # the "# ..." lines, as written
+    skipped = len(header)
     if not body.strip():
         raise InputError(f"{path} is empty; expected a header and one row per rating.", path)
     try:
@@ -142,6 +141,6 @@ def read_results(
         "sha256": hashlib.sha256(raw).hexdigest(),
         "rows": int(len(frame) + dropped),
         "duplicates_dropped": dropped,
-        "provenance": [line[1:].strip() for line in lines[:skipped]],
+        "provenance": [line.strip()[1:].strip() for line in header],
     }
     return frame.reset_index(drop=True), facts

@@ -79,6 +79,7 @@ from m2p_eval import __version__
 from m2p_eval.files import write_atomically
 from m2p_eval.pose.joints import JOINT_NAMES, N_JOINTS
 from m2p_eval.pose.pose_file import write_pose_csv
+from m2p_eval.provenance import header_text, made_by
 
 GENERATOR = "m2p-eval virtual pianist"
 TAKES_COLUMNS = ("take_id", "performer", "piece", "midi", "pose", "beats", "fps", "source")
@@ -848,6 +849,16 @@ def synthesize_dataset(
     )
     write_atomically(out / "README.md", _readme(config, styles, pieces, rows, total_frames))
     table = io.StringIO()
+    table.write(
+        header_text(
+            {
+                "made_by": made_by("synth-data"),
+                "synthetic": "yes (a generated virtual pianist, not human performances)",
+                "seed": config.seed,
+                "config": json.dumps(asdict(config)),
+            }
+        )
+    )
     writer = csv.writer(table, lineterminator="\n")
     writer.writerow(TAKES_COLUMNS)
     writer.writerows(rows)

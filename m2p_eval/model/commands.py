@@ -23,8 +23,8 @@ def add_import_weights(sub: argparse._SubParsersAction) -> None:
         sub,
         "import-weights",
         "turn the authors' pretrained Chainer network into an m2p-eval checkpoint",
-        "m2p-eval import-weights ../shared/reference/skeleton-pianist/weights.npz \\\n"
-        "    --scale ../shared/reference/skeleton-pianist/scale_factor.txt -o authors.pt",
+        "m2p-eval import-weights skeleton-pianist/weights.npz \\\n"
+        "    --scale skeleton-pianist/scale_factor.txt -o authors.pt",
         import_weights_command,
         description=(
             "Turn the authors' pretrained tutorial network (Chainer .npz) and their "

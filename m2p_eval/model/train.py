@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import copy
 import csv
+import io
+import json
 import time
 from collections.abc import Sequence
 from dataclasses import asdict
@@ -30,10 +32,12 @@ from torch.nn import functional as F
 from tqdm import tqdm
 
 from m2p_eval.data.takes import TakeData, mean_normalization
+from m2p_eval.files import write_atomically
 from m2p_eval.model.checkpoint import Checkpoint
 from m2p_eval.model.config import TrainConfig
 from m2p_eval.model.generate import generate_normalized, pad_for_windows
 from m2p_eval.model.network import GenerationSettings, MIDI2Pose, ModelConfig
+from m2p_eval.provenance import header_text, made_by
 
 __all__ = [
     "DEFAULT_TRAINING",
@@ -178,7 +182,15 @@ def train_model(
             }
         )
         if log_path is not None:
-            _write_log(log_path, history)
+            _write_log(
+                log_path,
+                history,
+                {
+                    "made_by": made_by("train"),
+                    "train_config": json.dumps(asdict(config)),
+                    "model_config": json.dumps(model_config.to_dict()),
+                },
+            )
     bar.close()
     model.load_state_dict(best_state)
     model.to("cpu").eval()
@@ -196,10 +208,13 @@ def train_model(
     )
 
 
-def _write_log(path: str | Path, history: list[dict[str, float]]) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("w", newline="") as stream:
-        writer = csv.DictWriter(stream, fieldnames=list(history[0]))
-        writer.writeheader()
-        writer.writerows(history)
+def _write_log(
+    path: str | Path, history: list[dict[str, float]], provenance: dict[str, object]
+) -> None:
+    """The training log: one row an epoch (losses, MAE, seconds), after its provenance."""
+    stream = io.StringIO()
+    stream.write(header_text(provenance))
+    writer = csv.DictWriter(stream, fieldnames=list(history[0]), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(history)
+    write_atomically(path, stream.getvalue())

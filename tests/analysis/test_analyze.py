@@ -125,6 +125,7 @@ def test_paper_sized_study(tmp_path, capsys):
     assert (out / "per_piece.csv").read_bytes() == first  # the same inputs give the same file
 
 
+@pytest.mark.slow
 def test_corrections_are_reported_beside_raw_p(tmp_path, capsys):
     paper_sized(tmp_path / "results.csv")
     for correction in ("holm", "bonferroni", "fdr_bh"):
@@ -150,6 +151,7 @@ def test_corrections_are_reported_beside_raw_p(tmp_path, capsys):
     assert np.allclose(bonferroni.p_adjusted, np.minimum(1, bonferroni.p_value * 16))
 
 
+@pytest.mark.slow
 def test_power_analysis(tmp_path, capsys):
     paper_sized(tmp_path / "results.csv")
     out = tmp_path / "analysis"

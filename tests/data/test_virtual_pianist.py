@@ -55,7 +55,7 @@ def dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def takes(dataset: Path) -> list[dict]:
     """Every take read back: its row, MIDI, beats and pose."""
     with (dataset / "takes.csv").open(newline="", encoding="utf-8") as stream:
-        rows = list(csv.DictReader(stream))
+        rows = list(csv.DictReader(line for line in stream if not line.startswith("#")))
     return [
         {
             "row": row,
@@ -75,7 +75,7 @@ def _files(folder: Path) -> dict[str, bytes]:
 
 def test_takes_csv_lists_every_take_with_the_exact_columns(dataset: Path) -> None:
     with (dataset / "takes.csv").open(newline="", encoding="utf-8") as stream:
-        reader = csv.reader(stream)
+        reader = csv.reader(line for line in stream if not line.startswith("#"))
         header = next(reader)
         rows = list(reader)
     assert tuple(header) == TAKES_COLUMNS

@@ -141,6 +141,7 @@ def authors_pipeline(model, midi_path, seconds: float) -> np.ndarray:
     return y.astype("i")
 
 
+@pytest.mark.slow
 def test_generate_matches_the_authors_pipeline_on_other_midi(
     authors, authors_checkpoint_file, asap_dir, tmp_path
 ):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 
+import pandas as pd
 import pytest
 import torch
 
@@ -11,6 +12,7 @@ from m2p_eval.cli import main
 from m2p_eval.data.takes import load_takes, read_takes
 from m2p_eval.model.checkpoint import Checkpoint
 from m2p_eval.model.train import TrainConfig, mean_absolute_error, split_validation, train_model
+from m2p_eval.provenance import read_header
 from tests.helpers import SMALL_MODEL, small_virtual_pianist
 
 SMALL = SMALL_MODEL
@@ -51,7 +53,7 @@ def test_training_learns_and_keeps_the_best_epoch(loaded, tmp_path):
         progress=False,
     )
     with log.open() as stream:
-        rows = list(csv.DictReader(stream))
+        rows = list(csv.DictReader(line for line in stream if not line.startswith("#")))
     assert [int(r["epoch"]) for r in rows] == [1, 2, 3, 4]
     maes = [float(r["validation_mae"]) for r in rows]
     assert maes[-1] < maes[0] < 1.0  # it learns: below the error of always answering the mean pose
@@ -112,7 +114,13 @@ def test_train_command_writes_checkpoint_and_log(small_data, tmp_path, capsys):
     )
     assert all(t.startswith("A_P01") for t in checkpoint.training_data["train_takes"].split(","))
     assert len(checkpoint.training_data["fingerprint_sha256"]) == 64
-    assert (tmp_path / "model_log.csv").read_text().startswith("epoch,train_l1,validation_mae")
+    log = tmp_path / "model_log.csv"
+    assert read_header(log)["made_by"].endswith(" train")
+    assert list(pd.read_csv(log, comment="#").columns[:3]) == [
+        "epoch",
+        "train_l1",
+        "validation_mae",
+    ]
     capsys.readouterr()
     assert main(["train", str(small_data), "-o", str(out), "--performer", "Z"]) == 2
     assert "no takes of performer 'Z'" in capsys.readouterr().err

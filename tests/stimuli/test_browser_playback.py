@@ -15,6 +15,7 @@ from tests.helpers import CHROMIUM, CHROMIUM_FLAGS
 FLAGS = [*CHROMIUM_FLAGS, "--autoplay-policy=no-user-gesture-required"]
 
 
+@pytest.mark.slow
 def test_a_clip_plays_to_the_end_in_chromium(tmp_path):
     playwright = pytest.importorskip("playwright.sync_api")
     if not shutil.which("chromium"):
