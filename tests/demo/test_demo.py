@@ -11,7 +11,7 @@ from m2p_eval.analysis.signed_rank import signed_rank
 from m2p_eval.cli import main
 from m2p_eval.demo.raters import EnergyCache, MotionRater, motion_energy
 from m2p_eval.stimuli.encode import probe
-from m2p_eval.study.manifest import read_manifest
+from m2p_eval.study import read_manifest
 
 pytestmark = pytest.mark.slow  # the whole module: make test-quick leaves it out
 
@@ -82,24 +82,40 @@ def test_a_simulated_rater_answers_from_the_clip_not_its_condition(demo):
     assert rater(still, clips[still]) == rater("ffffffffffff", clips[still])
 
 
-def test_the_demo_again_gives_the_same_model_clips_and_ratings(demo, capsys):
-    before = {
-        "model": (demo / "model.pt").read_bytes(),
-        "manifest": (demo / "stimuli" / "manifest.csv").read_text().splitlines()[-8:],
-        "table": [
-            line
-            for line in (demo / "analysis" / "per_piece.csv").read_text().splitlines()
-            if not line.startswith("# input:")
-        ],
-    }
+def test_the_demo_is_reproducible_from_its_own_files(demo, tmp_path, capsys):
+    """The demo's one run, checked step by step: training again with its seed gives the same
+    weights, rendering its study again keeps every clip, analysing its ratings again gives the
+    same table (each stage's own determinism tests cover the rest)."""
+    import torch
+
+    argv = ["train", str(demo / "data"), "-o", str(tmp_path / "model.pt"), "--epochs", "2"]
+    assert main(argv) == 0
+    first, again = (
+        torch.load(p, weights_only=True) for p in (demo / "model.pt", tmp_path / "model.pt")
+    )
+    assert all(
+        torch.equal(first["state_dict"][k], again["state_dict"][k]) for k in first["state_dict"]
+    )
+    assert first["history"] == again["history"] and first["config"] == again["config"]
     capsys.readouterr()
-    assert main(["demo", "--out", str(demo), "--quick", "--participants", str(PARTICIPANTS)]) == 0
+    assert main(["render", str(demo / "study.toml")]) == 0
     assert "0 clips rendered, 8 unchanged and kept" in capsys.readouterr().out
-    assert (demo / "model.pt").read_bytes() == before["model"]
-    assert (demo / "stimuli" / "manifest.csv").read_text().splitlines()[-8:] == before["manifest"]
+    analysis = tmp_path / "analysis"
+    assert (
+        main(
+            [
+                "analyze",
+                str(demo / "results.csv"),
+                "-o",
+                str(analysis),
+                "--equivalence-margin",
+                "0.5",
+            ]
+        )
+        == 0
+    )
     table = [
-        line
-        for line in (demo / "analysis" / "per_piece.csv").read_text().splitlines()
-        if not line.startswith("# input:")
+        pd.read_csv(folder / "per_piece.csv", comment="#")
+        for folder in (demo / "analysis", analysis)
     ]
-    assert table == before["table"]  # results.csv differs only in its times
+    pd.testing.assert_frame_equal(*table)

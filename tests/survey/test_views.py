@@ -9,11 +9,13 @@ import itertools
 import re
 
 import pytest
+import sqlalchemy as sa
 
 from m2p_eval.survey.app import create_app
 from m2p_eval.survey.config import read_survey_config
 from m2p_eval.survey.export import FIRST, results_csv
 from m2p_eval.survey.order import draw_sequence
+from m2p_eval.survey.storage import trials
 from tests.helpers import tiny_survey_study
 from tests.survey_client import Participant, snapshot
 
@@ -147,10 +149,15 @@ def _refusals(app):
         if other_clip != clip:
             break
     config = app.extensions["m2p_survey"]["config"]
-    sequence = draw_sequence(config, snapshot(app)[1][0][0])
-    if sequence[0].clip_id != clip:
-        sequence = draw_sequence(config, snapshot(app)[1][1][0])
-    next_clip = next(c for c in config.clips if c not in (clip, sequence[1].clip_id))
+    engine = app.extensions["m2p_survey"]["store"].engine
+    with engine.connect() as conn:  # the participant's stored order, whatever drew it
+        stored = conn.execute(
+            sa.select(trials.c.participant_id, trials.c.position, trials.c.clip_id)
+        ).all()
+    mine = {r.participant_id for r in stored if r.position == position and r.clip_id == clip}
+    # others drawn while looking for a different first clip can share it: avoid all their next
+    shown = {r.clip_id for r in stored if r.participant_id in mine and r.position <= position + 1}
+    next_clip = next(c for c in config.clips if c not in shown)  # neither this clip nor the next
     return [
         (
             "rating 0",
