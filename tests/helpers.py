@@ -158,6 +158,8 @@ def tiny_survey_study(
             )
     write_manifest(stimuli / "manifest.csv", rows, {"made_by": "tests.helpers.tiny_survey_study"})
     study = root / "study.toml"
+    if "min_watch_fraction" not in survey:  # tests answer at once unless they ask otherwise
+        survey = f"min_watch_fraction = 0.0\n{survey}"
     study.write_text(
         f'[study]\nname = "{name}"\nseed = {seed}\nclip_s = {clip_s}\n\n[survey]\n{survey}\n',
         encoding="utf-8",

@@ -17,6 +17,7 @@ from scipy.stats import rankdata
 
 from m2p_eval.analysis.settings import CORRECTIONS, AnalysisSettings
 from m2p_eval.analysis.signed_rank import EXACT_LIMIT, exact_null_counts, signed_rank
+from m2p_eval.study.schema import WATCH_TOLERANCE_S
 
 POWER_GRID = (6, 8, 10, 12, 15, 18, 20, 25, 30, 40, 50, 60, 80, 100, 150, 200)
 
@@ -200,14 +201,53 @@ def rater_flags(frame: pd.DataFrame, settings: AnalysisSettings) -> pd.DataFrame
     for participant, ratings in frame.groupby("participant_id")["rating"]:
         if len(ratings) >= 4 and ratings.nunique() == 1:
             add(participant, f"gave all {len(ratings)} clips the same answer ({ratings.iloc[0]})")
-    if "response_ms" in frame.columns:
+    server = {"server_watch_s", "clip_s"} <= set(frame.columns) and (
+        pd.to_numeric(frame["clip_s"], errors="coerce") > 0
+    ).any()
+    if server:  # the server's clock: from serving the trial page to storing its answer
+        after_end_ms = 1000 * (
+            pd.to_numeric(frame["server_watch_s"], errors="coerce")
+            - pd.to_numeric(frame["clip_s"], errors="coerce")
+        )
+        too_soon = after_end_ms < -1000 * WATCH_TOLERANCE_S
+        for participant, count in frame[too_soon].groupby("participant_id").size().items():
+            add(participant, f"answered {count} clip(s) before the clip could end (server clock)")
+        medians = after_end_ms.groupby(frame["participant_id"]).median()
+        browser = (
+            frame.groupby("participant_id")["response_ms"].median()
+            if "response_ms" in frame.columns
+            else pd.Series(dtype=float)
+        )
+        for participant, median in medians.items():
+            if pd.notna(median) and median < settings.fast_ms:
+                said = browser.get(participant)
+                beside = (
+                    "" if said is None or pd.isna(said) else f"; the browser said {said:.0f} ms"
+                )
+                add(
+                    participant,
+                    f"answered {median:.0f} ms after the clip's end (median, server clock; under "
+                    f"{settings.fast_ms:.0f} ms{beside})",
+                )
+    elif "response_ms" in frame.columns:  # only what the browser reported
         medians = frame.groupby("participant_id")["response_ms"].median()
         for participant, median in medians.items():
             if pd.notna(median) and median < settings.fast_ms:
                 add(
                     participant,
-                    f"answered {median:.0f} ms after the clip ended (median; under {settings.fast_ms:.0f} ms)",
+                    f"answered {median:.0f} ms after the clip ended (median, as the browser "
+                    f"reported; under {settings.fast_ms:.0f} ms)",
                 )
+    if "page_loads" in frame.columns:
+        loads = pd.to_numeric(frame["page_loads"], errors="coerce")
+        again = frame[loads > 1].groupby("participant_id").size()
+        for participant, count in again.items():
+            add(participant, f"saw {count} clip(s) again by reloading the page (server count)")
+    if "early_ratings" in frame.columns:
+        early = pd.to_numeric(frame["early_ratings"], errors="coerce")
+        tries = early.groupby(frame["participant_id"]).sum()
+        for participant, count in tries[tries > 0].items():
+            add(participant, f"tried {int(count)} time(s) to answer before a clip ended (refused)")
     if "watched_s" in frame.columns and frame["watched_s"].notna().any():
         key = "stimulus_id" if "stimulus_id" in frame.columns else None
         groups = [key] if key else ["piece", "condition"]

@@ -9,6 +9,7 @@ and the raters simulated.
 
 from __future__ import annotations
 
+import re
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -118,6 +119,16 @@ def run_demo(
             "--seed",
             str(seed),
         ],
+    )
+    # simulated raters answer as soon as they have the clip: no server-side watching for them
+    text = study.read_text(encoding="utf-8")
+    study.write_text(
+        re.sub(
+            r"(?m)^min_watch_fraction = .*$",
+            "min_watch_fraction = 0.0       # simulated raters do not watch in real time",
+            text,
+        ),
+        encoding="utf-8",
     )
     with study.open("a", encoding="utf-8") as stream:
         stream.write(

@@ -13,7 +13,7 @@ import hashlib
 import json
 import multiprocessing
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +30,7 @@ from m2p_eval.pose.normalization import fit_normalization
 from m2p_eval.pose.pose_file import read_pose_csv
 from m2p_eval.provenance import file_sha256, made_by
 from m2p_eval.stimuli.audio import default_soundfont, render_excerpt
+from m2p_eval.stimuli.blinding import pad_clips
 from m2p_eval.stimuli.clip import render_clip
 from m2p_eval.stimuli.drawing import SkeletonStyle, default_background, load_background
 from m2p_eval.stimuli.excerpt import choose_excerpt
@@ -229,11 +230,15 @@ def render_study(
             rows.append(_render(job))
             bar.update(1)
     bar.close()
+    # one byte length for every clip, so that no size gives a condition away (blinding.py)
+    length = pad_clips(out / row.file for row in rows)
+    rows = [replace(row, sha256=file_sha256(out / row.file)) for row in rows]
     provenance = {
         "made_by": made_by("render"),
         "study": str(study.path),
         "seed": str(study.seed),
         "clips": str(len(rows)),
+        "clip_bytes": f"{length} (every clip padded to this length)",
     }
     write_manifest(manifest_path, rows, provenance)
     write_gallery(rows, out, study.width, study.height)

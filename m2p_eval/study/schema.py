@@ -39,6 +39,8 @@ RATING_LABELS = {
 }
 #: Clip length in seconds when a study file does not say (the paper's 15 s).
 DEFAULT_CLIP_S = 15.0
+#: Seconds a rating may come before the clip's end (network and clocks), with min_watch_fraction.
+WATCH_TOLERANCE_S = 0.5
 #: The largest seed (stimulus ids and excerpts are keyed by it).
 MAX_SEED = 2**63 - 1
 
@@ -79,6 +81,9 @@ class SurveySettings:
     """The ``[survey]`` table: what a participant sees and may do."""
 
     replays: int = 0
+    #: A rating is refused sooner than this share of its clip's length after the server first
+    #: served its page (less a tolerance for network and clocks, WATCH_TOLERANCE_S).
+    min_watch_fraction: float = 1.0
     separate_pieces: bool = True
     practice_trials: int = 1
     practice_clips: tuple[Path, ...] = ()
@@ -112,6 +117,7 @@ RENDER_SETTINGS = (
 PIECE_KEYS = ("id", "performer", "take", "midi", "pose", "beats")
 SURVEY_KEYS = (
     "replays",
+    "min_watch_fraction",
     "separate_pieces",
     "practice_trials",
     "practice_clips",
@@ -338,6 +344,7 @@ def _survey(values: object, where: str, root: Path) -> SurveySettings:
         raise survey.fail("completion_url", "an http(s) address")
     return SurveySettings(
         replays=survey.whole("replays", 0, 0, 100),
+        min_watch_fraction=survey.number("min_watch_fraction", 1.0, 0.0, 1.0),
         separate_pieces=survey.flag("separate_pieces", True),
         practice_trials=survey.whole("practice_trials", 1, 0, 100),
         practice_clips=tuple(resolve(root, p) for p in practice),

@@ -65,6 +65,7 @@ def study_text(
         "# What 'm2p-eval serve' shows participants.",
         "[survey]",
         "replays = 0                    # extra plays allowed after the first (the paper: none)",
+        "min_watch_fraction = 1.0       # the server refuses an answer sooner than this share of the clip",
         "separate_pieces = true         # never two clips of one piece one after the other",
         "practice_trials = 1            # practice clips first (not analysed), drawn from the study's",
         'completion_code = ""           # one code for all (e.g. Prolific\'s); empty: a code each',

@@ -26,7 +26,7 @@ from m2p_eval.study import (
     read_manifest,
     read_study,
 )
-from m2p_eval.study.schema import LANGUAGES, parse_questions
+from m2p_eval.study.schema import LANGUAGES, WATCH_TOLERANCE_S, parse_questions
 
 TEXTS = Path(__file__).parent / "texts"
 __all__ = ["RATING_LABELS", "Clip", "Question", "SurveyConfig", "read_survey_config"]
@@ -49,6 +49,8 @@ class Clip:
     take: str = ""
     sha256: str = ""
     answers: tuple[int, ...] = ()
+    #: The clip's length in seconds (the manifest's; 0 where the survey does not know it).
+    duration_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -59,6 +61,7 @@ class SurveyConfig:
     manifest_path: Path
     clips: dict[str, Clip]
     replays: int = 0
+    min_watch_fraction: float = 1.0
     separate_pieces: bool = True
     practice_trials: int = 1
     completion_code: str = ""
@@ -66,6 +69,13 @@ class SurveyConfig:
     languages: tuple[str, ...] = LANGUAGES
     texts: dict[str, dict[str, str]] = field(default_factory=dict)
     questions: tuple[Question, ...] = ()
+    #: One Last-Modified time for every clip (the manifest's, seconds since the epoch).
+    clips_modified: float = 0.0
+
+    def min_watch_s(self, clip_id: str) -> float:
+        """Seconds after its page was first served before a rating of this clip is accepted."""
+        clip = self.clips[clip_id]
+        return max(0.0, clip.duration_s * self.min_watch_fraction - WATCH_TOLERANCE_S)
 
     def of_kind(self, kind: str) -> list[Clip]:
         return sorted((c for c in self.clips.values() if c.kind == kind), key=lambda c: c.clip_id)
@@ -103,6 +113,7 @@ def read_manifest_clips(path: Path, verify: bool = True) -> list[Clip]:
                 performer=row.performer,
                 take=row.take,
                 sha256=row.sha256,
+                duration_s=row.duration_s,
             )
         )
     return clips
@@ -142,7 +153,9 @@ def read_survey_config(
     else:  # a practice trial shows one of the study's own clips under another id
         for clip in trials:
             clip_id = derived_id(name, seed, "practice", clip.clip_id)
-            clips[clip_id] = Clip(clip_id, "practice", clip.path, piece=clip.piece)
+            clips[clip_id] = Clip(
+                clip_id, "practice", clip.path, piece=clip.piece, duration_s=clip.duration_s
+            )
     for index, check in enumerate(survey.attention_checks, start=1):
         at = f"{where} [[survey.attention_checks]] #{index} file"
         path = _existing_file(check.file, at)
@@ -169,6 +182,7 @@ def read_survey_config(
         manifest_path=manifest,
         clips=clips,
         replays=survey.replays,
+        min_watch_fraction=survey.min_watch_fraction,
         separate_pieces=survey.separate_pieces,
         practice_trials=survey.practice_trials,
         completion_code=survey.completion_code,
@@ -176,6 +190,7 @@ def read_survey_config(
         languages=survey.languages,
         texts=texts,
         questions=questions,
+        clips_modified=int(manifest.stat().st_mtime),
     )
     if config.separate_pieces:
         pieces = [c.piece for c in trials]

@@ -16,7 +16,7 @@ from pathlib import Path
 from m2p_eval.files import write_atomically
 from m2p_eval.provenance import header_text, made_by
 from m2p_eval.study import RATING_LABELS
-from m2p_eval.survey.storage import Store
+from m2p_eval.survey.storage import Store, seconds_between
 
 #: The documented columns first (``docs/formats.md``), then the rest; answers to other questions follow ``language``.
 FIRST = (
@@ -38,6 +38,10 @@ FIRST = (
     "language",
 )
 LAST = (
+    "clip_s",
+    "page_loads",
+    "server_watch_s",
+    "early_ratings",
     "performer",
     "take",
     "sequence_position",
@@ -116,6 +120,12 @@ def results_csv(
             "plays": row.plays,
             "watched_s": "" if row.watched_s is None else f"{row.watched_s:.3f}",
             "language": row.language,
+            "clip_s": f"{row.clip_s:.3f}" if row.clip_s else "",
+            "page_loads": row.page_loads,
+            "server_watch_s": ""
+            if row.presented_at is None
+            else f"{seconds_between(row.presented_at, row.rated_at):.3f}",
+            "early_ratings": row.early_ratings,
             "performer": row.performer,
             "take": row.take,
             "sequence_position": row.position + 1,

@@ -44,6 +44,7 @@ clips = sa.Table(
     sa.Column("file", sa.String(500), nullable=False),
     sa.Column("sha256", sa.String(64), nullable=False),
     sa.Column("answers", sa.String(32), nullable=False),
+    sa.Column("duration_s", sa.Float, nullable=False, default=0.0),  # 0: not known
 )
 participants = sa.Table(
     "participants",
@@ -74,7 +75,9 @@ trials = sa.Table(
     ),
     sa.Column("position", sa.Integer, primary_key=True),
     sa.Column("clip_id", sa.String(32), sa.ForeignKey("clips.clip_id"), nullable=False),
-    sa.Column("presented_at", sa.String(32), nullable=True),
+    sa.Column("presented_at", sa.String(32), nullable=True),  # the server's first serving
+    sa.Column("page_loads", sa.Integer, nullable=False, default=0),  # trial pages served
+    sa.Column("early_ratings", sa.Integer, nullable=False, default=0),  # refused: too soon
     sa.UniqueConstraint("participant_id", "clip_id", name="one_trial_per_clip"),
 )
 ratings = sa.Table(
@@ -155,6 +158,20 @@ class RatingRefused(Exception):
         self.status = status
 
 
+class TooEarly(RatingRefused):
+    """A rating sooner than the clip could have been watched: ``wait_s`` seconds too soon."""
+
+    def __init__(self, wait_s: float) -> None:
+        super().__init__("please watch the whole clip before you answer.", 425)
+        self.wait_s = wait_s
+
+
+def seconds_between(start: str, end: str) -> float:
+    """Seconds from one :func:`now` stamp to another."""
+    parse = datetime.fromisoformat
+    return (parse(end.replace("Z", "+00:00")) - parse(start.replace("Z", "+00:00"))).total_seconds()
+
+
 @dataclass(frozen=True)
 class Rating:
     position: int
@@ -179,6 +196,16 @@ class Store:
         """Create the tables (once) and record the study and its clips; refuse another study."""
         # several workers may start at once: creating the tables or recording the same clips
         _retried(lambda: metadata.create_all(self.engine), sa.exc.SQLAlchemyError)
+        inspector = sa.inspect(self.engine)
+        for table in (clips, trials):
+            columns = {c["name"] for c in inspector.get_columns(table.name)}
+            missing = sorted({c.name for c in table.columns} - columns)
+            if missing:
+                raise InputError(
+                    f"the database was made by an older m2p-eval (its {table.name} lack "
+                    f"{', '.join(missing)}); export its ratings with that version, and use a new "
+                    "--db for this one."
+                )
         study = f"{config.study_name} (seed {config.study_seed})"
         held = self.setting("study", study)
         if held != study:
@@ -332,16 +359,17 @@ class Store:
                 return person, None, None
             trial = rows[0]
             stamp = now()
-            if trial.presented_at is None:
-                conn.execute(
-                    sa.update(trials)
-                    .where(
-                        trials.c.participant_id == participant_id,
-                        trials.c.position == trial.position,
-                        trials.c.presented_at.is_(None),
-                    )
-                    .values(presented_at=stamp)
+            conn.execute(  # every serving is counted; the first is when the watching began
+                sa.update(trials)
+                .where(
+                    trials.c.participant_id == participant_id,
+                    trials.c.position == trial.position,
                 )
+                .values(
+                    page_loads=trials.c.page_loads + 1,
+                    presented_at=sa.func.coalesce(trials.c.presented_at, stamp),
+                )
+            )
             conn.execute(
                 sa.update(participants)
                 .where(participants.c.participant_id == participant_id)
@@ -349,18 +377,34 @@ class Store:
             )
             return person, trial, rows[1].clip_id if len(rows) > 1 else None
 
-    def rate(self, participant_id: str, rating: Rating) -> bool:
+    def rate(self, participant_id: str, rating: Rating, min_watch_s: float = 0.0) -> bool:
         """Store one rating and move the participant on; returns whether the study is complete.
 
         A resubmission of a stored rating (same trial, clip and answer) is accepted again and
-        changes nothing; anything else that is not the participant's current trial is refused.
+        changes nothing; anything else that is not the participant's current trial is refused,
+        and so is a rating that comes sooner than ``min_watch_s`` seconds after the server first
+        served the trial's page (:class:`TooEarly`; counted in the trial's ``early_ratings``).
         """
         if rating.rating not in range(1, 6):
             raise RatingRefused("rating must be a whole number from 1 to 5.")
         # a concurrent duplicate fails on the unique keys; the next pass sees it as stored
-        return _retried(lambda: self._rate(participant_id, rating), sa.exc.IntegrityError, 3)
+        try:
+            return _retried(
+                lambda: self._rate(participant_id, rating, min_watch_s), sa.exc.IntegrityError, 3
+            )
+        except TooEarly:
+            with self.engine.begin() as conn:
+                conn.execute(
+                    sa.update(trials)
+                    .where(
+                        trials.c.participant_id == participant_id,
+                        trials.c.position == rating.position,
+                    )
+                    .values(early_ratings=trials.c.early_ratings + 1)
+                )
+            raise
 
-    def _rate(self, participant_id: str, rating: Rating) -> bool:
+    def _rate(self, participant_id: str, rating: Rating, min_watch_s: float) -> bool:
         with self.engine.begin() as conn:
             query = _person(participant_id)
             if self.postgres:
@@ -395,6 +439,11 @@ class Store:
                     409,
                 )
             stamp = now()
+            if trial.presented_at is None:
+                raise TooEarly(min_watch_s)  # never served: nobody watched it
+            waited_s = seconds_between(trial.presented_at, stamp)
+            if waited_s < min_watch_s:
+                raise TooEarly(min_watch_s - waited_s)
             conn.execute(
                 sa.insert(ratings).values(
                     participant_id=participant_id,
@@ -471,12 +520,15 @@ class Store:
             sa.select(
                 ratings,
                 trials.c.presented_at,
+                trials.c.page_loads,
+                trials.c.early_ratings,
                 clips.c.kind,
                 clips.c.piece,
                 clips.c.condition,
                 clips.c.performer,
                 clips.c.take,
                 clips.c.answers.label("check_answers"),
+                clips.c.duration_s.label("clip_s"),
                 participants.c.prolific_pid,
                 participants.c.study_id,
                 participants.c.session_id,
@@ -518,4 +570,5 @@ def _clip_record(clip: Clip) -> dict[str, str]:
         "file": str(clip.path),
         "sha256": clip.sha256,
         "answers": ",".join(str(a) for a in clip.answers),
+        "duration_s": clip.duration_s,
     }

@@ -16,6 +16,7 @@ from flask import (
     Flask,
     Response,
     abort,
+    current_app,
     g,
     jsonify,
     redirect,
@@ -28,10 +29,11 @@ from flask import (
 from flask_wtf.csrf import CSRFError
 
 from m2p_eval import __version__
+from m2p_eval.study import derived_id
 from m2p_eval.survey.config import SurveyConfig
 from m2p_eval.survey.export import results_csv
 from m2p_eval.survey.order import draw_sequence
-from m2p_eval.survey.storage import Rating, RatingRefused, Store
+from m2p_eval.survey.storage import Rating, RatingRefused, Store, TooEarly
 
 PROLIFIC_KEYS = ("PROLIFIC_PID", "STUDY_ID", "SESSION_ID")
 STEP_PAGES = {"about": "about", "instructions": "instructions", "trials": "trial", "done": "done"}
@@ -42,8 +44,6 @@ CSP = (
 
 
 def _survey() -> dict[str, Any]:
-    from flask import current_app
-
     return current_app.extensions["m2p_survey"]
 
 
@@ -268,7 +268,18 @@ def register(app: Flask) -> None:
             return jsonify(error="expected a JSON object with position, clip and rating."), 400
         try:
             rating = _parse_rating(data)
-            done = _store().rate(participant_id, rating)  # one transaction, checks the rest
+            known = _config().clips.get(rating.clip_id)
+            min_watch_s = _config().min_watch_s(rating.clip_id) if known else 0.0
+            # one transaction: the trial, the server's clock (watched long enough), the rest
+            done = _store().rate(participant_id, rating, min_watch_s)
+        except TooEarly as early:
+            current_app.logger.warning(
+                "refused a rating %.1f s too soon (participant %s, trial %d)",
+                early.wait_s,
+                participant_id,
+                rating.position,
+            )
+            return jsonify(error=str(early), wait_s=round(early.wait_s, 3)), early.status
         except RatingRefused as refused:
             return jsonify(error=str(refused), next=url_for("trial")), refused.status
         return jsonify(ok=True, next=url_for("done") if done else url_for("trial"))
@@ -296,8 +307,15 @@ def register(app: Flask) -> None:
         # the signed cookie says the server enrolled this browser: no database read per request
         if known is None or not (session.get("pid") or session.get("admin")):
             abort(404)
+        # validators that say nothing: an ETag keyed by the study's secret seed (not the file's
+        # size or time) and one Last-Modified for every clip (the manifest's)
         response = send_file(
-            known.path, mimetype="video/mp4", conditional=True, etag=True, max_age=7 * 24 * 3600
+            known.path,
+            mimetype="video/mp4",
+            conditional=True,
+            etag=derived_id(config.study_name, config.study_seed, "etag", clip_id, known.sha256),
+            last_modified=config.clips_modified,
+            max_age=7 * 24 * 3600,
         )
         response.headers["Cache-Control"] = "private, max-age=604800, immutable"
         response.headers.pop("Content-Disposition", None)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from m2p_eval.cli import main
+from m2p_eval.stimuli.blinding import unpadded_length
 from m2p_eval.stimuli.encode import decode_audio, probe
 from m2p_eval.study.manifest import read_manifest
 from tests.conftest import small_study_copy
@@ -36,6 +37,9 @@ def test_render_makes_playable_blind_clips_with_shared_audio(study, capsys):
         assert (info["video_codec"], info["audio_codec"], info["n_frames"]) == ("h264", "aac", 90)
         data = (out / row.file).read_bytes()
         assert row.condition.encode() not in data and row.piece.encode() not in data
+    sizes = {(out / r.file).stat().st_size for r in rows}
+    assert len(sizes) == 1  # one byte length for every clip (tests/survey/test_blinding.py)
+    assert len({unpadded_length(out / r.file) for r in rows}) == len(rows)  # they were not
     by_piece = {}
     for row in rows:
         by_piece.setdefault(row.piece, []).append(row)

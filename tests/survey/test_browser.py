@@ -47,6 +47,9 @@ def served_study(tmp_path_factory, small_study_template):
     if not Path(CHROMIUM).exists():
         pytest.skip("Debian's chromium is not installed (make test installs it)")
     study = small_study_copy(small_study_template, tmp_path_factory.mktemp("browser"))
+    # the clips play at 4x here: the server's watch check asks for a quarter of each clip
+    text = study.read_text().replace("min_watch_fraction = 1.0", "min_watch_fraction = 0.25")
+    study.write_text(text)
     assert main(["render", str(study)]) == 0
     port = free_port()
     environment = dict(os.environ, M2P_ADMIN_TOKEN="browser-test-token")

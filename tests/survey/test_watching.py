@@ -1,0 +1,132 @@
+"""Watching enforced by the server's clock: a rating sooner than its clip is long after the
+server served the trial is refused and not stored; reloads are counted; honest answers pass."""
+
+from __future__ import annotations
+
+import time
+
+import pandas as pd
+import pytest
+import sqlalchemy as sa
+
+from m2p_eval.errors import InputError
+from m2p_eval.survey.app import create_app
+from m2p_eval.survey.export import results_csv
+from m2p_eval.survey.storage import make_engine, ratings, trials
+from tests.helpers import tiny_survey_study
+from tests.survey_client import Participant
+
+CLIP_S = 1.0  # tiny clips: the server asks for 1.0 s - 0.5 s tolerance = 0.5 s
+
+
+@pytest.fixture()
+def app(tmp_path):
+    study = tiny_survey_study(tmp_path, pieces=2, clip_s=CLIP_S, survey="min_watch_fraction = 1.0")
+    app = create_app(study, f"sqlite:///{tmp_path / 'w.db'}", admin_token="t", announce=False)
+    yield app
+    app.extensions["m2p_survey"]["store"].engine.dispose()
+
+
+def stored(app) -> int:
+    with app.extensions["m2p_survey"]["store"].engine.connect() as conn:
+        return conn.execute(sa.select(sa.func.count()).select_from(ratings)).scalar()
+
+
+def test_the_script_that_rated_without_watching_is_refused_every_time(app):
+    """What the cheating script did: load the trial page, post at once with forged client
+    timings (a long watch, a slow answer); and post for trials whose page it never loaded."""
+    person = Participant(app)
+    person.enrol()
+    refused = 0
+    position, clip = person.trial()
+    for _ in range(3):
+        answer = person.rate(position, clip, 4, watched_s=15.0, response_ms=2500, plays=1)
+        assert answer.status_code == 425, answer.get_data(as_text=True)
+        assert "watch the whole clip" in answer.get_json()["error"]
+        assert 0 < answer.get_json()["wait_s"] <= 0.5
+        refused += 1
+    # the next trial's page was never served: that answer is refused too (not the current one)
+    config = app.extensions["m2p_survey"]["config"]
+    other = next(c for c in config.clips if c != clip)
+    assert person.rate(position + 1, other, 4, watched_s=15.0).status_code in (403, 409)
+    assert stored(app) == 0
+    with app.extensions["m2p_survey"]["store"].engine.connect() as conn:
+        early = conn.execute(sa.select(trials.c.early_ratings).where(trials.c.position == 0))
+        assert early.scalar() == refused  # logged against the trial
+    assert person.client.get("/done").status_code == 302  # no completion code
+
+
+def test_an_honest_participant_who_waits_is_stored_with_the_servers_timings(app):
+    person = Participant(app)
+    person.enrol()
+    seen = 0
+    while (current := person.trial()) is not None:
+        if seen == 1:
+            person.trial()  # a reload of the second trial: the page is served again
+        time.sleep(0.55)
+        answer = person.rate(*current, 3, watched_s=1.0, response_ms=400)
+        assert answer.status_code == 200, answer.get_data(as_text=True)
+        seen += 1
+    text, _ = results_csv(app.extensions["m2p_survey"]["store"])
+    table = pd.read_csv(__import__("io").StringIO(text), comment="#")
+    assert len(table) == 4 and table.presented_at.notna().all()
+    assert (table.server_watch_s >= 0.5).all() and (table.early_ratings == 0).all()
+    # the second trial shown was the practice's successor: the first analysed row
+    assert sorted(table.page_loads.tolist()) == [1, 1, 1, 2]
+
+
+def test_fraction_zero_lets_a_fast_client_through(tmp_path):
+    study = tiny_survey_study(tmp_path, pieces=2, clip_s=CLIP_S)  # the helper's 0.0
+    app = create_app(study, f"sqlite:///{tmp_path / 'z.db'}", admin_token="t", announce=False)
+    person = Participant(app)
+    person.enrol()
+    assert len(person.finish()) == 5
+    app.extensions["m2p_survey"]["store"].engine.dispose()
+
+
+def test_a_database_from_before_the_watch_check_is_refused_clearly(tmp_path):
+    study = tiny_survey_study(tmp_path, pieces=2)
+    url = f"sqlite:///{tmp_path / 'old.db'}"
+    engine = make_engine(url)
+    with engine.begin() as conn:  # the trials table as older versions made it
+        conn.execute(
+            sa.text(
+                "CREATE TABLE trials (participant_id VARCHAR(32), position INTEGER, "
+                "clip_id VARCHAR(32), presented_at VARCHAR(32))"
+            )
+        )
+    engine.dispose()
+    with pytest.raises(InputError, match="made by an older m2p-eval .*early_ratings, page_loads"):
+        create_app(study, url, admin_token="t", announce=False)
+
+
+@pytest.mark.slow
+def test_analyze_flags_from_the_servers_clock(app, tmp_path, capsys):
+    """A rater who tried to answer early, then reloaded and answered at once after the clip's
+    end, is flagged from the server's timings, the browser's claims shown beside."""
+    from m2p_eval.cli import main
+
+    honest, hasty = Participant(app), Participant(app)
+    for person in (honest, hasty):
+        person.enrol()
+    while (current := honest.trial()) is not None:
+        time.sleep(1.4)
+        assert honest.rate(*current, 1 + current[0] % 4, response_ms=800).status_code == 200
+    while (current := hasty.trial()) is not None:
+        rating = 2 + current[0] % 4
+        assert hasty.rate(*current, rating, response_ms=2500).status_code == 425
+        hasty.trial()  # a reload: the clip is shown again
+        time.sleep(0.55)
+        assert hasty.rate(*current, rating, response_ms=2500).status_code == 200
+    text, _ = results_csv(app.extensions["m2p_survey"]["store"])
+    results = tmp_path / "results.csv"
+    results.write_text(text)
+    assert main(["analyze", str(results), "-o", str(tmp_path / "a"), "--format", "md"]) == 0
+    flags = pd.read_csv(tmp_path / "a" / "flags.csv", comment="#")
+    reasons = dict(zip(flags.participant_id, flags.reasons, strict=True))
+    table = pd.read_csv(results, comment="#")
+    hasty_id = table.loc[table.early_ratings > 0, "participant_id"].iloc[0]
+    assert set(reasons) == {hasty_id}
+    assert "tried 4 time(s) to answer before a clip ended" in reasons[hasty_id]
+    assert "saw 4 clip(s) again by reloading the page" in reasons[hasty_id]
+    assert "server clock" in reasons[hasty_id] and "the browser said 2500 ms" in reasons[hasty_id]
