@@ -25,6 +25,9 @@ PER_RESPONSE = {"date", "expires", "set-cookie", "etag"}
 @pytest.fixture(scope="module")
 def rendered(tmp_path_factory, small_study_template):
     study = small_study_copy(small_study_template, tmp_path_factory.mktemp("blind"))
+    # the simulated participant below answers at once: this test is about what it receives
+    text = study.read_text().replace("min_watch_fraction = 1.0", "min_watch_fraction = 0.0")
+    study.write_text(text)
     assert main(["render", str(study)]) == 0
     return study
 

@@ -47,9 +47,6 @@ def served_study(tmp_path_factory, small_study_template):
     if not Path(CHROMIUM).exists():
         pytest.skip("Debian's chromium is not installed (make test installs it)")
     study = small_study_copy(small_study_template, tmp_path_factory.mktemp("browser"))
-    # the clips play at 4x here: the server's watch check asks for a quarter of each clip
-    text = study.read_text().replace("min_watch_fraction = 1.0", "min_watch_fraction = 0.25")
-    study.write_text(text)
     assert main(["render", str(study)]) == 0
     port = free_port()
     environment = dict(os.environ, M2P_ADMIN_TOKEN="browser-test-token")
@@ -84,8 +81,7 @@ def _play_to_end_and_rate(page, rating: int) -> dict:
     """Press play, wait for the answers to unlock at the clip's end, answer; returns the trial."""
     trial = page.eval_on_selector("#trial", "e => ({...e.dataset})")
     assert page.is_disabled(".answer[data-rating='3']")  # locked before the clip has played
-    page.eval_on_selector("#clip", "v => { v.playbackRate = 4; }")
-    page.click("#play")
+    page.click("#play")  # at 1x: the server refuses an answer sooner than the clip
     page.wait_for_selector(".answer[data-rating='1']:not([disabled])", timeout=20_000)
     assert page.eval_on_selector("#clip", "v => v.ended")
     with page.expect_navigation():
@@ -120,10 +116,10 @@ def test_a_participant_takes_the_whole_survey(served_study, device, tmp_path):
             page.click("#about-continue")
             _shoot(page, tmp_path, f"{device}-3-instructions")
             page.click("#start")
-            _shoot(page, tmp_path, f"{device}-4-trial")
+            page.wait_for_function("() => document.getElementById('clip').readyState >= 2")
+            _shoot(page, tmp_path, f"{device}-4-trial")  # the clip's first frame is shown
             trial = page.eval_on_selector("#trial", "e => ({...e.dataset})")
             assert trial["replays"] == "0"
-            page.eval_on_selector("#clip", "v => { v.playbackRate = 4; }")
             page.click("#play")
             page.wait_for_selector(".answer[data-rating='1']:not([disabled])", timeout=20_000)
             assert page.is_hidden("#play")  # no replay by default
@@ -144,7 +140,6 @@ def test_a_participant_takes_the_whole_survey(served_study, device, tmp_path):
                 "Your browser did not start the video. Please press Play again.",
                 "ブラウザが動画を再生しませんでした。もう一度「再生」を押してください。",
             )
-            page.eval_on_selector("#clip", "v => { v.playbackRate = 4; }")
             page.click("#play")
             page.wait_for_selector(".answer[data-rating='1']:not([disabled])", timeout=20_000)
             _shoot(page, tmp_path, f"{device}-5-trial-answer")
@@ -186,5 +181,49 @@ def test_a_participant_takes_the_whole_survey(served_study, device, tmp_path):
             manifest[row.stimulus_id].condition,
         )
         assert row.plays == 1 and 2.5 <= row.watched_s <= 3.2 and row.response_ms >= 0
+        assert row.server_watch_s >= row.clip_s - 0.5 and row.early_ratings == 0
         assert row.completed == "yes" and row.age_group == "30s"
     assert list(rows.play_error.fillna("")) == ["NotAllowedError"] + [""] * (len(rows) - 1)
+
+
+def test_a_faked_player_is_refused_by_the_server(served_study, tmp_path):
+    """A participant who fires the video's ``ended`` at once and claims the whole clip was played
+    is refused: the page says to watch the whole clip and stays; nothing is stored."""
+    from playwright.sync_api import sync_playwright
+
+    study, base = served_study
+    pid = "browser-cheat"
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_FLAGS)
+        try:
+            page = browser.new_context(**VIEWPORTS["laptop"]).new_page()
+            page.goto(f"{base}/?PROLIFIC_PID={pid}")
+            page.check("#agree")
+            page.click("#consent-continue")
+            for question, value in (("age_group", "30s"), ("instrument_experience", "none")):
+                page.select_option(f"#q-{question}", value)
+            page.select_option("#q-piano_experience", "none")
+            page.click("#about-continue")
+            page.click("#start")
+            position = page.eval_on_selector("#trial", "e => e.dataset.position")
+            # forge what the page measures, then pretend the clip has ended
+            page.evaluate(
+                """() => { const real = window.fetch;
+                   window.fetch = (url, options) => { const body = JSON.parse(options.body);
+                     body.watched_s = 3.0; body.plays = 1; body.response_ms = 1500;
+                     return real(url, {...options, body: JSON.stringify(body)}); };
+                   document.getElementById('clip').dispatchEvent(new Event('ended')); }"""
+            )
+            page.click(".answer[data-rating='5']")
+            page.wait_for_function(
+                "() => document.getElementById('status').textContent.includes('watch the whole')"
+            )
+            assert page.url.endswith("/trial")
+            assert page.eval_on_selector("#trial", "e => e.dataset.position") == position
+            _shoot(page, tmp_path, "laptop-7-too-early")
+        finally:
+            browser.close()
+    out = tmp_path / "results.csv"
+    assert main(["export", str(study), "-o", str(out)]) == 0
+    frame = pd.read_csv(out, comment="#")
+    assert pid not in set(frame.prolific_pid.dropna())  # the refused answer was not stored
