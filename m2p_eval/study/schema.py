@@ -90,6 +90,12 @@ class SurveySettings:
     attention_checks: tuple[AttentionCheck, ...] = ()
     completion_code: str = ""
     completion_url: str = ""
+    #: No enrolment without Prolific's PROLIFIC_PID in the link.
+    require_prolific: bool = False
+    #: Enrolment closes when this many count (0: no limit) ...
+    max_participants: int = 0
+    #: ... a participant who rated nothing for this many minutes no longer counting.
+    release_unrated_after_min: float = 30.0
     languages: tuple[str, ...] = LANGUAGES
     #: Texts replacing the survey's own, by language (``[survey.text.en]``).
     texts: dict[str, dict[str, str]] = field(default_factory=dict)
@@ -124,6 +130,9 @@ SURVEY_KEYS = (
     "attention_checks",
     "completion_code",
     "completion_url",
+    "require_prolific",
+    "max_participants",
+    "release_unrated_after_min",
     "languages",
     "text",
     "questions",
@@ -351,6 +360,9 @@ def _survey(values: object, where: str, root: Path) -> SurveySettings:
         attention_checks=_attention_checks(survey.values.get("attention_checks", []), where, root),
         completion_code=survey.text("completion_code"),
         completion_url=url,
+        require_prolific=survey.flag("require_prolific", False),
+        max_participants=survey.whole("max_participants", 0, 0, 1_000_000),
+        release_unrated_after_min=survey.number("release_unrated_after_min", 30.0, 1.0, 10_080.0),
         languages=survey.choices("languages", LANGUAGES, LANGUAGES),
         texts=_texts(survey.values.get("text", {}), where),
         questions=parse_questions(survey.values["questions"], where)

@@ -66,6 +66,9 @@ class SurveyConfig:
     practice_trials: int = 1
     completion_code: str = ""
     completion_url: str = ""
+    require_prolific: bool = False
+    max_participants: int = 0
+    release_unrated_after_min: float = 30.0
     languages: tuple[str, ...] = LANGUAGES
     texts: dict[str, dict[str, str]] = field(default_factory=dict)
     questions: tuple[Question, ...] = ()
@@ -187,6 +190,9 @@ def read_survey_config(
         practice_trials=survey.practice_trials,
         completion_code=survey.completion_code,
         completion_url=survey.completion_url,
+        require_prolific=survey.require_prolific,
+        max_participants=survey.max_participants,
+        release_unrated_after_min=survey.release_unrated_after_min,
         languages=survey.languages,
         texts=texts,
         questions=questions,

@@ -9,12 +9,14 @@ a no-op rather than a second row.
 
 from __future__ import annotations
 
+import hashlib
+import hmac
 import json
 import secrets
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import datetime, timedelta, timezone
 from pathlib import Path
 
 import sqlalchemy as sa
@@ -101,6 +103,27 @@ ratings = sa.Table(
 )
 
 
+admin_sessions = sa.Table(  # kept here, so that signing out or a new admin token ends them
+    "admin_sessions",
+    metadata,
+    sa.Column("session_id", sa.String(64), primary_key=True),
+    sa.Column("token_sha256", sa.String(64), nullable=False),
+    sa.Column("started_at", sa.String(32), nullable=False),
+    sa.Column("ended_at", sa.String(32), nullable=True),
+)
+login_failures = sa.Table(
+    "login_failures",
+    metadata,
+    sa.Column("failure_id", sa.Integer, primary_key=True, autoincrement=True),
+    sa.Column("address", sa.String(64), nullable=False, index=True),
+    sa.Column("at", sa.String(32), nullable=False),
+)
+
+
+class EnrolmentClosed(Exception):
+    """The study has all the participants it asked for (``max_participants``)."""
+
+
 def now() -> str:
     """UTC time to the millisecond, ISO 8601 (sorts as text)."""
     return datetime.now(timezone.utc).isoformat(timespec="milliseconds").replace("+00:00", "Z")
@@ -164,6 +187,16 @@ class TooEarly(RatingRefused):
     def __init__(self, wait_s: float) -> None:
         super().__init__("please watch the whole clip before you answer.", 425)
         self.wait_s = wait_s
+
+
+def stamp_before(seconds: float) -> str:
+    """The :func:`now` stamp of ``seconds`` ago."""
+    earlier = datetime.now(timezone.utc) - timedelta(seconds=seconds)
+    return earlier.isoformat(timespec="milliseconds").replace("+00:00", "Z")
+
+
+def token_digest(token: str) -> str:
+    return hashlib.sha256(token.encode()).hexdigest()
 
 
 def seconds_between(start: str, end: str) -> float:
@@ -276,6 +309,8 @@ class Store:
         code = config.completion_code or f"M2P-{secrets.token_hex(4).upper()}"
         try:
             with self.engine.begin() as conn:
+                if config.max_participants:
+                    self._check_capacity(conn, config)
                 conn.execute(
                     sa.insert(participants).values(
                         participant_id=participant_id,
@@ -306,6 +341,84 @@ class Store:
                 raise
             return existing
         return participant_id
+
+    def _check_capacity(self, conn: Connection, config: SurveyConfig) -> None:
+        """Raise EnrolmentClosed when ``max_participants`` count: those who rated something or
+        were seen within ``release_unrated_after_min`` (one enrolment at a time decides)."""
+        if self.postgres:  # serialise enrolments on the study's row; SQLite's writes queue anyway
+            conn.execute(sa.select(meta).where(meta.c.key == "study").with_for_update())
+        if self.counted_participants(conn, config) >= config.max_participants:
+            raise EnrolmentClosed()
+
+    def counted_participants(self, conn: Connection, config: SurveyConfig) -> int:
+        rated = sa.select(ratings.c.participant_id).distinct()
+        cutoff = stamp_before(60 * config.release_unrated_after_min)
+        query = (
+            sa.select(sa.func.count())
+            .select_from(participants)
+            .where(
+                sa.or_(
+                    participants.c.participant_id.in_(rated),
+                    participants.c.last_seen_at >= cutoff,
+                )
+            )
+        )
+        return int(conn.execute(query).scalar())
+
+    def enrolment_open(self, config: SurveyConfig) -> bool:
+        if not config.max_participants:
+            return True
+        with self.engine.begin() as conn:
+            return self.counted_participants(conn, config) < config.max_participants
+
+    # -- the experimenter's sessions -------------------------------------------------------
+    def start_admin_session(self, token: str) -> str:
+        session_id = secrets.token_urlsafe(32)
+        with self.engine.begin() as conn:
+            conn.execute(
+                sa.insert(admin_sessions).values(
+                    session_id=session_id, token_sha256=token_digest(token), started_at=now()
+                )
+            )
+        return session_id
+
+    def admin_session_valid(self, session_id: str, token: str) -> bool:
+        """An admin session holds while not ended and made with today's admin token."""
+        with self.engine.begin() as conn:
+            row = conn.execute(
+                sa.select(admin_sessions).where(admin_sessions.c.session_id == session_id)
+            ).first()
+        return (
+            row is not None
+            and row.ended_at is None
+            and hmac.compare_digest(row.token_sha256, token_digest(token))
+        )
+
+    def end_admin_session(self, session_id: str) -> None:
+        with self.engine.begin() as conn:
+            conn.execute(
+                sa.update(admin_sessions)
+                .where(
+                    admin_sessions.c.session_id == session_id, admin_sessions.c.ended_at.is_(None)
+                )
+                .values(ended_at=now())
+            )
+
+    def login_failures_since(self, address: str, seconds: float) -> int:
+        with self.engine.begin() as conn:
+            query = (
+                sa.select(sa.func.count())
+                .select_from(login_failures)
+                .where(
+                    login_failures.c.address == address,
+                    login_failures.c.at >= stamp_before(seconds),
+                )
+            )
+            return int(conn.execute(query).scalar())
+
+    def record_login_failure(self, address: str) -> None:
+        with self.engine.begin() as conn:
+            conn.execute(sa.insert(login_failures).values(address=address[:64], at=now()))
 
     def find_prolific(self, prolific_pid: str) -> str | None:
         if not prolific_pid:

@@ -33,7 +33,7 @@ from m2p_eval.study import derived_id
 from m2p_eval.survey.config import SurveyConfig
 from m2p_eval.survey.export import results_csv
 from m2p_eval.survey.order import draw_sequence
-from m2p_eval.survey.storage import Rating, RatingRefused, Store, TooEarly
+from m2p_eval.survey.storage import EnrolmentClosed, Rating, RatingRefused, Store, TooEarly
 
 PROLIFIC_KEYS = ("PROLIFIC_PID", "STUDY_ID", "SESSION_ID")
 STEP_PAGES = {"about": "about", "instructions": "instructions", "trials": "trial", "done": "done"}
@@ -53,6 +53,11 @@ def _config() -> SurveyConfig:
 
 def _store() -> Store:
     return _survey()["store"]
+
+
+#: Admin sign-in: this many wrong tokens from one address within the window, then 429.
+LOGIN_FAILURES = 10
+LOGIN_WINDOW_S = 600
 
 
 def _paragraphs(text: str) -> list[str]:
@@ -145,6 +150,21 @@ def register(app: Flask) -> None:
     def _too_large(_error):
         return jsonify(error="the request is too large."), 413
 
+    def _closed(kind: str, status: int):
+        return _page(
+            "closed.html", status, heading=g.t[f"{kind}_heading"], body=g.t[f"{kind}_body"]
+        )
+
+    def _enrolment_closed():
+        """The page that turns a new participant away, or None: no Prolific id where one is
+        required, or the study full (``max_participants``)."""
+        config = _config()
+        if config.require_prolific and not session.get("prolific", {}).get("PROLIFIC_PID"):
+            return _closed("prolific_required", 403)
+        if not _store().enrolment_open(config):
+            return _closed("study_full", 403)
+        return None
+
     # -- the participant's way through ---------------------------------------------------
     @app.get("/")
     def consent():
@@ -164,26 +184,33 @@ def register(app: Flask) -> None:
                 person = _participant()
         if person is not None:
             return _to_step(person)
-        return _page("consent.html")
+        closed = _enrolment_closed()
+        return closed if closed else _page("consent.html")
 
     @app.post("/consent")
     def agree():
         person = _participant()
         if person is not None:
             return _to_step(person)
+        closed = _enrolment_closed()
+        if closed:
+            return closed
         if request.form.get("agree") != "yes":
             return _page("consent.html", 400, error=g.t["must_agree"])
         config = _config()
         participant_id = secrets.token_hex(8)
         sequence = draw_sequence(config, participant_id)
-        participant_id = _store().enrol(
-            config,
-            sequence,
-            participant_id,
-            g.lang,
-            session.get("prolific", {}),
-            request.headers.get("User-Agent", ""),
-        )
+        try:
+            participant_id = _store().enrol(
+                config,
+                sequence,
+                participant_id,
+                g.lang,
+                session.get("prolific", {}),
+                request.headers.get("User-Agent", ""),
+            )
+        except EnrolmentClosed:
+            return _closed("study_full", 403)
         session["pid"] = participant_id
         session.permanent = True
         return redirect(url_for("about"))
@@ -305,7 +332,7 @@ def register(app: Flask) -> None:
         config = _config()
         known = config.clips.get(clip_id)
         # the signed cookie says the server enrolled this browser: no database read per request
-        if known is None or not (session.get("pid") or session.get("admin")):
+        if known is None or not (session.get("pid") or (session.get("admin") and _is_admin())):
             abort(404)
         # validators that say nothing: an ETag keyed by the study's secret seed (not the file's
         # size or time) and one Last-Modified for every clip (the manifest's)
@@ -327,7 +354,10 @@ def register(app: Flask) -> None:
 
     # -- the experimenter ------------------------------------------------------------------
     def _is_admin() -> bool:
-        if session.get("admin"):
+        """A signed-in admin session the server still holds (ended at sign-out and when the
+        admin token changes), or the token itself as a Bearer header."""
+        admin = session.get("admin")
+        if isinstance(admin, str) and _store().admin_session_valid(admin, _survey()["admin_token"]):
             return True
         header = request.headers.get("Authorization", "")
         return header.startswith("Bearer ") and _token_ok(header[7:])
@@ -345,14 +375,26 @@ def register(app: Flask) -> None:
 
     @app.post("/admin/login")
     def admin_login():
+        address = request.remote_addr or "-"
+        store = _store()
+        if store.login_failures_since(address, LOGIN_WINDOW_S) >= LOGIN_FAILURES:
+            return _page(
+                "admin_login.html",
+                429,
+                error=f"too many wrong tokens from your address; try again in "
+                f"{LOGIN_WINDOW_S // 60} minutes.",
+            )
         if not _token_ok(request.form.get("token", "")):
+            store.record_login_failure(address)
             return _page("admin_login.html", 403, error="wrong admin token.")
-        session["admin"] = True
+        session["admin"] = store.start_admin_session(_survey()["admin_token"])
         return redirect(url_for("admin"))
 
     @app.post("/admin/logout")
     def admin_logout():
-        session.pop("admin", None)
+        admin = session.pop("admin", None)
+        if isinstance(admin, str):
+            _store().end_admin_session(admin)  # a copied cookie no longer works either
         return redirect(url_for("admin"))
 
     @app.get("/admin/progress.json")

@@ -65,7 +65,12 @@
     }).then(function (response) {
       return response.json().then(function (data) { return { status: response.status, data: data }; });
     }).then(function (result) {
-      if (result.status === 200 || result.status === 409) { window.location.replace(result.data.next); return; }
+      if (result.status === 200) { window.location.replace(result.data.next); return; }
+      if (result.status === 409) {  // answered already (another tab): say so, then go on
+        say(text.textAlreadyAnswered);
+        window.setTimeout(function () { window.location.replace(result.data.next); }, 2500);
+        return;
+      }
       if (result.status === 425) {  // the server's clock: sooner than the clip could be watched
         say(text.textWatchWhole);
         window.setTimeout(function () { sending = false; unlock(true); }, 1000 * (result.data.wait_s || 1));
