@@ -27,8 +27,10 @@ import tomllib
 from m2p_eval.errors import InputError
 from m2p_eval.study.ids import CONDITIONS
 
-#: The languages the survey speaks.
+#: The languages the survey speaks, and its texts in each (part of the contract: render draws
+#: the attention checks' instructions with them).
 LANGUAGES = ("en", "ja")
+TEXTS = Path(__file__).parent / "texts"
 #: The paper's five answers, in English, as written to results.csv's ``rating_label``.
 RATING_LABELS = {
     1: "clearly generated",
@@ -97,10 +99,10 @@ class SurveySettings:
     #: ... a participant who rated nothing for this many minutes no longer counting.
     release_unrated_after_min: float = 30.0
     languages: tuple[str, ...] = LANGUAGES
-    #: Texts replacing the survey's own, by language (``[survey.text.en]``).
+    #: Every text a participant reads, by language: the defaults with ``[survey.text.en]`` etc.
     texts: dict[str, dict[str, str]] = field(default_factory=dict)
-    #: The "about you" questions; None: the survey's default questions.
-    questions: tuple[Question, ...] | None = None
+    #: The "about you" questions (``[[survey.questions]]``, else the paper's).
+    questions: tuple[Question, ...] = ()
 
 
 #: The ``[study]`` keys: every one decides how a clip looks or sounds (render hashes them).
@@ -367,7 +369,7 @@ def _survey(values: object, where: str, root: Path) -> SurveySettings:
         texts=_texts(survey.values.get("text", {}), where),
         questions=parse_questions(survey.values["questions"], where)
         if "questions" in survey.values
-        else None,
+        else default_questions(),
     )
 
 
@@ -391,16 +393,37 @@ def _attention_checks(items: object, where: str, root: Path) -> tuple[AttentionC
     return tuple(checks)
 
 
+def default_texts() -> dict[str, dict[str, str]]:
+    """The survey's own texts, by language (``texts/en.toml``, ``texts/ja.toml``)."""
+    return {
+        language: tomllib.loads((TEXTS / f"{language}.toml").read_text(encoding="utf-8"))
+        for language in LANGUAGES
+    }
+
+
+def default_questions() -> tuple[Question, ...]:
+    """The paper's "about you" questions (``texts/questions.toml``)."""
+    path = TEXTS / "questions.toml"
+    return parse_questions(tomllib.loads(path.read_text(encoding="utf-8"))["questions"], str(path))
+
+
 def _texts(values: object, where: str) -> dict[str, dict[str, str]]:
+    """The survey's texts with the study's ``[survey.text.<language>]`` replacing any of them."""
     if not isinstance(values, dict):
         raise InputError(f"{where} text must be tables such as [survey.text.en].")
-    texts = {}
+    texts = default_texts()
     for language, table in values.items():
         if language not in LANGUAGES or not isinstance(table, dict):
             raise InputError(
                 f"{where} [survey.text.{language}]: expected a table for one of {', '.join(LANGUAGES)}."
             )
-        texts[language] = {str(k): str(v) for k, v in table.items()}
+        unknown = sorted(set(table) - set(texts["en"]))
+        if unknown:
+            raise InputError(
+                f"{where} [survey.text.{language}] has unknown key(s) {', '.join(unknown)}; "
+                f"the keys are those of {TEXTS / 'en.toml'}."
+            )
+        texts[language].update({str(k): str(v) for k, v in table.items()})
     return texts
 
 

@@ -77,7 +77,7 @@ def study_text(
         "# [[survey.attention_checks]]  # a clip whose answer is known, for screening raters",
         '# file = "checks/answer-1.mp4"',
         "# answers = [1]",
-        "# [survey.text.en]             # any text of m2p_eval/survey/texts/en.toml",
+        "# [survey.text.en]             # any text of m2p_eval/study/texts/en.toml",
         '# consent_body = "..."',
         "",
     ]

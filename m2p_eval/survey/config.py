@@ -2,9 +2,9 @@
 the survey's own texts and questions, and the rendered clips the manifest lists.
 
 The survey never imports the stimuli stage: it meets it in the manifest (:mod:`m2p_eval.study`).
-Every key of ``[survey]`` is listed in ``docs/formats.md``; any text of ``texts/en.toml`` can be
-replaced there (``[survey.text.en]``), and ``[[survey.questions]]`` replaces the default
-"about you" questions of ``texts/questions.toml``.
+Every key of ``[survey]`` is listed in ``docs/formats.md``; its texts and questions (the study's
+``m2p_eval/study/texts/``, replaceable in ``[survey.text.en]`` and ``[[survey.questions]]``) come
+read and checked from :mod:`m2p_eval.study`.
 """
 
 from __future__ import annotations
@@ -12,8 +12,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-
-import tomllib
 
 from m2p_eval.errors import InputError
 from m2p_eval.study import (
@@ -26,10 +24,16 @@ from m2p_eval.study import (
     read_manifest,
     read_study,
 )
-from m2p_eval.study.schema import LANGUAGES, WATCH_TOLERANCE_S, parse_questions
+from m2p_eval.study.schema import LANGUAGES, WATCH_TOLERANCE_S, default_texts
 
-TEXTS = Path(__file__).parent / "texts"
-__all__ = ["RATING_LABELS", "Clip", "Question", "SurveyConfig", "read_survey_config"]
+__all__ = [
+    "RATING_LABELS",
+    "Clip",
+    "Question",
+    "SurveyConfig",
+    "default_texts",
+    "read_survey_config",
+]
 
 
 @dataclass(frozen=True)
@@ -122,13 +126,6 @@ def read_manifest_clips(path: Path, verify: bool = True) -> list[Clip]:
     return clips
 
 
-def default_texts() -> dict[str, dict[str, str]]:
-    return {
-        language: tomllib.loads((TEXTS / f"{language}.toml").read_text(encoding="utf-8"))
-        for language in LANGUAGES
-    }
-
-
 def _existing_file(path: Path, where: str) -> Path:
     if not path.is_file():
         raise InputError(
@@ -165,19 +162,6 @@ def read_survey_config(
         clip_id = derived_id(name, seed, "check", path.name)
         clips[clip_id] = Clip(clip_id, "check", path, answers=check.answers)
 
-    texts = default_texts()
-    for language, values in survey.texts.items():
-        unknown = sorted(set(values) - set(texts["en"]))
-        if unknown:
-            raise InputError(
-                f"{where} [survey.text.{language}] has unknown key(s) {', '.join(unknown)}; "
-                f"the keys are those of {TEXTS / 'en.toml'}."
-            )
-        texts[language].update(values)
-    questions = survey.questions
-    if questions is None:
-        defaults = tomllib.loads((TEXTS / "questions.toml").read_text(encoding="utf-8"))
-        questions = parse_questions(defaults["questions"], str(TEXTS / "questions.toml"))
     config = SurveyConfig(
         study_path=study.path,
         study_name=name,
@@ -194,8 +178,8 @@ def read_survey_config(
         max_participants=survey.max_participants,
         release_unrated_after_min=survey.release_unrated_after_min,
         languages=survey.languages,
-        texts=texts,
-        questions=questions,
+        texts=survey.texts,
+        questions=survey.questions,
         clips_modified=int(manifest.stat().st_mtime),
     )
     if config.separate_pieces:
