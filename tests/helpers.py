@@ -116,13 +116,18 @@ def small_study(root: Path, clip_s: float = 3.0) -> Path:
 
 
 def tiny_survey_study(
-    root: Path, pieces: int = 2, clip_s: float = 1.0, survey: str = "", name: str = "tiny"
+    root: Path,
+    pieces: int = 2,
+    clip_s: float = 1.0,
+    survey: str = "",
+    name: str = "tiny",
+    practices: int = 2,
 ) -> Path:
     """A study file with real H.264/AAC clips (a moving square, a tone) and their manifest, for
     survey tests that need no model or SoundFont; returns the study file."""
     from m2p_eval.provenance import file_sha256
     from m2p_eval.stimuli.encode import encode_mp4
-    from m2p_eval.study import ManifestRow, stimulus_id, write_manifest
+    from m2p_eval.study import ManifestRow, derived_id, stimulus_id, write_manifest
 
     fps, seed = 30.0, 7
     stimuli = root / "stimuli"
@@ -130,32 +135,42 @@ def tiny_survey_study(
     rows = []
     n = round(clip_s * fps)
     tone = 0.2 * np.sin(2 * np.pi * 440 * np.arange(round(clip_s * 44100)) / 44100)
-    for index in range(pieces):
-        piece = f"piece{index + 1:02d}"
-        for condition in ("human", "generated"):
+    clips = [
+        (f"piece{index + 1:02d}", condition, "stimulus", index)
+        for index in range(pieces)
+        for condition in ("human", "generated")
+    ]
+    # practice clips, as render makes them: other stretches, kind "practice"
+    clips += [(f"piece{k % pieces + 1:02d}", "human", "practice", k) for k in range(practices)]
+    for piece, condition, kind, index in clips:
+        if kind == "stimulus":
             clip_id = stimulus_id(name, seed, piece, condition)
-            frames = np.zeros((n, 48, 64, 3), np.uint8)
-            for k in range(n):
-                x = (k * 2 + index * 9) % 56
-                frames[k, 20:28, x : x + 8] = (
-                    (255, 200, 0) if condition == "human" else (0, 200, 255)
-                )
-            path = stimuli / f"{clip_id}.mp4"
-            encode_mp4(path, list(frames), fps, np.stack([tone, tone], axis=1), preset="ultrafast")
-            rows.append(
-                ManifestRow(
-                    clip_id,
-                    piece,
-                    condition,
-                    f"perf{index}",
-                    f"take{index}",
-                    0.0,
-                    clip_s,
-                    path.name,
-                    file_sha256(path),
-                    "-",
-                )
+        else:
+            clip_id = derived_id(name, seed, "practice", str(index))
+        frames = np.zeros((n, 48, 64, 3), np.uint8)
+        for k in range(n):
+            x = (k * 2 + index * 9) % 56
+            frames[k, 20:28, x : x + 8] = (255, 200, 0) if condition == "human" else (0, 200, 255)
+            if kind == "practice":
+                frames[k, 4:8, 4:60] = (255, 255, 255)
+        path = stimuli / f"{clip_id}.mp4"
+        encode_mp4(path, list(frames), fps, np.stack([tone, tone], axis=1), preset="ultrafast")
+        rows.append(
+            ManifestRow(
+                clip_id,
+                piece,
+                condition,
+                f"perf{index}",
+                f"take{index}",
+                0.0,
+                clip_s,
+                path.name,
+                file_sha256(path),
+                "-",
+                kind=kind,
+                item="" if kind == "stimulus" else clip_id,
             )
+        )
     write_manifest(stimuli / "manifest.csv", rows, {"made_by": "tests.helpers.tiny_survey_study"})
     study = root / "study.toml"
     if "min_watch_fraction" not in survey:  # tests answer at once unless they ask otherwise

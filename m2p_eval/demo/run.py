@@ -120,16 +120,14 @@ def run_demo(
             str(seed),
         ],
     )
-    # simulated raters answer as soon as they have the clip: no server-side watching for them
+    # simulated raters answer as soon as they have the clip, and cannot read
     text = study.read_text(encoding="utf-8")
-    study.write_text(
-        re.sub(
-            r"(?m)^min_watch_fraction = .*$",
-            "min_watch_fraction = 0.0       # simulated raters do not watch in real time",
-            text,
-        ),
-        encoding="utf-8",
-    )
+    for key, value in (
+        ("min_watch_fraction", "0.0       # simulated raters do not watch in real time"),
+        ("generated_checks", "0           # simulated raters cannot read a check's text"),
+    ):
+        text = re.sub(rf"(?m)^{key} = .*$", f"{key} = {value}", text)
+    study.write_text(text, encoding="utf-8")
     with study.open("a", encoding="utf-8") as stream:
         stream.write(
             "\n# The demo's survey says what it is.\n[survey.text.en]\n"

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from m2p_eval.stimuli.banner import Banner, draw_banner
 from m2p_eval.stimuli.drawing import SkeletonStyle, draw_frames
 from m2p_eval.stimuli.encode import encode_mp4
 
@@ -22,9 +23,13 @@ def render_clip(
     fps: float,
     sample_rate: int = 44100,
     style: SkeletonStyle | None = None,
+    banner: Banner | None = None,
 ) -> Path:
-    """Draw ``poses_px`` (frames, 8, 2) over ``background`` and encode with ``audio`` (n, 2)."""
+    """Draw ``poses_px`` (frames, 8, 2) over ``background`` and encode with ``audio`` (n, 2);
+    an attention check's ``banner`` is drawn over the frames it names."""
     style = style or SkeletonStyle()
     frames = draw_frames(background, poses_px, style)
+    if banner is not None:
+        frames = draw_banner(frames, banner)
     encode_mp4(path, frames, fps, audio, sample_rate=sample_rate)
     return Path(path)

@@ -77,11 +77,15 @@ def choose_excerpt(
     available_frames: int,
     max_silence_s: float = 2.0,
     source: str = "",
+    avoid: tuple[int, int] | None = None,
+    purpose: str = "",
 ) -> Excerpt:
     """Draw the excerpt of ``n_frames`` frames for a piece, within its first ``available_frames``.
 
     ``available_frames`` is what both the recording and the MIDI cover. Raises InputError when
-    the piece is shorter than the clip or has no excerpt without a long silence.
+    the piece is shorter than the clip or has no excerpt without a long silence. ``avoid`` (first
+    frame, frames) keeps the excerpt clear of another one (a practice or check clip never shows
+    a stimulus's stretch); ``purpose`` draws independently of the stimulus's excerpt.
     """
     duration_s = n_frames / fps
     last_start = available_frames - n_frames
@@ -94,10 +98,19 @@ def choose_excerpt(
     starts = np.arange(last_start + 1)
     silences = longest_silences(notes, starts / fps, duration_s)
     good = starts[silences <= max_silence_s + 1e-9]
+    if avoid is not None:
+        begin, length = avoid
+        good = good[(good + n_frames <= begin) | (good >= begin + length)]
+        if len(good) == 0:
+            raise InputError(
+                f"{where}piece {piece} has no {duration_s:g} s stretch apart from its stimulus "
+                "for a practice or check clip."
+            )
     if len(good) == 0:
         raise InputError(
             f"{where}piece {piece} has no {duration_s:g} s excerpt without a silence longer than "
             f"{max_silence_s:g} s (every excerpt has a silence of at least {silences.min():.1f} s)."
         )
-    start = int(good[_piece_rng(seed, piece).integers(len(good))])
+    name = piece if not purpose else f"{piece}\x00{purpose}"
+    start = int(good[_piece_rng(seed, name).integers(len(good))])
     return Excerpt(piece, start, n_frames, fps)

@@ -30,6 +30,7 @@ from m2p_eval.pose.normalization import fit_normalization
 from m2p_eval.pose.pose_file import read_pose_csv
 from m2p_eval.provenance import file_sha256, made_by
 from m2p_eval.stimuli.audio import default_soundfont, render_excerpt
+from m2p_eval.stimuli.banner import Banner, font_path
 from m2p_eval.stimuli.blinding import pad_clips
 from m2p_eval.stimuli.clip import render_clip
 from m2p_eval.stimuli.drawing import SkeletonStyle, default_background, load_background
@@ -40,6 +41,7 @@ from m2p_eval.study import (
     Study,
     StudyPiece,
     Workspace,
+    derived_id,
     read_manifest,
     stimulus_id,
     write_manifest,
@@ -61,6 +63,50 @@ class ClipJob:
     audio: np.ndarray
     fps: float
     style: SkeletonStyle
+    banner: Banner | None = None
+
+
+@dataclass(frozen=True)
+class Extra:
+    """A clip that is not a stimulus: a practice clip, or one language's version of a check."""
+
+    kind: str  # "practice" or "check"
+    index: int
+    item: str  # the practice's or check's id; a check's language versions share it
+    condition: str
+    answer: int = 0  # a check's right answer (1-5)
+    language: str = ""
+    text: str = ""  # a check's instruction, drawn over it
+
+
+def plan_extras(study: Study) -> dict[str, list[Extra]]:
+    """The practice clips and attention checks to render, by piece: ``[survey] practice_trials``
+    practice clips and ``generated_checks`` checks (one clip a language), each from a piece
+    and condition drawn with the study's seed, asking for an answer drawn likewise."""
+    settings = study.survey
+    n_practice = 0 if settings.practice_clips else settings.practice_trials
+    if not study.pieces or not (n_practice or settings.generated_checks):
+        return {}
+    digest = hashlib.sha256(f"{study.name}\x00{study.seed}\x00extras".encode()).digest()
+    rng = np.random.default_rng(int.from_bytes(digest[:8], "little"))
+    order = [study.pieces[i].piece_id for i in rng.permutation(len(study.pieces))]
+    plan: dict[str, list[Extra]] = {}
+    for k in range(n_practice):
+        item = derived_id(study.name, study.seed, "practice", str(k))
+        condition = str(rng.choice(study.conditions))
+        plan.setdefault(order[k % len(order)], []).append(Extra("practice", k, item, condition))
+    for j in range(settings.generated_checks):
+        item = derived_id(study.name, study.seed, "check", str(j))
+        condition = str(rng.choice(study.conditions))
+        answer = int(rng.integers(1, 6))
+        piece = order[(n_practice + j) % len(order)]
+        for language in settings.languages:
+            texts = settings.texts[language]
+            text = texts["check_instruction"].format(answer=texts[f"rating_{answer}"])
+            plan.setdefault(piece, []).append(
+                Extra("check", j, item, condition, answer, language, text)
+            )
+    return plan
 
 
 def _hash_files(paths: list[Path | None]) -> list[str]:
@@ -74,6 +120,7 @@ def _piece_jobs(
     out_dir: Path,
     background: np.ndarray,
     style: SkeletonStyle,
+    extras: list[Extra] = (),
 ) -> list[ClipJob]:
     performance = read_midi(piece.midi)
     hop_s = 1 / study.fps
@@ -97,16 +144,6 @@ def _piece_jobs(
         study.max_silence_s,
         source=str(study.path),
     )
-    frames = slice(excerpt.start_frame, excerpt.start_frame + excerpt.n_frames)
-    audio = render_excerpt(
-        performance.notes,
-        performance.pedal,
-        excerpt.start_s,
-        excerpt.duration_s,
-        velocity=study.velocity,
-        soundfont=study.soundfont,
-        sample_rate=SAMPLE_RATE,
-    )
     settings = study.render_settings()
     files = _hash_files(
         [
@@ -118,25 +155,51 @@ def _piece_jobs(
             study.soundfont or default_soundfont(),
         ]
     )
+    motion: dict[str, np.ndarray] = {}  # each condition's whole-take motion, pixels
+
+    def whole_take(condition: str) -> np.ndarray:
+        if condition not in motion:
+            if condition == "human":
+                motion[condition] = recorded.xy
+            else:
+                beats = (
+                    read_beat_annotations(piece.beats)
+                    if piece.beats
+                    else beats_from_midi(performance)
+                )
+                roll = piano_roll(performance.notes, study.fps, total_frames)
+                metric = (
+                    metric_features(beats, total_frames, study.fps)
+                    if checkpoint.config.use_beats
+                    else None
+                )
+                normalized = generate_normalized(
+                    checkpoint.model, checkpoint.settings, roll, metric
+                )
+                norm = (
+                    fit_normalization(recorded.xy)
+                    if recorded is not None
+                    else checkpoint.normalization
+                )
+                motion[condition] = to_pixels(normalized, norm, truncate=False).astype(np.float64)
+        return motion[condition]
+
+    def audio_of(cut) -> np.ndarray:
+        return render_excerpt(
+            performance.notes,
+            performance.pedal,
+            cut.start_s,
+            cut.duration_s,
+            velocity=study.velocity,
+            soundfont=study.soundfont,
+            sample_rate=SAMPLE_RATE,
+        )
+
+    audio = audio_of(excerpt)
+    frames = slice(excerpt.start_frame, excerpt.start_frame + excerpt.n_frames)
     jobs = []
     for condition in study.conditions:
-        if condition == "human":
-            poses = recorded.xy[frames]
-        else:
-            beats = (
-                read_beat_annotations(piece.beats) if piece.beats else beats_from_midi(performance)
-            )
-            roll = piano_roll(performance.notes, study.fps, total_frames)
-            metric = (
-                metric_features(beats, total_frames, study.fps)
-                if checkpoint.config.use_beats
-                else None
-            )
-            normalized = generate_normalized(checkpoint.model, checkpoint.settings, roll, metric)
-            norm = (
-                fit_normalization(recorded.xy) if recorded is not None else checkpoint.normalization
-            )
-            poses = to_pixels(normalized, norm, truncate=False)[frames].astype(np.float64)
+        poses = whole_take(condition)[frames]
         sid = stimulus_id(study.name, study.seed, piece.piece_id, condition)
         inputs = hashlib.sha256(
             json.dumps(
@@ -156,12 +219,74 @@ def _piece_jobs(
             inputs,
         )
         jobs.append(ClipJob(row, out_dir / row.file, poses, audio, study.fps, style))
+    cuts: dict[tuple[str, int], object] = {}
+    for extra in extras:
+        key = (extra.kind, extra.index)
+        if key not in cuts:  # a check's language versions show one excerpt
+            cut = choose_excerpt(
+                performance.notes,
+                piece.piece_id,
+                study.seed,
+                study.clip_frames,
+                study.fps,
+                min(total_frames, midi_frames),
+                study.max_silence_s,
+                source=str(study.path),
+                avoid=(excerpt.start_frame, excerpt.n_frames),
+                purpose=f"{extra.kind}{extra.index}",
+            )
+            cuts[key] = (cut, audio_of(cut))
+        cut, sound = cuts[key]
+        span = slice(cut.start_frame, cut.start_frame + cut.n_frames)
+        banner = None
+        if extra.kind == "check":
+            rng = np.random.default_rng(int(extra.item, 16))  # the moment: one for all languages
+            shown = min(round(3 * study.fps), cut.n_frames // 2)
+            first = int(rng.integers(round(0.2 * cut.n_frames), cut.n_frames - shown + 1))
+            banner = Banner(extra.text, extra.language, first, shown)
+        sid = (
+            extra.item
+            if extra.kind == "practice"
+            else derived_id(study.name, study.seed, "check", str(extra.index), extra.language)
+        )
+        inputs = hashlib.sha256(
+            json.dumps(
+                [__version__, settings, files, piece.piece_id, vars(extra), cut.start_frame]
+            ).encode()
+        ).hexdigest()
+        row = ManifestRow(
+            sid,
+            piece.piece_id,
+            extra.condition,
+            piece.performer,
+            piece.take,
+            cut.start_s,
+            cut.duration_s,
+            f"{sid}.mp4",
+            "",
+            inputs,
+            kind=extra.kind,
+            item=extra.item,
+            answers=str(extra.answer) if extra.answer else "",
+            language=extra.language,
+        )
+        poses = whole_take(extra.condition)[span]
+        jobs.append(ClipJob(row, out_dir / row.file, poses, sound, study.fps, style, banner))
     return jobs
 
 
 def _render(job: ClipJob) -> ManifestRow:
     background = _render.background  # set per worker by _init
-    render_clip(job.path, background, job.poses_px, job.audio, job.fps, SAMPLE_RATE, job.style)
+    render_clip(
+        job.path,
+        background,
+        job.poses_px,
+        job.audio,
+        job.fps,
+        SAMPLE_RATE,
+        job.style,
+        job.banner,
+    )
     return ManifestRow(**{**vars(job.row), "sha256": file_sha256(job.path)})
 
 
@@ -199,11 +324,16 @@ def render_study(
     manifest_path = workspace.manifest(out)
     if manifest_path.exists() and not force:
         previous = {r.stimulus_id: r for r in read_manifest(manifest_path)}
+    extras = plan_extras(study)
+    for language in {e.language for items in extras.values() for e in items if e.language}:
+        font_path(language)  # a missing font is said before anything is rendered
     all_jobs = []
     for piece in tqdm(
         study.pieces, desc="preparing", unit="piece", disable=not progress, leave=False
     ):
-        all_jobs += _piece_jobs(study, piece, checkpoint, out, background, style)
+        all_jobs += _piece_jobs(
+            study, piece, checkpoint, out, background, style, extras.get(piece.piece_id, [])
+        )
     rows, todo = [], []
     for job in all_jobs:
         old = previous.get(job.row.stimulus_id)

@@ -2,7 +2,8 @@
 
 Columns: ``stimulus_id, piece, condition, performer, take, start_s, duration_s, file, sha256``
 and, after them, ``inputs_sha256`` (a hash of everything the clip was made from, so rendering
-again can skip clips whose inputs have not changed). Leading ``# key: value`` lines say what made
+again can skip clips whose inputs have not changed) and ``kind, item, answers, language``
+(practice clips and attention checks, which render makes from excerpts that are not stimuli). Leading ``# key: value`` lines say what made
 the file (:mod:`m2p_eval.provenance`). Rows are sorted by stimulus id, an order that says nothing;
 ``file`` is the clip's name beside the manifest, ``<stimulus_id>.mp4``. ``render`` writes it, the
 survey and the demo read it.
@@ -37,11 +38,21 @@ class ManifestRow:
     file: str
     sha256: str
     inputs_sha256: str
+    #: ``stimulus`` (analysed), ``practice`` or ``check`` (an attention check).
+    kind: str = "stimulus"
+    #: The practice or check this clip is (its language variants share it); empty for stimuli.
+    item: str = ""
+    #: A check's right answers (ratings, e.g. ``2``); empty otherwise.
+    answers: str = ""
+    #: The language of a check's drawn instruction; empty otherwise.
+    language: str = ""
 
 
 COLUMNS = tuple(f.name for f in fields(ManifestRow))
-#: Every column but the last (``inputs_sha256``, only render's own bookkeeping) is required.
-REQUIRED = COLUMNS[:-1]
+#: The first nine columns are required; render's own bookkeeping and the kinds are optional
+#: (a manifest without ``kind`` lists stimuli only).
+REQUIRED = COLUMNS[:9]
+KINDS = ("stimulus", "practice", "check")
 
 
 def write_manifest(
@@ -88,6 +99,9 @@ def read_manifest(path: str | PathLike[str]) -> list[ManifestRow]:
             raise InputError(
                 f"{where}: condition {record['condition']!r}; expected human or generated.", path
             )
+        kind = record.get("kind") or "stimulus"
+        if kind not in KINDS:
+            raise InputError(f"{where}: kind {kind!r}; expected one of {', '.join(KINDS)}.", path)
         try:
             start_s, duration_s = float(record["start_s"]), float(record["duration_s"])
         except (TypeError, ValueError):
@@ -106,6 +120,10 @@ def read_manifest(path: str | PathLike[str]) -> list[ManifestRow]:
                 record["file"],
                 record["sha256"],
                 record.get("inputs_sha256", "") or "",
+                kind,
+                record.get("item", "") or "",
+                record.get("answers", "") or "",
+                record.get("language", "") or "",
             )
         )
     if not rows:

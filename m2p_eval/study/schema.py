@@ -89,6 +89,8 @@ class SurveySettings:
     separate_pieces: bool = True
     practice_trials: int = 1
     practice_clips: tuple[Path, ...] = ()
+    #: Attention checks ``render`` makes (a drawn instruction asks for an answer); 0: none.
+    generated_checks: int = 0
     attention_checks: tuple[AttentionCheck, ...] = ()
     completion_code: str = ""
     completion_url: str = ""
@@ -129,6 +131,7 @@ SURVEY_KEYS = (
     "separate_pieces",
     "practice_trials",
     "practice_clips",
+    "generated_checks",
     "attention_checks",
     "completion_code",
     "completion_url",
@@ -359,6 +362,7 @@ def _survey(values: object, where: str, root: Path) -> SurveySettings:
         separate_pieces=survey.flag("separate_pieces", True),
         practice_trials=survey.whole("practice_trials", 1, 0, 100),
         practice_clips=tuple(resolve(root, p) for p in practice),
+        generated_checks=survey.whole("generated_checks", 0, 0, 20),
         attention_checks=_attention_checks(survey.values.get("attention_checks", []), where, root),
         completion_code=survey.text("completion_code"),
         completion_url=url,

@@ -10,7 +10,7 @@ read and checked from :mod:`m2p_eval.study`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from m2p_eval.errors import InputError
@@ -55,6 +55,9 @@ class Clip:
     answers: tuple[int, ...] = ()
     #: The clip's length in seconds (the manifest's; 0 where the survey does not know it).
     duration_s: float = 0.0
+    #: A check version's language (of its drawn instruction) and check id, else empty.
+    language: str = ""
+    item: str = ""
 
 
 @dataclass(frozen=True)
@@ -78,6 +81,19 @@ class SurveyConfig:
     questions: tuple[Question, ...] = ()
     #: One Last-Modified time for every clip (the manifest's, seconds since the epoch).
     clips_modified: float = 0.0
+    #: The language versions of render's attention checks, by their own ids.
+    versions: dict[str, Clip] = field(default_factory=dict)
+
+    def shown_as(self, clip_id: str, language: str) -> str:
+        """The id of the file to show for ``clip_id``: a check in the participant's language."""
+        for version in self.versions.values():
+            if version.item == clip_id and version.language == language:
+                return version.clip_id
+        return clip_id
+
+    def media(self, clip_id: str) -> Clip | None:
+        """The clip or check version served at ``/clips/<clip_id>.mp4``."""
+        return self.clips.get(clip_id) or self.versions.get(clip_id)
 
     def min_watch_s(self, clip_id: str) -> float:
         """Seconds after its page was first served before a rating of this clip is accepted."""
@@ -98,32 +114,42 @@ class SurveyConfig:
         return self.n_practice + len(self.of_kind("trial")) + len(self.of_kind("check"))
 
 
-def read_manifest_clips(path: Path, verify: bool = True) -> list[Clip]:
-    """The manifest's clips, each checked to exist (and, with ``verify``, to match its hash)."""
+def read_manifest_clips(path: Path, verify: bool = True) -> tuple[list[Clip], dict[str, Clip]]:
+    """The manifest's clips, each checked to exist (and, with ``verify``, to match its hash):
+    the ones a sequence holds (stimuli as ``trial``, practice, one ``check`` an attention check,
+    by its item id) and every language version of the checks, by their own ids."""
     rows = read_manifest(path)
     if verify:
         check_clips(path, rows)
-    clips = []
+    clips, versions = [], {}
+    kinds = {"stimulus": "trial", "practice": "practice", "check": "check"}
     for number, row in enumerate(rows, start=2):
         file = clip_path(path, row)  # absolute: Flask resolves relative paths elsewhere
         if not file.is_file():
             raise InputError(
                 f"{path} row {number}: clip {row.file} does not exist beside the manifest.", path
             )
-        clips.append(
-            Clip(
-                row.stimulus_id,
-                "trial",
-                file,
-                piece=row.piece,
-                condition=row.condition,
-                performer=row.performer,
-                take=row.take,
-                sha256=row.sha256,
-                duration_s=row.duration_s,
-            )
+        clip = Clip(
+            row.stimulus_id,
+            kinds[row.kind],
+            file,
+            piece=row.piece,
+            condition=row.condition,
+            performer=row.performer,
+            take=row.take,
+            sha256=row.sha256,
+            answers=tuple(int(a) for a in row.answers.split(",") if a),
+            duration_s=row.duration_s,
+            language=row.language,
+            item=row.item,
         )
-    return clips
+        if row.kind == "check":
+            versions[row.stimulus_id] = clip
+            if row.item not in {c.clip_id for c in clips}:  # the check itself, by its item id
+                clips.append(replace(clip, clip_id=row.item, sha256=row.item, language="", item=""))
+        else:
+            clips.append(clip)
+    return clips, versions
 
 
 def _existing_file(path: Path, where: str) -> Path:
@@ -142,20 +168,15 @@ def read_survey_config(
     survey = study.survey
     where = f"{study.path} [survey]"
     manifest = Workspace.of(study.path).manifest(stimuli_dir)
-    trials = read_manifest_clips(manifest, verify)
-    clips = {c.clip_id: c for c in trials}
+    listed, versions = read_manifest_clips(manifest, verify)
+    trials = [c for c in listed if c.kind == "trial"]
+    clips = {c.clip_id: c for c in listed if c.kind != "practice" or not survey.practice_clips}
     name, seed = study.name, study.seed
     if survey.practice_clips:
         for index, value in enumerate(survey.practice_clips, start=1):
             path = _existing_file(value, f"{where} practice_clips #{index}")
             clip_id = derived_id(name, seed, "practice-file", path.name)
             clips[clip_id] = Clip(clip_id, "practice", path)
-    else:  # a practice trial shows one of the study's own clips under another id
-        for clip in trials:
-            clip_id = derived_id(name, seed, "practice", clip.clip_id)
-            clips[clip_id] = Clip(
-                clip_id, "practice", clip.path, piece=clip.piece, duration_s=clip.duration_s
-            )
     for index, check in enumerate(survey.attention_checks, start=1):
         at = f"{where} [[survey.attention_checks]] #{index} file"
         path = _existing_file(check.file, at)
@@ -181,6 +202,7 @@ def read_survey_config(
         texts=survey.texts,
         questions=survey.questions,
         clips_modified=int(manifest.stat().st_mtime),
+        versions=versions,
     )
     if config.separate_pieces:
         pieces = [c.piece for c in trials]

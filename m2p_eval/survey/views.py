@@ -277,8 +277,10 @@ def register(app: Flask) -> None:
             label=label,
             position=current.position,
             clip=current.clip_id,
-            src=url_for("clip", clip_id=current.clip_id),
-            next_src=url_for("clip", clip_id=next_clip) if next_clip else "",
+            src=url_for("clip", clip_id=config.shown_as(current.clip_id, g.lang)),
+            next_src=url_for("clip", clip_id=config.shown_as(next_clip, g.lang))
+            if next_clip
+            else "",
             replays=config.replays,
             progress=round(100 * current.position / max(person.n_trials, 1)),
         )
@@ -330,7 +332,7 @@ def register(app: Flask) -> None:
     @app.get("/clips/<clip_id>.mp4")
     def clip(clip_id: str):
         config = _config()
-        known = config.clips.get(clip_id)
+        known = config.media(clip_id)
         # the signed cookie says the server enrolled this browser: no database read per request
         if known is None or not (session.get("pid") or (session.get("admin") and _is_admin())):
             abort(404)

@@ -9,7 +9,7 @@ import pytest
 
 from m2p_eval.cli import main
 from m2p_eval.stimuli.blinding import unpadded_length
-from m2p_eval.stimuli.encode import decode_audio, probe
+from m2p_eval.stimuli.encode import decode_audio, decode_frames, probe
 from m2p_eval.study.manifest import read_manifest
 from tests.conftest import small_study_copy
 
@@ -28,18 +28,19 @@ def test_study_init_lists_every_performer_and_piece(study):
 def test_render_makes_playable_blind_clips_with_shared_audio(study, capsys):
     out = study.parent / "stimuli"
     assert main(["render", str(study), "--out", str(out)]) == 0
-    rows = read_manifest(out / "manifest.csv")
+    every = read_manifest(out / "manifest.csv")
+    rows = [r for r in every if r.kind == "stimulus"]
     assert len(rows) == 4 and {r.condition for r in rows} == {"human", "generated"}
-    for row in rows:
+    for row in every:
         assert row.file == f"{row.stimulus_id}.mp4"
         assert row.piece not in row.file and row.condition not in row.file
         info = probe(out / row.file)
         assert (info["video_codec"], info["audio_codec"], info["n_frames"]) == ("h264", "aac", 90)
         data = (out / row.file).read_bytes()
         assert row.condition.encode() not in data and row.piece.encode() not in data
-    sizes = {(out / r.file).stat().st_size for r in rows}
+    sizes = {(out / r.file).stat().st_size for r in every}
     assert len(sizes) == 1  # one byte length for every clip (tests/survey/test_blinding.py)
-    assert len({unpadded_length(out / r.file) for r in rows}) == len(rows)  # they were not
+    assert len({unpadded_length(out / r.file) for r in every}) == len(every)  # they were not
     by_piece = {}
     for row in rows:
         by_piece.setdefault(row.piece, []).append(row)
@@ -58,8 +59,40 @@ def test_render_makes_playable_blind_clips_with_shared_audio(study, capsys):
     before = {r.stimulus_id: (out / r.file).stat().st_mtime_ns for r in rows}
     capsys.readouterr()
     assert main(["render", str(study), "--out", str(out)]) == 0
-    assert "0 clips rendered, 4 unchanged" in capsys.readouterr().out
+    assert f"0 clips rendered, {len(every)} unchanged" in capsys.readouterr().out
     assert before == {r.stimulus_id: (out / r.file).stat().st_mtime_ns for r in rows}
+
+
+def test_practice_and_checks_are_made_from_other_stretches_not_stimuli(study):
+    """The default study: one practice clip and two attention checks (one clip a language),
+    each cut from a stretch that no stimulus shows; a check's versions differ only where the
+    instruction is drawn."""
+    out = study.parent / "stimuli"
+    assert main(["render", str(study), "--out", str(out)]) == 0
+    every = read_manifest(out / "manifest.csv")
+    stimuli = {r.piece: r for r in every if r.kind == "stimulus"}
+    practice = [r for r in every if r.kind == "practice"]
+    checks = [r for r in every if r.kind == "check"]
+    assert len(practice) == 1 and len(checks) == 4
+    assert {(r.item, r.language) for r in checks} == {
+        (item, language) for item in {r.item for r in checks} for language in ("en", "ja")
+    }
+    for row in practice + checks:
+        stimulus = stimuli[row.piece]
+        assert row.start_s + row.duration_s <= stimulus.start_s + 1e-6 or (
+            row.start_s >= stimulus.start_s + stimulus.duration_s - 1e-6
+        )  # never the stretch a stimulus shows
+        assert row.stimulus_id not in {s.stimulus_id for s in stimuli.values()}
+    for item in {r.item for r in checks}:
+        en, ja = sorted((r for r in checks if r.item == item), key=lambda r: r.language)
+        assert en.answers == ja.answers and en.answers in {"1", "2", "3", "4", "5"}
+        frames = [decode_frames((out / r.file).read_bytes()) for r in (en, ja)]
+        differ = np.flatnonzero(
+            [np.abs(a.astype(int) - b.astype(int)).mean() > 2 for a, b in zip(*frames, strict=True)]
+        )
+        assert differ[0] > 0 and len(differ) == 90 // 2 and np.all(np.diff(differ) == 1)
+        banner = frames[0][differ[0]]  # the instruction: a dark box across the upper part
+        assert banner[48:96].mean() < frames[0][0][48:96].mean() - 20
 
 
 def test_a_clip_longer_than_the_piece_is_one_sentence(study, tmp_path, capsys):
@@ -112,8 +145,12 @@ beats = "{chopin / "ADIG02_annotations.txt"}"
 """)
     assert main(["render", str(tmp_path / "study.toml")]) == 0
     rows = read_manifest(tmp_path / "stimuli" / "manifest.csv")
-    assert [r.condition for r in rows] == ["generated"]
-    assert probe(tmp_path / "stimuli" / rows[0].file)["n_frames"] == 60
+    # without a [survey] table: the default practice clip, no generated checks
+    assert sorted((r.kind, r.condition) for r in rows) == [
+        ("practice", "generated"),
+        ("stimulus", "generated"),
+    ]
+    assert all(probe(tmp_path / "stimuli" / r.file)["n_frames"] == 60 for r in rows)
 
 
 def test_missing_files_and_a_pose_that_stops_early(study, tmp_path, capsys):
@@ -134,6 +171,7 @@ def test_missing_files_and_a_pose_that_stops_early(study, tmp_path, capsys):
     assert not (tmp_path / "s" / "manifest.csv").exists()
 
 
+@pytest.mark.slow
 def test_study_init_from_a_folder_of_performances_is_servable(
     tmp_path, reference_dir, asap_dir, capsys
 ):
@@ -151,10 +189,12 @@ def test_study_init_from_a_folder_of_performances_is_servable(
     assert 'conditions = ["generated"]' in text and "ADIG02_annotations.txt" in text
     assert 'id = "Etudes_op_10_4_ADIG02"' in text and "canvas.png" in text
     assert main(["render", str(study)]) == 0
-    rows = read_manifest(study.parent / "stimuli" / "manifest.csv")
-    assert len(rows) == len(list(folder.rglob("*.mid"))) and {r.condition for r in rows} == {
+    every = read_manifest(study.parent / "stimuli" / "manifest.csv")
+    rows = [r for r in every if r.kind == "stimulus"]
+    assert len(rows) == len(list(folder.rglob("*.mid"))) and {r.condition for r in every} == {
         "generated"
     }
+    assert sorted(r.kind for r in every if r.kind != "stimulus") == ["check"] * 4 + ["practice"]
     app = create_app(study, admin_token="t", announce=False)
     config = app.extensions["m2p_survey"]["config"]
     assert len(config.of_kind("trial")) == len(rows)

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -108,9 +109,12 @@ def test_study_init_takes_25_fps_from_the_model_and_data_and_render_accepts_it(t
     text = study.read_text()
     assert "\nfps = 25 " in text and "\nwidth = 720 " in text and "\nheight = 480 " in text
     assert read_study(study).fps == 25.0
+    quick = re.sub(r"(?m)^(practice_trials|generated_checks) = \d+", r"\1 = 0", text)
+    study.write_text(quick)  # the stimuli alone: this test is about the frame rate
     assert main(["render", str(study)]) == 0
     rows = read_manifest(Workspace.of(study).manifest())
-    assert len(rows) == 4 and all(abs(r.duration_s - 2.0) < 1e-9 for r in rows)
+    assert len(rows) == 4 and {r.kind for r in rows} == {"stimulus"}
+    assert all(abs(r.duration_s - 2.0) < 1e-9 for r in rows)
 
     other = tmp_path / "model30.pt"
     Checkpoint(MIDI2Pose(SMALL_MODEL).eval(), Normalization(360, 240, 80)).save(other)
