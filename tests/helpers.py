@@ -122,6 +122,7 @@ def tiny_survey_study(
     survey: str = "",
     name: str = "tiny",
     practices: int = 2,
+    checks: int = 0,
 ) -> Path:
     """A study file with real H.264/AAC clips (a moving square, a tone) and their manifest, for
     survey tests that need no model or SoundFont; returns the study file."""
@@ -142,17 +143,30 @@ def tiny_survey_study(
     ]
     # practice clips, as render makes them: other stretches, kind "practice"
     clips += [(f"piece{k % pieces + 1:02d}", "human", "practice", k) for k in range(practices)]
+    # attention checks as render makes them: one clip a language, the answer 2 (index 0), 4, ...
+    clips += [
+        (f"piece{j % pieces + 1:02d}", "generated", f"check-{language}", j)
+        for j in range(checks)
+        for language in ("en", "ja")
+    ]
     for piece, condition, kind, index in clips:
+        language = kind.partition("-")[2]
+        kind = kind.partition("-")[0]
+        item = "" if kind == "stimulus" else derived_id(name, seed, kind, str(index))
         if kind == "stimulus":
             clip_id = stimulus_id(name, seed, piece, condition)
+        elif kind == "practice":
+            clip_id = item
         else:
-            clip_id = derived_id(name, seed, "practice", str(index))
+            clip_id = derived_id(name, seed, kind, str(index), language)
         frames = np.zeros((n, 48, 64, 3), np.uint8)
         for k in range(n):
             x = (k * 2 + index * 9) % 56
             frames[k, 20:28, x : x + 8] = (255, 200, 0) if condition == "human" else (0, 200, 255)
             if kind == "practice":
                 frames[k, 4:8, 4:60] = (255, 255, 255)
+            if kind == "check":
+                frames[k, 36:44, 4:60] = (255, 0, 0) if language == "en" else (0, 255, 0)
         path = stimuli / f"{clip_id}.mp4"
         encode_mp4(path, list(frames), fps, np.stack([tone, tone], axis=1), preset="ultrafast")
         rows.append(
@@ -168,7 +182,9 @@ def tiny_survey_study(
                 file_sha256(path),
                 "-",
                 kind=kind,
-                item="" if kind == "stimulus" else clip_id,
+                item=item,
+                answers=str(2 + 2 * index) if kind == "check" else "",
+                language=language,
             )
         )
     write_manifest(stimuli / "manifest.csv", rows, {"made_by": "tests.helpers.tiny_survey_study"})
