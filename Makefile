@@ -12,7 +12,8 @@ DEMO ?= demo
 setup: $(VENV)/.installed
 
 $(VENV)/.installed: pyproject.toml scripts/install-system-packages.sh
-	scripts/install-system-packages.sh chromium postgresql:pg_ctlcluster
+	scripts/install-system-packages.sh chromium postgresql:pg_ctlcluster \
+	  fonts-ipafont-gothic:/usr/share/fonts/opentype/ipafont-gothic/ipag.ttf
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --disable-pip-version-check "$(TORCH)"
 	$(BIN)/python -m pip install -q --disable-pip-version-check -e '.[test]'

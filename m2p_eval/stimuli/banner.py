@@ -7,6 +7,7 @@ attention checks). Text is drawn with Pillow in a font that has the language's g
 
 from __future__ import annotations
 
+import importlib.util
 import shutil
 import subprocess
 from collections.abc import Iterable, Iterator
@@ -44,7 +45,14 @@ class Banner:
 @cache
 def font_path(language: str) -> str:
     """A font file with the glyphs of ``language``; InputError says which package to install."""
-    for candidate in FONTS.get(language, ()):
+    candidates = list(FONTS.get(language, ()))
+    if language == "en":  # matplotlib, a dependency, ships DejaVu Sans
+        spec = importlib.util.find_spec("matplotlib")
+        if spec and spec.origin:
+            candidates.append(
+                str(Path(spec.origin).parent / "mpl-data/fonts/ttf/DejaVuSans-Bold.ttf")
+            )
+    for candidate in candidates:
         if Path(candidate).is_file():
             return candidate
     if shutil.which("fc-match"):
