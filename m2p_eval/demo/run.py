@@ -141,7 +141,7 @@ def run_demo(
     )
     _run(stimuli_commands, ["render", str(study), "--jobs", str(jobs)])
     workspace = Workspace.of(study)
-    rows = read_manifest(workspace.manifest())
+    rows = [r for r in read_manifest(workspace.manifest()) if r.kind == "stimulus"]
 
     _step(5, total, f"the survey on localhost, taken by {participants} simulated raters over HTTP")
     cache = EnergyCache()

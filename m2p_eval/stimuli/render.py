@@ -121,7 +121,10 @@ def _piece_jobs(
     background: np.ndarray,
     style: SkeletonStyle,
     extras: list[Extra] = (),
-) -> list[ClipJob]:
+    with_stimuli: bool = True,
+) -> tuple[list[ClipJob], list[Extra]]:
+    """The piece's stimulus clips (unless ``with_stimuli`` is false) and the ``extras`` it has
+    room for: returns those jobs and the extras that need another piece."""
     performance = read_midi(piece.midi)
     hop_s = 1 / study.fps
     midi_frames = int(float(performance.notes[:, 1].max()) / hop_s)
@@ -197,8 +200,8 @@ def _piece_jobs(
 
     audio = audio_of(excerpt)
     frames = slice(excerpt.start_frame, excerpt.start_frame + excerpt.n_frames)
-    jobs = []
-    for condition in study.conditions:
+    jobs, unplaced = [], []
+    for condition in study.conditions if with_stimuli else ():
         poses = whole_take(condition)[frames]
         sid = stimulus_id(study.name, study.seed, piece.piece_id, condition)
         inputs = hashlib.sha256(
@@ -223,19 +226,26 @@ def _piece_jobs(
     for extra in extras:
         key = (extra.kind, extra.index)
         if key not in cuts:  # a check's language versions show one excerpt
-            cut = choose_excerpt(
-                performance.notes,
-                piece.piece_id,
-                study.seed,
-                study.clip_frames,
-                study.fps,
-                min(total_frames, midi_frames),
-                study.max_silence_s,
-                source=str(study.path),
-                avoid=(excerpt.start_frame, excerpt.n_frames),
-                purpose=f"{extra.kind}{extra.index}",
-            )
-            cuts[key] = (cut, audio_of(cut))
+            try:
+                cut = choose_excerpt(
+                    performance.notes,
+                    piece.piece_id,
+                    study.seed,
+                    study.clip_frames,
+                    study.fps,
+                    min(total_frames, midi_frames),
+                    study.max_silence_s,
+                    source=str(study.path),
+                    avoid=(excerpt.start_frame, excerpt.n_frames),
+                    purpose=f"{extra.kind}{extra.index}",
+                )
+            except InputError:  # no stretch apart from the stimulus: another piece, then
+                cuts[key] = None
+            else:
+                cuts[key] = (cut, audio_of(cut))
+        if cuts[key] is None:
+            unplaced.append(extra)
+            continue
         cut, sound = cuts[key]
         span = slice(cut.start_frame, cut.start_frame + cut.n_frames)
         banner = None
@@ -272,7 +282,7 @@ def _piece_jobs(
         )
         poses = whole_take(extra.condition)[span]
         jobs.append(ClipJob(row, out_dir / row.file, poses, sound, study.fps, style, banner))
-    return jobs
+    return jobs, unplaced
 
 
 def _render(job: ClipJob) -> ManifestRow:
@@ -327,13 +337,32 @@ def render_study(
     extras = plan_extras(study)
     for language in {e.language for items in extras.values() for e in items if e.language}:
         font_path(language)  # a missing font is said before anything is rendered
-    all_jobs = []
+    all_jobs, unplaced = [], []
     for piece in tqdm(
         study.pieces, desc="preparing", unit="piece", disable=not progress, leave=False
     ):
-        all_jobs += _piece_jobs(
+        made, rest = _piece_jobs(
             study, piece, checkpoint, out, background, style, extras.get(piece.piece_id, [])
         )
+        all_jobs += made
+        unplaced += [(piece.piece_id, extra) for extra in rest]
+    for tried, extra in unplaced:  # a piece too short for a second stretch: the next that is not
+        for piece in study.pieces[1:] + study.pieces[:1]:
+            if piece.piece_id == tried:
+                continue
+            made, rest = _piece_jobs(
+                study, piece, checkpoint, out, background, style, [extra], with_stimuli=False
+            )
+            if not rest:
+                all_jobs += made
+                break
+        else:
+            raise InputError(
+                f"{study.path}: no piece has a {study.clip_s:g} s stretch apart from its stimulus "
+                f"for a {extra.kind} clip; expected longer performances, a shorter clip_s, or "
+                "[survey] practice_trials and generated_checks set to 0.",
+                study.path,
+            )
     rows, todo = [], []
     for job in all_jobs:
         old = previous.get(job.row.stimulus_id)

@@ -26,9 +26,13 @@ def demo(tmp_path_factory):
 
 
 def test_the_clips_exist_and_play(demo):
-    rows = read_manifest(demo / "stimuli" / "manifest.csv")
+    every = read_manifest(demo / "stimuli" / "manifest.csv")
+    rows = [r for r in every if r.kind == "stimulus"]
     assert len(rows) == 8 and {r.condition for r in rows} == {"human", "generated"}
-    for row in rows:
+    assert [r.kind for r in every if r.kind != "stimulus"] == [
+        "practice"
+    ]  # no checks: the raters cannot read
+    for row in every:
         info = probe(demo / "stimuli" / row.file)
         assert (info["video_codec"], info["audio_codec"]) == ("h264", "aac")
         assert info["n_frames"] == 450 and row.duration_s == pytest.approx(15.0)
@@ -37,7 +41,7 @@ def test_the_clips_exist_and_play(demo):
 
 def test_results_have_a_row_per_simulated_rater_and_clip(demo):
     results = pd.read_csv(demo / "results.csv", comment="#")
-    rows = read_manifest(demo / "stimuli" / "manifest.csv")
+    rows = [r for r in read_manifest(demo / "stimuli" / "manifest.csv") if r.kind == "stimulus"]
     assert len(results) == PARTICIPANTS * len(rows)
     assert results.groupby("participant_id").stimulus_id.nunique().eq(len(rows)).all()
     assert set(results.prolific_pid) == {
@@ -99,7 +103,7 @@ def test_the_demo_is_reproducible_from_its_own_files(demo, tmp_path, capsys):
     assert first["history"] == again["history"] and first["config"] == again["config"]
     capsys.readouterr()
     assert main(["render", str(demo / "study.toml")]) == 0
-    assert "0 clips rendered, 8 unchanged and kept" in capsys.readouterr().out
+    assert "0 clips rendered, 9 unchanged and kept" in capsys.readouterr().out
     analysis = tmp_path / "analysis"
     assert (
         main(

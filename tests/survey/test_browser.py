@@ -170,10 +170,14 @@ def test_a_participant_takes_the_whole_survey(served_study, device, tmp_path):
     frame = pd.read_csv(out, comment="#")
     rows = frame[frame.prolific_pid == pid]
     manifest = {
-        row.stimulus_id: row for row in read_manifest(study.parent / "stimuli" / "manifest.csv")
+        row.stimulus_id: row
+        for row in read_manifest(study.parent / "stimuli" / "manifest.csv")
+        if row.kind == "stimulus"
     }
     assert sorted(rows.stimulus_id) == sorted(manifest)  # exactly one row per stimulus
-    assert dict(zip(rows.stimulus_id, rows.rating, strict=True)) == answers
+    shown = {clip: rating for clip, rating in answers.items() if clip in manifest}
+    assert len(shown) == len(answers) - 2  # the others were render's two attention checks
+    assert dict(zip(rows.stimulus_id, rows.rating, strict=True)) == shown
     assert set(rows.language) == {"ja" if device == "phone" else "en"}
     for row in rows.itertuples():
         assert (row.piece, row.condition) == (
@@ -183,6 +187,7 @@ def test_a_participant_takes_the_whole_survey(served_study, device, tmp_path):
         assert row.plays == 1 and 2.5 <= row.watched_s <= 3.2 and row.response_ms >= 0
         assert row.server_watch_s >= row.clip_s - 0.5 and row.early_ratings == 0
         assert row.completed == "yes" and row.age_group == "30s"
+        assert row.checks_total == 2  # render's two attention checks
     assert list(rows.play_error.fillna("")) == ["NotAllowedError"] + [""] * (len(rows) - 1)
 
 
