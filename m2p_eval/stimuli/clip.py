@@ -18,17 +18,22 @@ from m2p_eval.stimuli.encode import encode_mp4
 def render_clip(
     path: str | Path,
     background: np.ndarray,
-    poses_px: np.ndarray,
+    poses_px: np.ndarray | None,
     audio: np.ndarray,
     fps: float,
     sample_rate: int = 44100,
     style: SkeletonStyle | None = None,
     banner: Banner | None = None,
 ) -> Path:
-    """Draw ``poses_px`` (frames, 8, 2) over ``background`` and encode with ``audio`` (n, 2);
+    """Draw ``poses_px`` (frames, 8, 2; None: no skeleton) over ``background`` and encode with
+    ``audio`` (n, 2);
     an attention check's ``banner`` is drawn over the frames it names."""
     style = style or SkeletonStyle()
-    frames = draw_frames(background, poses_px, style)
+    if poses_px is None:  # sound only: the still background for as long as the audio
+        n_frames = round(len(audio) / sample_rate * fps)
+        frames = (background for _ in range(n_frames))
+    else:
+        frames = draw_frames(background, poses_px, style)
     if banner is not None:
         frames = draw_banner(frames, banner)
     encode_mp4(path, frames, fps, audio, sample_rate=sample_rate)

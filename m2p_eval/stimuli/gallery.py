@@ -81,9 +81,11 @@ def contact_sheet(
 
 
 def write_gallery(rows: Sequence[ManifestRow], clip_dir: Path, width: int, height: int) -> Path:
-    """Contact sheets in ``clip_dir/contact/`` and ``clip_dir/index.html`` showing every clip."""
+    """Contact sheets in ``clip_dir/contact/`` and ``clip_dir/index.html`` showing every clip:
+    the stimuli a piece, then the practice, attention-check and sound-check clips."""
     by_piece: dict[str, list[ManifestRow]] = {}
-    for row in sorted(rows, key=lambda r: (r.piece, r.condition != "human")):
+    stimuli = [r for r in rows if r.kind == "stimulus"]
+    for row in sorted(stimuli, key=lambda r: (r.piece, r.condition != "human")):
         by_piece.setdefault(row.piece, []).append(row)
     (clip_dir / "contact").mkdir(exist_ok=True)
     sections = []
@@ -99,12 +101,32 @@ def write_gallery(rows: Sequence[ManifestRow], clip_dir: Path, width: int, heigh
             f"<section><h2>{html.escape(piece)}</h2><div class=row>{videos}</div>"
             f'<img src="contact/{html.escape(sheet.name)}" alt="contact sheet of {html.escape(piece)}"></section>'
         )
+    others = sorted((r for r in rows if r.kind != "stimulus"), key=lambda r: (r.kind, r.item))
+    if others:
+
+        def caption(r: ManifestRow) -> str:
+            what = {"practice": "practice", "check": f"check ({r.language}): answer {r.answers}"}
+            text = what.get(r.kind, f"sound check: {r.answers} notes")
+            where = (
+                f" &middot; {html.escape(r.piece)} {html.escape(r.condition)}" if r.piece else ""
+            )
+            return f"{html.escape(text)}{where} &middot; {html.escape(r.stimulus_id)}"
+
+        videos = "".join(
+            f'<figure><video src="{html.escape(r.file)}" controls preload="metadata" width="360">'
+            f"</video><figcaption>{caption(r)}</figcaption></figure>"
+            for r in others
+        )
+        sections.append(
+            "<section><h2>Not analysed: practice, attention checks, sound check</h2>"
+            f"<div class=row>{videos}</div></section>"
+        )
     page = f"""<!doctype html>
 <html lang="en"><head><meta charset="utf-8"><meta name="viewport" content="width=device-width">
 <title>m2p-eval stimuli (experimenter only)</title>
 <style>body{{font-family:sans-serif;margin:1.5em;max-width:1100px}}.row{{display:flex;gap:1em;flex-wrap:wrap}}
 figure{{margin:0}}img{{max-width:100%;margin-top:.5em}}.warn{{background:#fff3cd;padding:.6em}}</style></head>
-<body><h1>Stimuli: {len(rows)} clips, {len(by_piece)} pieces</h1>
+<body><h1>Stimuli: {len(stimuli)} clips, {len(by_piece)} pieces (and {len(rows) - len(stimuli)} others)</h1>
 <p class=warn>Experimenter only: this page names the conditions. Participants see clips by id alone.</p>
 {"".join(sections)}
 <p><small>made by m2p-eval {__version__} render</small></p></body></html>

@@ -59,7 +59,7 @@ class ClipJob:
 
     row: ManifestRow
     path: Path
-    poses_px: np.ndarray
+    poses_px: np.ndarray | None  # None: no skeleton (the sound check)
     audio: np.ndarray
     fps: float
     style: SkeletonStyle
@@ -107,6 +107,46 @@ def plan_extras(study: Study) -> dict[str, list[Extra]]:
                 Extra("check", j, item, condition, answer, language, text)
             )
     return plan
+
+
+#: The sound check: this many versions, each SOUND_S seconds, of 2 to 5 notes.
+SOUND_VERSIONS = 3
+SOUND_S = 4.0
+
+
+def sound_jobs(study: Study, out_dir: Path, background: np.ndarray) -> list[ClipJob]:
+    """The sound check's clips: the study's SoundFont at its velocity playing a few notes (how
+    many is the answer), over the still background; every version lasts as long as the others."""
+    if not study.survey.sound_check:
+        return []
+    digest = hashlib.sha256(f"{study.name}\x00{study.seed}\x00sound".encode()).digest()
+    rng = np.random.default_rng(int.from_bytes(digest[:8], "little"))
+    counts = rng.choice([2, 3, 4, 5], SOUND_VERSIONS, replace=False)
+    frames = round(SOUND_S * study.fps)
+    jobs = []
+    for version, count in enumerate(int(c) for c in counts):
+        onsets = np.linspace(0.4, SOUND_S - 0.9, count)
+        pitches = rng.choice([60, 62, 64, 65, 67, 69, 71, 72], count)
+        notes = np.column_stack([onsets, onsets + 0.45, pitches, np.full(count, 64)])
+        audio = render_excerpt(
+            notes,
+            np.zeros((0, 3)),
+            0.0,
+            frames / study.fps,
+            velocity=study.velocity,
+            soundfont=study.soundfont,
+            sample_rate=SAMPLE_RATE,
+        )
+        sid = derived_id(study.name, study.seed, "sound", str(version))
+        inputs = hashlib.sha256(
+            json.dumps([__version__, study.render_settings(), notes.tolist()]).encode()
+        ).hexdigest()
+        row = ManifestRow(
+            sid, "", "", "", "", 0.0, frames / study.fps, f"{sid}.mp4", "", inputs,
+            kind="sound", item=sid, answers=str(count),
+        )  # fmt: skip
+        jobs.append(ClipJob(row, out_dir / row.file, None, audio, study.fps, SkeletonStyle()))
+    return jobs
 
 
 def _hash_files(paths: list[Path | None]) -> list[str]:
@@ -363,6 +403,7 @@ def render_study(
                 "[survey] practice_trials and generated_checks set to 0.",
                 study.path,
             )
+    all_jobs += sound_jobs(study, out, background)
     rows, todo = [], []
     for job in all_jobs:
         old = previous.get(job.row.stimulus_id)

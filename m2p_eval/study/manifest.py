@@ -38,7 +38,8 @@ class ManifestRow:
     file: str
     sha256: str
     inputs_sha256: str
-    #: ``stimulus`` (analysed), ``practice`` or ``check`` (an attention check).
+    #: ``stimulus`` (analysed), ``practice``, ``check`` (an attention check) or ``sound`` (the
+    #: sound check's notes, no skeleton; ``answers`` is how many).
     kind: str = "stimulus"
     #: The practice or check this clip is (its language variants share it); empty for stimuli.
     item: str = ""
@@ -52,7 +53,7 @@ COLUMNS = tuple(f.name for f in fields(ManifestRow))
 #: The first nine columns are required; render's own bookkeeping and the kinds are optional
 #: (a manifest without ``kind`` lists stimuli only).
 REQUIRED = COLUMNS[:9]
-KINDS = ("stimulus", "practice", "check")
+KINDS = ("stimulus", "practice", "check", "sound")
 
 
 def write_manifest(
@@ -95,13 +96,13 @@ def read_manifest(path: str | PathLike[str]) -> list[ManifestRow]:
         if clip_id in seen:
             raise InputError(f"{where}: stimulus_id {clip_id} appears twice.", path)
         seen.add(clip_id)
-        if record["condition"] not in CONDITIONS:
-            raise InputError(
-                f"{where}: condition {record['condition']!r}; expected human or generated.", path
-            )
         kind = record.get("kind") or "stimulus"
         if kind not in KINDS:
             raise InputError(f"{where}: kind {kind!r}; expected one of {', '.join(KINDS)}.", path)
+        if record["condition"] not in CONDITIONS and (kind == "stimulus" or record["condition"]):
+            raise InputError(
+                f"{where}: condition {record['condition']!r}; expected human or generated.", path
+            )
         try:
             start_s, duration_s = float(record["start_s"]), float(record["duration_s"])
         except (TypeError, ValueError):

@@ -94,6 +94,10 @@ class SurveySettings:
     attention_checks: tuple[AttentionCheck, ...] = ()
     completion_code: str = ""
     completion_url: str = ""
+    #: Before the practice: how many notes do you hear? Twice wrong: screened out politely.
+    sound_check: bool = False
+    screened_code: str = ""
+    screened_url: str = ""
     #: No enrolment without Prolific's PROLIFIC_PID in the link.
     require_prolific: bool = False
     #: Enrolment closes when this many count (0: no limit) ...
@@ -135,6 +139,9 @@ SURVEY_KEYS = (
     "attention_checks",
     "completion_code",
     "completion_url",
+    "sound_check",
+    "screened_code",
+    "screened_url",
     "require_prolific",
     "max_participants",
     "release_unrated_after_min",
@@ -353,9 +360,7 @@ def _survey(values: object, where: str, root: Path) -> SurveySettings:
     practice = survey.values.get("practice_clips", [])
     if not isinstance(practice, list) or not all(isinstance(p, str) and p for p in practice):
         raise InputError(f"{where} practice_clips must be a list of MP4 files.")
-    url = survey.text("completion_url")
-    if url and not url.startswith(("https://", "http://")):
-        raise survey.fail("completion_url", "an http(s) address")
+    url = _address(survey, "completion_url")
     return SurveySettings(
         replays=survey.whole("replays", 0, 0, 100),
         min_watch_fraction=survey.number("min_watch_fraction", 1.0, 0.0, 1.0),
@@ -366,6 +371,9 @@ def _survey(values: object, where: str, root: Path) -> SurveySettings:
         attention_checks=_attention_checks(survey.values.get("attention_checks", []), where, root),
         completion_code=survey.text("completion_code"),
         completion_url=url,
+        sound_check=survey.flag("sound_check", False),
+        screened_code=survey.text("screened_code"),
+        screened_url=_address(survey, "screened_url"),
         require_prolific=survey.flag("require_prolific", False),
         max_participants=survey.whole("max_participants", 0, 0, 1_000_000),
         release_unrated_after_min=survey.number("release_unrated_after_min", 30.0, 1.0, 10_080.0),
@@ -375,6 +383,13 @@ def _survey(values: object, where: str, root: Path) -> SurveySettings:
         if "questions" in survey.values
         else default_questions(),
     )
+
+
+def _address(table: _Table, key: str) -> str:
+    url = table.text(key)
+    if url and not url.startswith(("https://", "http://")):
+        raise table.fail(key, "an http(s) address")
+    return url
 
 
 def _attention_checks(items: object, where: str, root: Path) -> tuple[AttentionCheck, ...]:

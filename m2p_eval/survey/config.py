@@ -81,8 +81,18 @@ class SurveyConfig:
     questions: tuple[Question, ...] = ()
     #: One Last-Modified time for every clip (the manifest's, seconds since the epoch).
     clips_modified: float = 0.0
-    #: The language versions of render's attention checks, by their own ids.
+    #: The language versions of render's attention checks and the sound check's clips, by id.
     versions: dict[str, Clip] = field(default_factory=dict)
+    sound_check: bool = False
+    screened_code: str = ""
+    screened_url: str = ""
+
+    @property
+    def sounds(self) -> list[Clip]:
+        """The sound check's versions (how many notes each plays is its ``answers``)."""
+        return sorted(
+            (c for c in self.versions.values() if c.kind == "sound"), key=lambda c: c.clip_id
+        )
 
     def shown_as(self, clip_id: str, language: str) -> str:
         """The id of the file to show for ``clip_id``: a check in the participant's language."""
@@ -122,7 +132,7 @@ def read_manifest_clips(path: Path, verify: bool = True) -> tuple[list[Clip], di
     if verify:
         check_clips(path, rows)
     clips, versions = [], {}
-    kinds = {"stimulus": "trial", "practice": "practice", "check": "check"}
+    kinds = {"stimulus": "trial", "practice": "practice", "check": "check", "sound": "sound"}
     for number, row in enumerate(rows, start=2):
         file = clip_path(path, row)  # absolute: Flask resolves relative paths elsewhere
         if not file.is_file():
@@ -143,8 +153,10 @@ def read_manifest_clips(path: Path, verify: bool = True) -> tuple[list[Clip], di
             language=row.language,
             item=row.item,
         )
-        if row.kind == "check":
+        if row.kind in ("check", "sound"):  # served by their own ids, not held in a sequence
             versions[row.stimulus_id] = clip
+            if row.kind == "sound":
+                continue
             if row.item not in {c.clip_id for c in clips}:  # the check itself, by its item id
                 clips.append(replace(clip, clip_id=row.item, sha256=row.item, language="", item=""))
         else:
@@ -203,7 +215,15 @@ def read_survey_config(
         questions=survey.questions,
         clips_modified=int(manifest.stat().st_mtime),
         versions=versions,
+        sound_check=survey.sound_check,
+        screened_code=survey.screened_code,
+        screened_url=survey.screened_url,
     )
+    if config.sound_check and not config.sounds:
+        raise InputError(
+            f"{where} sound_check = true, but {manifest} has no sound-check clips; render the "
+            "study again ('m2p-eval render'), or set it to false."
+        )
     if config.separate_pieces:
         pieces = [c.piece for c in trials]
         most = max(pieces.count(p) for p in set(pieces))

@@ -65,6 +65,7 @@ participants = sa.Table(
     sa.Column("started_at", sa.String(32), nullable=False),
     sa.Column("last_seen_at", sa.String(32), nullable=False),
     sa.Column("completed_at", sa.String(32), nullable=True),
+    sa.Column("sound_failures", sa.Integer, nullable=False, default=0),  # wrong sound checks
 )
 trials = sa.Table(
     "trials",
@@ -230,7 +231,7 @@ class Store:
         # several workers may start at once: creating the tables or recording the same clips
         _retried(lambda: metadata.create_all(self.engine), sa.exc.SQLAlchemyError)
         inspector = sa.inspect(self.engine)
-        for table in (clips, trials):
+        for table in (clips, participants, trials):
             columns = {c["name"] for c in inspector.get_columns(table.name)}
             missing = sorted({c.name for c in table.columns} - columns)
             if missing:
@@ -450,6 +451,28 @@ class Store:
             values["answers"] = json.dumps(answers, ensure_ascii=False, sort_keys=True)
         self._update_participant(participant_id, **values)
 
+    def sound_failed(self, participant_id: str, screened_after: int) -> bool:
+        """Count a wrong sound-check answer; returns whether the participant is now screened
+        out (``screened_after`` wrong answers)."""
+        with self.engine.begin() as conn:
+            conn.execute(
+                sa.update(participants)
+                .where(participants.c.participant_id == participant_id)
+                .values(sound_failures=participants.c.sound_failures + 1, last_seen_at=now())
+            )
+            failures = conn.execute(
+                sa.select(participants.c.sound_failures).where(
+                    participants.c.participant_id == participant_id
+                )
+            ).scalar()
+            if failures >= screened_after:
+                conn.execute(
+                    sa.update(participants)
+                    .where(participants.c.participant_id == participant_id)
+                    .values(step="screened")
+                )
+        return failures >= screened_after
+
     def set_language(self, participant_id: str, language: str) -> None:
         self._update_participant(participant_id, language=language)
 
@@ -608,12 +631,16 @@ class Store:
             ).all()
             n_ratings = conn.execute(sa.select(sa.func.count()).select_from(ratings)).scalar()
         completed = sum(p.step == "done" for p in people)
-        dropped = sum(p.step != "done" and p.last_seen_at < cutoff_text for p in people)
+        screened = sum(p.step == "screened" for p in people)
+        dropped = sum(
+            p.step not in ("done", "screened") and p.last_seen_at < cutoff_text for p in people
+        )
         return {
             "started": len(people),
             "completed": completed,
+            "screened_out": screened,
             "dropped": dropped,
-            "in_progress": len(people) - completed - dropped,
+            "in_progress": len(people) - completed - screened - dropped,
             "ratings": n_ratings,
             "per_clip": [
                 {

@@ -36,7 +36,16 @@ from m2p_eval.survey.order import draw_sequence
 from m2p_eval.survey.storage import EnrolmentClosed, Rating, RatingRefused, Store, TooEarly
 
 PROLIFIC_KEYS = ("PROLIFIC_PID", "STUDY_ID", "SESSION_ID")
-STEP_PAGES = {"about": "about", "instructions": "instructions", "trials": "trial", "done": "done"}
+STEP_PAGES = {
+    "about": "about",
+    "instructions": "instructions",
+    "sound": "sound",
+    "trials": "trial",
+    "done": "done",
+    "screened": "screened",
+}
+#: Wrong answers to the sound check before a participant is screened out.
+SOUND_TRIES = 2
 CSP = (
     "default-src 'self'; script-src 'self'; style-src 'self'; media-src 'self'; "
     "img-src 'self' data:; frame-ancestors 'none'; form-action 'self'; base-uri 'none'"
@@ -249,7 +258,9 @@ def register(app: Flask) -> None:
         if person.step != "instructions":
             return _to_step(person)
         if request.method == "POST":
-            _store().set_step(person.participant_id, "trials")
+            _store().set_step(person.participant_id, "sound" if _config().sound_check else "trials")
+            if _config().sound_check:
+                return redirect(url_for("sound"))
             return redirect(url_for("trial"))
         return _page("instructions.html")
 
@@ -328,6 +339,41 @@ def register(app: Flask) -> None:
             url=url,
             again=request.args.get("again") is not None,
         )
+
+    @app.route("/sound", methods=["GET", "POST"])
+    def sound():
+        """Before the practice: how many notes? Right: on to the trials; wrong: another version;
+        wrong SOUND_TRIES times: screened out, with the screened-out code."""
+        person = _participant()
+        if person is None:
+            return redirect(url_for("consent"))
+        if person.step != "sound":
+            return _to_step(person)
+        config = _config()
+        versions = config.sounds
+        start = int(person.participant_id, 16) % len(versions)  # each participant's own first
+        version = versions[(start + person.sound_failures) % len(versions)]
+        if request.method == "GET":
+            src = url_for("clip", clip_id=version.clip_id)
+            return _page("sound.html", src=src, wrong=person.sound_failures > 0)
+        answer = request.form.get("count", "")
+        if answer.isdigit() and int(answer) in version.answers:
+            _store().set_step(person.participant_id, "trials")
+            return redirect(url_for("trial"))
+        if _store().sound_failed(person.participant_id, SOUND_TRIES):
+            return redirect(url_for("screened"))
+        return redirect(url_for("sound"))
+
+    @app.get("/screened")
+    def screened():
+        person = _participant()
+        if person is None:
+            return redirect(url_for("consent"))
+        if person.step != "screened":
+            return _to_step(person)
+        config = _config()
+        code = config.screened_code
+        return _page("screened.html", code=code, url=config.screened_url.replace("{code}", code))
 
     @app.get("/clips/<clip_id>.mp4")
     def clip(clip_id: str):

@@ -27,6 +27,7 @@ def rendered(tmp_path_factory, small_study_template):
     study = small_study_copy(small_study_template, tmp_path_factory.mktemp("blind"))
     # the simulated participant below answers at once: this test is about what it receives
     text = study.read_text().replace("min_watch_fraction = 1.0", "min_watch_fraction = 0.0")
+    text = text.replace("sound_check = true", "sound_check = false")
     study.write_text(text)
     assert main(["render", str(study)]) == 0
     return study

@@ -47,6 +47,8 @@ def served_study(tmp_path_factory, small_study_template):
     if not Path(CHROMIUM).exists():
         pytest.skip("Debian's chromium is not installed (make test installs it)")
     study = small_study_copy(small_study_template, tmp_path_factory.mktemp("browser"))
+    text = study.read_text().replace('screened_code = ""', 'screened_code = "SCREENED-TEST"')
+    study.write_text(text)
     assert main(["render", str(study)]) == 0
     port = free_port()
     environment = dict(os.environ, M2P_ADMIN_TOKEN="browser-test-token")
@@ -75,6 +77,22 @@ def _shoot(page, folder: Path, name: str) -> None:
     if os.environ.get("M2P_UPDATE_SCREENSHOTS") == "1":
         DOCS.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(path, DOCS / path.name)
+
+
+def _sound_check(page, study: Path, wrong: bool = False) -> None:
+    """Listen to the notes and count them as a person would (the answer from the manifest, the
+    experimenter's key); ``wrong``: count wrong."""
+    assert page.url.endswith("/sound")
+    clip = page.eval_on_selector("#notes", "a => a.src").rsplit("/", 1)[1].removesuffix(".mp4")
+    answers = {
+        r.stimulus_id: r.answers for r in read_manifest(study.parent / "stimuli/manifest.csv")
+    }
+    count = int(answers[clip]) + (1 if wrong else 0)
+    assert page.is_disabled(f".answer[value='{count}']")  # locked until the notes have played
+    page.click("#play-notes")
+    page.wait_for_selector(f".answer[value='{count}']:not([disabled])", timeout=20_000)
+    with page.expect_navigation():
+        page.click(f".answer[value='{count}']")
 
 
 def _play_to_end_and_rate(page, rating: int) -> dict:
@@ -116,8 +134,13 @@ def test_a_participant_takes_the_whole_survey(served_study, device, tmp_path):
             page.click("#about-continue")
             _shoot(page, tmp_path, f"{device}-3-instructions")
             page.click("#start")
+            if device == "phone":  # a wrong count first: another version, said so, then right
+                _sound_check(page, study, wrong=True)
+                assert page.url.endswith("/sound") and page.locator(".error").is_visible()
+            _shoot(page, tmp_path, f"{device}-4-sound-check")
+            _sound_check(page, study)
             page.wait_for_function("() => document.getElementById('clip').readyState >= 2")
-            _shoot(page, tmp_path, f"{device}-4-trial")  # the clip's first frame is shown
+            _shoot(page, tmp_path, f"{device}-5-trial")  # the clip's first frame is shown
             trial = page.eval_on_selector("#trial", "e => ({...e.dataset})")
             assert trial["replays"] == "0"
             page.click("#play")
@@ -142,7 +165,7 @@ def test_a_participant_takes_the_whole_survey(served_study, device, tmp_path):
             )
             page.click("#play")
             page.wait_for_selector(".answer[data-rating='1']:not([disabled])", timeout=20_000)
-            _shoot(page, tmp_path, f"{device}-5-trial-answer")
+            _shoot(page, tmp_path, f"{device}-6-trial-answer")
             blocked = page.eval_on_selector("#trial", "e => e.dataset.clip")
             with page.expect_navigation():
                 page.click(".answer[data-rating='5']")
@@ -162,7 +185,7 @@ def test_a_participant_takes_the_whole_survey(served_study, device, tmp_path):
             assert page.url.endswith("/done")
             code = page.text_content("#completion-code")
             assert code.startswith("M2P-")
-            _shoot(page, tmp_path, f"{device}-6-done")
+            _shoot(page, tmp_path, f"{device}-7-done")
         finally:
             browser.close()
     out = tmp_path / "results.csv"
@@ -210,6 +233,7 @@ def test_a_faked_player_is_refused_by_the_server(served_study, tmp_path):
             page.select_option("#q-piano_experience", "none")
             page.click("#about-continue")
             page.click("#start")
+            _sound_check(page, study)
             position = page.eval_on_selector("#trial", "e => e.dataset.position")
             # forge what the page measures, then pretend the clip has ended
             page.evaluate(
@@ -225,10 +249,36 @@ def test_a_faked_player_is_refused_by_the_server(served_study, tmp_path):
             )
             assert page.url.endswith("/trial")
             assert page.eval_on_selector("#trial", "e => e.dataset.position") == position
-            _shoot(page, tmp_path, "laptop-7-too-early")
+            _shoot(page, tmp_path, "laptop-8-too-early")
         finally:
             browser.close()
     out = tmp_path / "results.csv"
     assert main(["export", str(study), "-o", str(out)]) == 0
     frame = pd.read_csv(out, comment="#")
     assert pid not in set(frame.prolific_pid.dropna())  # the refused answer was not stored
+
+
+def test_two_wrong_sound_checks_screen_a_participant_out_politely(served_study, tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    study, base = served_study
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_FLAGS)
+        try:
+            page = browser.new_context(**VIEWPORTS["phone"]).new_page()
+            page.goto(f"{base}/?PROLIFIC_PID=browser-deaf")
+            page.check("#agree")
+            page.click("#consent-continue")
+            for question in ("age_group", "instrument_experience", "piano_experience"):
+                page.select_option(f"#q-{question}", index=1)
+            page.click("#about-continue")
+            page.click("#start")
+            _sound_check(page, study, wrong=True)
+            _sound_check(page, study, wrong=True)
+            assert page.url.endswith("/screened")
+            assert page.text_content("#screened-code") == "SCREENED-TEST"
+            _shoot(page, tmp_path, "phone-9-screened-out")
+            page.goto(base + "/trial")  # no way back to the trials
+            assert page.url.endswith("/screened")
+        finally:
+            browser.close()
