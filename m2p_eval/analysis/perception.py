@@ -238,11 +238,24 @@ def rater_flags(frame: pd.DataFrame, settings: AnalysisSettings) -> pd.DataFrame
                     f"answered {median:.0f} ms after the clip ended (median, as the browser "
                     f"reported; under {settings.fast_ms:.0f} ms)",
                 )
+    allowed = (
+        pd.to_numeric(frame["replays_allowed"], errors="coerce").fillna(0)
+        if "replays_allowed" in frame.columns
+        else pd.Series(0, index=frame.index)
+    )
     if "page_loads" in frame.columns:
         loads = pd.to_numeric(frame["page_loads"], errors="coerce")
         again = frame[loads > 1].groupby("participant_id").size()
         for participant, count in again.items():
             add(participant, f"saw {count} clip(s) again by reloading the page (server count)")
+    if "plays" in frame.columns:
+        plays = pd.to_numeric(frame["plays"], errors="coerce")
+        extra = frame[plays > 1 + allowed].groupby("participant_id").size()
+        for participant, count in extra.items():
+            add(
+                participant,
+                f"played {count} clip(s) more often than the study allows (the browser's count)",
+            )
     if "early_ratings" in frame.columns:
         early = pd.to_numeric(frame["early_ratings"], errors="coerce")
         tries = early.groupby(frame["participant_id"]).sum()

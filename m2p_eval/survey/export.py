@@ -39,6 +39,7 @@ FIRST = (
 )
 LAST = (
     "clip_s",
+    "replays_allowed",
     "page_loads",
     "server_watch_s",
     "early_ratings",
@@ -79,6 +80,7 @@ def results_csv(
     """The text of results.csv and its counts (rows, participants, completed); ``note`` (one
     line, e.g. "simulated raters") is written among the leading ``#`` lines."""
     rows = list(store.rating_rows())
+    replays = store.read_setting("replays") or ""
     checks: dict[str, list[bool]] = defaultdict(list)
     about: dict[str, dict[str, str]] = {}  # each participant's answers, parsed once
     questions: list[str] = []
@@ -121,6 +123,7 @@ def results_csv(
             "watched_s": "" if row.watched_s is None else f"{row.watched_s:.3f}",
             "language": row.language,
             "clip_s": f"{row.clip_s:.3f}" if row.clip_s else "",
+            "replays_allowed": replays,
             "page_loads": row.page_loads,
             "server_watch_s": ""
             if row.presented_at is None

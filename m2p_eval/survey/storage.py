@@ -247,6 +247,7 @@ class Store:
                 f"the database holds the study {held!r}, not {study!r}; use another --db."
             )
         _retried(lambda: self._record_clips(config), sa.exc.IntegrityError)
+        self.put_setting("replays", str(config.replays))  # for export: what the study allowed
 
     def _record_clips(self, config: SurveyConfig) -> None:
         with self.engine.begin() as conn:
@@ -281,6 +282,17 @@ class Store:
     def read_setting(self, key: str) -> str | None:
         with self.engine.begin() as conn:
             return conn.execute(sa.select(meta.c.value).where(meta.c.key == key)).scalar()
+
+    def put_setting(self, key: str, value: str) -> None:
+        """Store ``value`` under ``key``, replacing what was there (every worker writes the same)."""
+        with self.engine.begin() as conn:
+            updated = conn.execute(sa.update(meta).where(meta.c.key == key).values(value=value))
+            if not updated.rowcount:
+                try:
+                    with conn.begin_nested():
+                        conn.execute(sa.insert(meta).values(key=key, value=value))
+                except sa.exc.IntegrityError:
+                    pass  # another worker inserted it at the same moment
 
     def setting(self, key: str, default: str) -> str:
         """The stored value of ``key``, storing ``default`` first if there is none (race-free)."""

@@ -117,7 +117,7 @@ def test_analyze_flags_from_the_servers_clock(app, tmp_path, capsys):
         assert hasty.rate(*current, rating, response_ms=2500).status_code == 425
         hasty.trial()  # a reload: the clip is shown again
         time.sleep(0.55)
-        assert hasty.rate(*current, rating, response_ms=2500).status_code == 200
+        assert hasty.rate(*current, rating, response_ms=2500, plays=2).status_code == 200
     text, _ = results_csv(app.extensions["m2p_survey"]["store"])
     results = tmp_path / "results.csv"
     results.write_text(text)
@@ -130,3 +130,5 @@ def test_analyze_flags_from_the_servers_clock(app, tmp_path, capsys):
     assert "tried 4 time(s) to answer before a clip ended" in reasons[hasty_id]
     assert "saw 4 clip(s) again by reloading the page" in reasons[hasty_id]
     assert "server clock" in reasons[hasty_id] and "the browser said 2500 ms" in reasons[hasty_id]
+    assert set(table.replays_allowed) == {0}  # the study's, recorded with every rating
+    assert "played 4 clip(s) more often than the study allows" in reasons[hasty_id]
