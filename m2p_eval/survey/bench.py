@@ -20,7 +20,14 @@ import requests
 
 from m2p_eval import __version__
 from m2p_eval.provenance import file_sha256, made_by
-from m2p_eval.study import CONDITIONS, ManifestRow, Workspace, stimulus_id, write_manifest
+from m2p_eval.study import (
+    CONDITIONS,
+    ManifestRow,
+    Workspace,
+    derived_id,
+    stimulus_id,
+    write_manifest,
+)
 from m2p_eval.survey.server import production_server
 from m2p_eval.survey.simulate import SimulatedParticipant
 
@@ -32,13 +39,18 @@ def placeholder_study(root: Path, pieces: int) -> Path:
     stimuli = workspace.stimuli_dir()
     stimuli.mkdir(parents=True)
     rows = []
-    for index in range(pieces):
-        for condition in CONDITIONS:
-            clip_id = stimulus_id("bench", 0, f"P{index:02d}", condition)
-            clip = stimuli / f"{clip_id}.mp4"
-            clip.write_bytes(f"placeholder {clip_id}".encode())
-            row = (clip_id, f"P{index:02d}", condition, "", "", 0.0, 15.0, clip.name)
-            rows.append(ManifestRow(*row, file_sha256(clip), ""))
+    clips = [
+        (stimulus_id("bench", 0, f"P{i:02d}", c), f"P{i:02d}", c, "stimulus")
+        for i in range(pieces)
+        for c in CONDITIONS
+    ]
+    practice = derived_id("bench", 0, "practice", "0")
+    clips.append((practice, "P00", "human", "practice"))  # one practice clip, as render makes
+    for clip_id, piece, condition, kind in clips:
+        clip = stimuli / f"{clip_id}.mp4"
+        clip.write_bytes(f"placeholder {clip_id}".encode())
+        row = (clip_id, piece, condition, "", "", 0.0, 15.0, clip.name, file_sha256(clip), "")
+        rows.append(ManifestRow(*row, kind=kind, item="" if kind == "stimulus" else clip_id))
     write_manifest(
         workspace.manifest(), rows, {"made_by": made_by("bench survey (placeholder clips)")}
     )

@@ -41,6 +41,7 @@ LAST = (
     "clip_s",
     "replays_allowed",
     "page_loads",
+    "clip_downloads",
     "server_watch_s",
     "early_ratings",
     "performer",
@@ -125,6 +126,7 @@ def results_csv(
             "clip_s": f"{row.clip_s:.3f}" if row.clip_s else "",
             "replays_allowed": replays,
             "page_loads": row.page_loads,
+            "clip_downloads": row.clip_downloads,
             "server_watch_s": ""
             if row.presented_at is None
             else f"{seconds_between(row.presented_at, row.rated_at):.3f}",

@@ -81,6 +81,7 @@ trials = sa.Table(
     sa.Column("presented_at", sa.String(32), nullable=True),  # the server's first serving
     sa.Column("page_loads", sa.Integer, nullable=False, default=0),  # trial pages served
     sa.Column("early_ratings", sa.Integer, nullable=False, default=0),  # refused: too soon
+    sa.Column("clip_downloads", sa.Integer, nullable=False, default=0),  # from its first byte
     sa.UniqueConstraint("participant_id", "clip_id", name="one_trial_per_clip"),
 )
 ratings = sa.Table(
@@ -463,6 +464,16 @@ class Store:
             values["answers"] = json.dumps(answers, ensure_ascii=False, sort_keys=True)
         self._update_participant(participant_id, **values)
 
+    def clip_downloaded(self, participant_id: str, clip_id: str) -> None:
+        """Count a download of a participant's clip from its first byte (a start or a restart;
+        the preload of the next clip counts too, and a replay from the browser's cache not)."""
+        with self.engine.begin() as conn:
+            conn.execute(
+                sa.update(trials)
+                .where(trials.c.participant_id == participant_id, trials.c.clip_id == clip_id)
+                .values(clip_downloads=trials.c.clip_downloads + 1)
+            )
+
     def sound_failed(self, participant_id: str, screened_after: int) -> bool:
         """Count a wrong sound-check answer; returns whether the participant is now screened
         out (``screened_after`` wrong answers)."""
@@ -674,6 +685,7 @@ class Store:
                 trials.c.presented_at,
                 trials.c.page_loads,
                 trials.c.early_ratings,
+                trials.c.clip_downloads,
                 clips.c.kind,
                 clips.c.piece,
                 clips.c.condition,

@@ -379,9 +379,17 @@ def register(app: Flask) -> None:
     def clip(clip_id: str):
         config = _config()
         known = config.media(clip_id)
-        # the signed cookie says the server enrolled this browser: no database read per request
+        # the signed cookie says the server enrolled this browser: no database read per request,
+        # one write per download from the first byte
         if known is None or not (session.get("pid") or (session.get("admin") and _is_admin())):
             abort(404)
+        participant_id = session.get("pid")
+        first_byte = (
+            request.headers.get("Range", "bytes=0-").replace(" ", "").startswith("bytes=0-")
+        )
+        if participant_id and first_byte and request.headers.get("If-None-Match") is None:
+            # a download from the start: counted against the trial (a check by its item id)
+            _store().clip_downloaded(participant_id, known.item or clip_id)
         # validators that say nothing: an ETag keyed by the study's secret seed (not the file's
         # size or time) and one Last-Modified for every clip (the manifest's)
         response = send_file(

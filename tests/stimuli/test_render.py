@@ -33,11 +33,18 @@ def test_render_makes_playable_blind_clips_with_shared_audio(study, capsys):
     assert len(rows) == 4 and {r.condition for r in rows} == {"human", "generated"}
     for row in every:
         assert row.file == f"{row.stimulus_id}.mp4"
-        assert row.piece not in row.file and row.condition not in row.file
+        if row.kind == "stimulus":
+            assert row.piece not in row.file and row.condition not in row.file
         info = probe(out / row.file)
-        assert (info["video_codec"], info["audio_codec"], info["n_frames"]) == ("h264", "aac", 90)
+        frames = 120 if row.kind == "sound" else 90  # the sound check's 4 s, the clips' 3 s
+        assert (info["video_codec"], info["audio_codec"], info["n_frames"]) == (
+            "h264",
+            "aac",
+            frames,
+        )
         data = (out / row.file).read_bytes()
-        assert row.condition.encode() not in data and row.piece.encode() not in data
+        if row.kind == "stimulus":
+            assert row.condition.encode() not in data and row.piece.encode() not in data
     sizes = {(out / r.file).stat().st_size for r in every}
     assert len(sizes) == 1  # one byte length for every clip (tests/survey/test_blinding.py)
     assert len({unpadded_length(out / r.file) for r in every}) == len(every)  # they were not
@@ -113,7 +120,7 @@ def test_parallel_rendering_gives_the_same_files(study):
     assert main(["render", str(study), "--out", str(parallel), "--jobs", "2"]) == 0
     first = {r.stimulus_id: r.sha256 for r in read_manifest(serial / "manifest.csv")}
     second = {r.stimulus_id: r.sha256 for r in read_manifest(parallel / "manifest.csv")}
-    assert first == second and len(first) == 4  # byte-identical clips, whoever renders them
+    assert first == second and len(first) == 12  # byte-identical clips, whoever renders them
 
 
 def test_an_asap_study_with_the_authors_network(tmp_path, reference_dir, asap_dir):
@@ -191,10 +198,10 @@ def test_study_init_from_a_folder_of_performances_is_servable(
     assert main(["render", str(study)]) == 0
     every = read_manifest(study.parent / "stimuli" / "manifest.csv")
     rows = [r for r in every if r.kind == "stimulus"]
-    assert len(rows) == len(list(folder.rglob("*.mid"))) and {r.condition for r in every} == {
-        "generated"
-    }
-    assert sorted(r.kind for r in every if r.kind != "stimulus") == ["check"] * 4 + ["practice"]
+    assert len(rows) == len(list(folder.rglob("*.mid")))
+    assert {r.condition for r in every if r.kind != "sound"} == {"generated"}
+    others = sorted(r.kind for r in every if r.kind != "stimulus")
+    assert others == ["check"] * 4 + ["practice"] + ["sound"] * 3
     app = create_app(study, admin_token="t", announce=False)
     config = app.extensions["m2p_survey"]["config"]
     assert len(config.of_kind("trial")) == len(rows)

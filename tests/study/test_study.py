@@ -110,6 +110,7 @@ def test_study_init_takes_25_fps_from_the_model_and_data_and_render_accepts_it(t
     assert "\nfps = 25 " in text and "\nwidth = 720 " in text and "\nheight = 480 " in text
     assert read_study(study).fps == 25.0
     quick = re.sub(r"(?m)^(practice_trials|generated_checks) = \d+", r"\1 = 0", text)
+    quick = quick.replace("sound_check = true", "sound_check = false")
     study.write_text(quick)  # the stimuli alone: this test is about the frame rate
     assert main(["render", str(study)]) == 0
     rows = read_manifest(Workspace.of(study).manifest())

@@ -51,7 +51,8 @@ def test_rendered_clips_are_one_length_and_still_valid_mp4s(rendered):
 
 
 def test_the_server_gives_every_clip_the_same_length_and_headers(rendered, tmp_path):
-    rows = {r.stimulus_id: r for r in read_manifest(Workspace.of(rendered).manifest())}
+    every = read_manifest(Workspace.of(rendered).manifest())
+    rows = {r.stimulus_id: r for r in every if r.kind == "stimulus"}
     seen: dict[str, dict[str, dict[str, str]]] = {}
 
     def look(clip: str, video: bytes | None) -> int:
@@ -77,6 +78,10 @@ def test_the_server_gives_every_clip_the_same_length_and_headers(rendered, tmp_p
         person.run()
     stimuli = [c for c in seen if c in rows]
     assert sorted(stimuli) == sorted(rows)
+    # and the practice and both checks were fetched too (render made them; one length for all)
+    assert len(seen) == len(rows) + sum(r.kind == "practice" for r in every) + len(
+        {r.item for r in every if r.kind == "check"}
+    )
     # everything the browser receives but the per-response headers is the same for every clip
     received = {
         clip: tuple(

@@ -132,3 +132,24 @@ def test_analyze_flags_from_the_servers_clock(app, tmp_path, capsys):
     assert "server clock" in reasons[hasty_id] and "the browser said 2500 ms" in reasons[hasty_id]
     assert set(table.replays_allowed) == {0}  # the study's, recorded with every rating
     assert "played 4 clip(s) more often than the study allows" in reasons[hasty_id]
+
+
+def test_downloads_from_the_first_byte_are_counted_against_the_trial(app):
+    person = Participant(app)
+    person.enrol()
+    position, clip = person.trial()
+    for headers in ({"Range": "bytes=0-"}, {"Range": "bytes=100-"}, {}, {"If-None-Match": '"x"'}):
+        with person.client.get(f"/clips/{clip}.mp4", headers=headers) as response:
+            assert response.status_code in (200, 206, 304)
+    time.sleep(0.55)
+    assert person.rate(position, clip, 3).status_code == 200
+    position, clip = person.trial()
+    time.sleep(0.55)
+    assert person.rate(position, clip, 4).status_code == 200
+    text, _ = results_csv(app.extensions["m2p_survey"]["store"])
+    table = pd.read_csv(__import__("io").StringIO(text), comment="#")
+    # the first analysed trial was not downloaded at all here (the practice was, twice)
+    assert table.clip_downloads.tolist() == [0]
+    with app.extensions["m2p_survey"]["store"].engine.connect() as conn:
+        counts = dict(conn.execute(sa.select(trials.c.position, trials.c.clip_downloads)).all())
+    assert counts[0] == 2  # from the first byte: the start and the plain request, not the rest
