@@ -125,7 +125,8 @@ def serve_command(args: argparse.Namespace) -> int:
     print(
         f"m2p-eval survey {config.study_name!r}: {config.n_trials} clips a participant "
         f"({config.n_practice} practice, {len(config.of_kind('trial'))} stimuli, "
-        f"{len(config.of_kind('check'))} attention checks); database {survey['database']}"
+        f"{len(config.of_kind('check'))} attention checks"
+        f"{', after a sound check' if config.sound_check else ''}); database {survey['database']}"
     )
     print(
         f"  participants:  {base}/   (Prolific: {base}/?PROLIFIC_PID={{{{%PROLIFIC_PID%}}}}&STUDY_ID={{{{%STUDY_ID%}}}}&SESSION_ID={{{{%SESSION_ID%}}}})"
