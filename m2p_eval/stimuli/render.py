@@ -34,7 +34,7 @@ from m2p_eval.stimuli.banner import Banner, font_path
 from m2p_eval.stimuli.blinding import pad_clips
 from m2p_eval.stimuli.clip import render_clip
 from m2p_eval.stimuli.drawing import SkeletonStyle, default_background, load_background
-from m2p_eval.stimuli.excerpt import choose_excerpt
+from m2p_eval.stimuli.excerpt import Excerpt, choose_excerpt
 from m2p_eval.stimuli.gallery import write_gallery
 from m2p_eval.study import (
     ManifestRow,
@@ -177,16 +177,22 @@ def _piece_jobs(
             "the performance.",
             piece.pose,
         )
-    excerpt = choose_excerpt(
-        performance.notes,
-        piece.piece_id,
-        study.seed,
-        study.clip_frames,
-        study.fps,
-        min(total_frames, midi_frames),
-        study.max_silence_s,
-        source=str(study.path),
-    )
+
+    def cut(**options) -> Excerpt:
+        """An excerpt of the clip's length that the recording and the MIDI both cover."""
+        return choose_excerpt(
+            performance.notes,
+            piece.piece_id,
+            study.seed,
+            study.clip_frames,
+            study.fps,
+            min(total_frames, midi_frames),
+            study.max_silence_s,
+            source=str(study.path),
+            **options,
+        )
+
+    excerpt = cut()
     settings = study.render_settings()
     files = _hash_files(
         [
@@ -227,12 +233,12 @@ def _piece_jobs(
                 motion[condition] = to_pixels(normalized, norm, truncate=False).astype(np.float64)
         return motion[condition]
 
-    def audio_of(cut) -> np.ndarray:
+    def audio_of(stretch: Excerpt) -> np.ndarray:
         return render_excerpt(
             performance.notes,
             performance.pedal,
-            cut.start_s,
-            cut.duration_s,
+            stretch.start_s,
+            stretch.duration_s,
             velocity=study.velocity,
             soundfont=study.soundfont,
             sample_rate=SAMPLE_RATE,
@@ -262,37 +268,29 @@ def _piece_jobs(
             inputs,
         )
         jobs.append(ClipJob(row, out_dir / row.file, poses, audio, study.fps, style))
-    cuts: dict[tuple[str, int], object] = {}
+    cuts: dict[tuple[str, int], tuple[Excerpt, np.ndarray] | None] = {}
     for extra in extras:
         key = (extra.kind, extra.index)
         if key not in cuts:  # a check's language versions show one excerpt
             try:
-                cut = choose_excerpt(
-                    performance.notes,
-                    piece.piece_id,
-                    study.seed,
-                    study.clip_frames,
-                    study.fps,
-                    min(total_frames, midi_frames),
-                    study.max_silence_s,
-                    source=str(study.path),
+                other = cut(
                     avoid=(excerpt.start_frame, excerpt.n_frames),
                     purpose=f"{extra.kind}{extra.index}",
                 )
             except InputError:  # no stretch apart from the stimulus: another piece, then
                 cuts[key] = None
             else:
-                cuts[key] = (cut, audio_of(cut))
+                cuts[key] = (other, audio_of(other))
         if cuts[key] is None:
             unplaced.append(extra)
             continue
-        cut, sound = cuts[key]
-        span = slice(cut.start_frame, cut.start_frame + cut.n_frames)
+        other, sound = cuts[key]
+        span = slice(other.start_frame, other.start_frame + other.n_frames)
         banner = None
         if extra.kind == "check":
             rng = np.random.default_rng(int(extra.item, 16))  # the moment: one for all languages
-            shown = min(round(3 * study.fps), cut.n_frames // 2)
-            first = int(rng.integers(round(0.2 * cut.n_frames), cut.n_frames - shown + 1))
+            shown = min(round(3 * study.fps), other.n_frames // 2)
+            first = int(rng.integers(round(0.2 * other.n_frames), other.n_frames - shown + 1))
             banner = Banner(extra.text, extra.language, first, shown)
         sid = (
             extra.item
@@ -301,7 +299,7 @@ def _piece_jobs(
         )
         inputs = hashlib.sha256(
             json.dumps(
-                [__version__, settings, files, piece.piece_id, vars(extra), cut.start_frame]
+                [__version__, settings, files, piece.piece_id, vars(extra), other.start_frame]
             ).encode()
         ).hexdigest()
         row = ManifestRow(
@@ -310,8 +308,8 @@ def _piece_jobs(
             extra.condition,
             piece.performer,
             piece.take,
-            cut.start_s,
-            cut.duration_s,
+            other.start_s,
+            other.duration_s,
             f"{sid}.mp4",
             "",
             inputs,
