@@ -42,6 +42,7 @@ LAST = (
     "replays_allowed",
     "page_loads",
     "clip_downloads",
+    "clip_first_requested_at",
     "server_watch_s",
     "early_ratings",
     "performer",
@@ -127,6 +128,7 @@ def results_csv(
             "replays_allowed": replays,
             "page_loads": row.page_loads,
             "clip_downloads": row.clip_downloads,
+            "clip_first_requested_at": row.clip_first_requested_at or "",
             "server_watch_s": ""
             if row.presented_at is None
             else f"{seconds_between(row.presented_at, row.rated_at):.3f}",

@@ -82,6 +82,7 @@ trials = sa.Table(
     sa.Column("page_loads", sa.Integer, nullable=False, default=0),  # trial pages served
     sa.Column("early_ratings", sa.Integer, nullable=False, default=0),  # refused: too soon
     sa.Column("clip_downloads", sa.Integer, nullable=False, default=0),  # from its first byte
+    sa.Column("clip_first_requested_at", sa.String(32), nullable=True),
     sa.UniqueConstraint("participant_id", "clip_id", name="one_trial_per_clip"),
 )
 ratings = sa.Table(
@@ -471,7 +472,12 @@ class Store:
             conn.execute(
                 sa.update(trials)
                 .where(trials.c.participant_id == participant_id, trials.c.clip_id == clip_id)
-                .values(clip_downloads=trials.c.clip_downloads + 1)
+                .values(
+                    clip_downloads=trials.c.clip_downloads + 1,
+                    clip_first_requested_at=sa.func.coalesce(
+                        trials.c.clip_first_requested_at, now()
+                    ),
+                )
             )
 
     def sound_failed(self, participant_id: str, screened_after: int) -> bool:
@@ -686,6 +692,7 @@ class Store:
                 trials.c.page_loads,
                 trials.c.early_ratings,
                 trials.c.clip_downloads,
+                trials.c.clip_first_requested_at,
                 clips.c.kind,
                 clips.c.piece,
                 clips.c.condition,

@@ -210,6 +210,7 @@ def test_a_participant_takes_the_whole_survey(served_study, device, tmp_path):
         assert row.plays == 1 and 2.5 <= row.watched_s <= 3.2 and row.response_ms >= 0
         assert row.server_watch_s >= row.clip_s - 0.5 and row.early_ratings == 0
         assert row.clip_downloads >= 1 and row.page_loads >= 1
+        assert str(row.clip_first_requested_at).endswith("Z")  # the server sent it: when
         assert row.completed == "yes" and row.age_group == "30s"
         assert row.checks_total == 2  # render's two attention checks
     assert list(rows.play_error.fillna("")) == ["NotAllowedError"] + [""] * (len(rows) - 1)

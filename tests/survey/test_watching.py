@@ -153,3 +153,11 @@ def test_downloads_from_the_first_byte_are_counted_against_the_trial(app):
     with app.extensions["m2p_survey"]["store"].engine.connect() as conn:
         counts = dict(conn.execute(sa.select(trials.c.position, trials.c.clip_downloads)).all())
     assert counts[0] == 2  # from the first byte: the start and the plain request, not the rest
+    with app.extensions["m2p_survey"]["store"].engine.connect() as conn:
+        first = conn.execute(
+            sa.select(trials.c.presented_at, trials.c.clip_first_requested_at).where(
+                trials.c.position == 0
+            )
+        ).one()
+    assert first.presented_at <= first.clip_first_requested_at  # the page, then its clip
+    assert table.clip_first_requested_at.isna().all()  # never fetched: no time
