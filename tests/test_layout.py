@@ -115,6 +115,7 @@ def occurrences(pattern: str) -> list[str]:
 
 
 def test_the_once_duplicated_helpers_exist_once():
+    assert occurrences(r"tomllib") == ["study.schema"]  # the one reader of study.toml
     assert occurrences(r"hmac\.new\(") == ["study.ids"]  # the id scheme
     assert occurrences(r"def \w*sha256\w*\(") == ["provenance"]  # a file's sha256
     assert occurrences(r"CONDITIONS = \(") == ["study.ids"]
