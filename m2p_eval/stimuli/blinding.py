@@ -11,13 +11,13 @@ padding it finds, so a re-render of some clips re-pads them all to one length.
 
 from __future__ import annotations
 
-import os
 import struct
 from collections.abc import Iterable
 from os import PathLike
 from pathlib import Path
 
 from m2p_eval.errors import InputError
+from m2p_eval.files import write_atomically
 
 BOX_HEADER = 8
 ROUND_TO = 4096
@@ -67,9 +67,7 @@ def pad_to(path: str | PathLike[str], length: int) -> bool:
     padded = core + struct.pack(">I4s", room, b"free") + bytes(room - BOX_HEADER)
     if padded == data:
         return False
-    temp = path.with_name(f".{path.name}.padding")
-    temp.write_bytes(padded)
-    os.replace(temp, path)
+    write_atomically(path, padded)
     return True
 
 

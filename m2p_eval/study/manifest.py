@@ -137,8 +137,10 @@ def clip_path(manifest_path: str | PathLike[str], row: ManifestRow) -> Path:
     return (Path(manifest_path).parent / row.file).resolve()
 
 
-def check_clips(manifest_path: str | PathLike[str], rows: Iterable[ManifestRow]) -> None:
-    """Check that every row's clip is beside the manifest and matches its sha256."""
+def check_clips(
+    manifest_path: str | PathLike[str], rows: Iterable[ManifestRow], hashes: bool = True
+) -> None:
+    """Check that every row's clip is beside the manifest and (``hashes``) matches its sha256."""
     manifest_path = Path(manifest_path)
     for number, row in enumerate(rows, start=2):
         where = f"{manifest_path} row {number}"
@@ -147,7 +149,7 @@ def check_clips(manifest_path: str | PathLike[str], rows: Iterable[ManifestRow])
             raise InputError(
                 f"{where}: clip {row.file} does not exist beside the manifest.", manifest_path
             )
-        if file_sha256(file) != row.sha256:
+        if hashes and file_sha256(file) != row.sha256:
             raise InputError(
                 f"{where}: {row.file} does not match its sha256; render the study again.",
                 manifest_path,

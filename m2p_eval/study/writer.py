@@ -7,6 +7,7 @@ render needs) before it replaces the file, so what is written always reads.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import os
 from collections.abc import Sequence
 from os import PathLike
@@ -111,4 +112,4 @@ def write_study(path: str | PathLike[str], text: str) -> Study:
             draft.unlink()
         raise
     os.replace(draft, path)
-    return read_study(path)
+    return dataclasses.replace(study, path=path)  # the same folder: every path reads the same

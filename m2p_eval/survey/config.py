@@ -129,16 +129,11 @@ def read_manifest_clips(path: Path, verify: bool = True) -> tuple[list[Clip], di
     the ones a sequence holds (stimuli as ``trial``, practice, one ``check`` an attention check,
     by its item id) and every language version of the checks, by their own ids."""
     rows = read_manifest(path)
-    if verify:
-        check_clips(path, rows)
+    check_clips(path, rows, hashes=verify)
     clips, versions = [], {}
     kinds = {"stimulus": "trial", "practice": "practice", "check": "check", "sound": "sound"}
-    for number, row in enumerate(rows, start=2):
+    for row in rows:
         file = clip_path(path, row)  # absolute: Flask resolves relative paths elsewhere
-        if not file.is_file():
-            raise InputError(
-                f"{path} row {number}: clip {row.file} does not exist beside the manifest.", path
-            )
         clip = Clip(
             row.stimulus_id,
             kinds[row.kind],
