@@ -123,9 +123,11 @@ def tiny_survey_study(
     name: str = "tiny",
     practices: int = 2,
     checks: int = 0,
+    sounds: int = 0,
 ) -> Path:
     """A study file with real H.264/AAC clips (a moving square, a tone) and their manifest, for
-    survey tests that need no model or SoundFont; returns the study file."""
+    survey tests that need no model or SoundFont; ``sounds`` sound-check versions (version k
+    plays k + 2 tones, its answer); returns the study file."""
     from m2p_eval.provenance import file_sha256
     from m2p_eval.stimuli.encode import encode_mp4
     from m2p_eval.study import ManifestRow, derived_id, stimulus_id, write_manifest
@@ -149,13 +151,14 @@ def tiny_survey_study(
         for j in range(checks)
         for language in ("en", "ja")
     ]
+    clips += [("", "", "sound", k) for k in range(sounds)]
     for piece, condition, kind, index in clips:
         language = kind.partition("-")[2]
         kind = kind.partition("-")[0]
         item = "" if kind == "stimulus" else derived_id(name, seed, kind, str(index))
         if kind == "stimulus":
             clip_id = stimulus_id(name, seed, piece, condition)
-        elif kind == "practice":
+        elif kind in ("practice", "sound"):
             clip_id = item
         else:
             clip_id = derived_id(name, seed, kind, str(index), language)
@@ -168,7 +171,11 @@ def tiny_survey_study(
             if kind == "check":
                 frames[k, 36:44, 4:60] = (255, 0, 0) if language == "en" else (0, 255, 0)
         path = stimuli / f"{clip_id}.mp4"
-        encode_mp4(path, list(frames), fps, np.stack([tone, tone], axis=1), preset="ultrafast")
+        sound = tone
+        if kind == "sound":  # index + 2 short tones, each half of its share of the clip
+            share = tone.size // (index + 2)
+            sound = tone * ((np.arange(tone.size) % share) < share // 2)
+        encode_mp4(path, list(frames), fps, np.stack([sound, sound], axis=1), preset="ultrafast")
         rows.append(
             ManifestRow(
                 clip_id,
@@ -183,7 +190,11 @@ def tiny_survey_study(
                 "-",
                 kind=kind,
                 item=item,
-                answers=str(2 + 2 * index) if kind == "check" else "",
+                answers=str(2 + 2 * index)
+                if kind == "check"
+                else str(index + 2)
+                if kind == "sound"
+                else "",
                 language=language,
             )
         )

@@ -36,7 +36,13 @@ class Participant:
         assert response.headers["Location"] == "/trial"
 
     def trial(self) -> tuple[int, str] | None:
+        """The current trial (position, clip id); a pause screen is ended on the way; None when
+        the page sends the participant elsewhere."""
         response = self.client.get("/trial")
+        if response.status_code == 302 and response.headers["Location"] == "/break":
+            ended = self.client.post("/break", data={"csrf_token": self.token})
+            assert ended.status_code == 302 and ended.headers["Location"] == "/trial"
+            response = self.client.get("/trial")
         if response.status_code == 302:
             return None
         page = response.get_data(as_text=True)

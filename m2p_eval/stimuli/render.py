@@ -102,7 +102,8 @@ def plan_extras(study: Study) -> dict[str, list[Extra]]:
         piece = order[(n_practice + j) % len(order)]
         for language in settings.languages:
             texts = settings.texts[language]
-            text = texts["check_instruction"].format(answer=texts[f"rating_{answer}"])
+            label = texts[f"rating_{answer}"].replace("\u200b", "")  # a page's break hints
+            text = texts["check_instruction"].format(answer=label)
             plan.setdefault(piece, []).append(
                 Extra("check", j, item, condition, answer, language, text)
             )

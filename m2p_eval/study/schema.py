@@ -104,6 +104,15 @@ class SurveySettings:
     max_participants: int = 0
     #: ... a participant who rated nothing for this many minutes no longer counting.
     release_unrated_after_min: float = 30.0
+    #: A pause screen after every this many clips (0: none; None: about every 5 minutes).
+    break_every: int | None = None
+    #: "The video does not play" reports a participant may send (each skips that clip).
+    max_video_reports: int = 2
+    #: Participants the study aims for (the admin view's target; 0: ``max_participants``).
+    target_participants: int = 0
+    #: The admin view counts a participant silent this long as dropped (0: twice the study's
+    #: expected length).
+    dropped_after_min: float = 0.0
     languages: tuple[str, ...] = LANGUAGES
     #: Every text a participant reads, by language: the defaults with ``[survey.text.en]`` etc.
     texts: dict[str, dict[str, str]] = field(default_factory=dict)
@@ -145,6 +154,10 @@ SURVEY_KEYS = (
     "require_prolific",
     "max_participants",
     "release_unrated_after_min",
+    "break_every",
+    "max_video_reports",
+    "target_participants",
+    "dropped_after_min",
     "languages",
     "text",
     "questions",
@@ -377,6 +390,12 @@ def _survey(values: object, where: str, root: Path) -> SurveySettings:
         require_prolific=survey.flag("require_prolific", False),
         max_participants=survey.whole("max_participants", 0, 0, 1_000_000),
         release_unrated_after_min=survey.number("release_unrated_after_min", 30.0, 1.0, 10_080.0),
+        break_every=survey.whole("break_every", 0, 0, 10_000)
+        if "break_every" in survey.values
+        else None,
+        max_video_reports=survey.whole("max_video_reports", 2, 0, 100),
+        target_participants=survey.whole("target_participants", 0, 0, 1_000_000),
+        dropped_after_min=survey.number("dropped_after_min", 0.0, 0.0, 10_080.0),
         languages=survey.choices("languages", LANGUAGES, LANGUAGES),
         texts=_texts(survey.values.get("text", {}), where),
         questions=parse_questions(survey.values["questions"], where)

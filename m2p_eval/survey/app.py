@@ -10,7 +10,8 @@ environment::
 ``M2P_STIMULI`` names the rendered clips' folder (default: ``stimuli/`` beside the study file),
 ``M2P_SECRET_KEY`` the key that signs session cookies (default: one made once and kept in the
 database, so every worker shares it), ``M2P_PROXY_HOPS`` the number of reverse proxies in front
-(for HTTPS behind nginx). Without ``M2P_ADMIN_TOKEN`` a token is made once, kept in the
+(for HTTPS behind nginx), ``M2P_SHOW_MEANS=1`` shows the mean ratings on the admin page from
+the start (otherwise they stay hidden until asked for, and each look is logged). Without ``M2P_ADMIN_TOKEN`` a token is made once, kept in the
 database, and printed.
 """
 
@@ -39,6 +40,7 @@ def create_app(
     admin_token: str | None = None,
     secret_key: str | None = None,
     announce: bool = True,
+    show_means: bool | None = None,
 ) -> Flask:
     """The survey for one study; raises InputError for a bad study, manifest or database URL."""
     study = study or os.environ.get("M2P_STUDY")
@@ -80,7 +82,10 @@ def create_app(
         "store": store,
         "admin_token": token,
         "database": store.engine.url.render_as_string(hide_password=True),
+        "show_means": show_means
+        if show_means is not None
+        else os.environ.get("M2P_SHOW_MEANS", "") not in ("", "0"),
     }
+    register(app)  # first: its language hook runs before CSRF's check, so errors speak it too
     CSRFProtect(app)
-    register(app)
     return app

@@ -10,6 +10,30 @@ from pathlib import Path
 from m2p_eval.command import add_command, add_seed
 from m2p_eval.errors import InputError
 
+SERVE_DESCRIPTION = """\
+Serve the study's survey (consent, about you, instructions, a sound check, practice, every
+clip in each participant's own random order with pauses, a completion code) and the
+experimenter's admin page. Ratings are kept in a SQLite database under survey/ beside the
+study file unless --db names another.
+
+The experimenter's page: http://HOST:PORT/admin
+  Sign in with the admin token: the value of M2P_ADMIN_TOKEN if set, else one made once,
+  kept in the database and printed at start. The page shows who is where, where people
+  drop out, completion times, suspicious raters (from the server's own clock), complete
+  human/generated pairs per piece, clips that fail to play, a results.csv download, and a
+  switch to close and reopen enrolment. Mean ratings stay hidden until asked for (each look
+  is logged) unless --show-means is given. GET /admin/progress.json with the header
+  "Authorization: Bearer TOKEN" gives the same as JSON.
+
+Prolific: give Prolific the study URL
+  https://HOST/?PROLIFIC_PID={{%PROLIFIC_PID%}}&STUDY_ID={{%STUDY_ID%}}&SESSION_ID={{%SESSION_ID%}}
+  and set [survey] completion_code / completion_url (and require_prolific) in study.toml.
+
+In production: HTTPS in front (e.g. nginx), PostgreSQL, several workers:
+  M2P_ADMIN_TOKEN=... M2P_SECURE_COOKIES=1 M2P_PROXY_HOPS=1 m2p-eval serve study.toml \\
+    --host 127.0.0.1 --port 8000 --workers 4 --db postgresql+psycopg://survey@localhost/survey
+or under gunicorn directly (see m2p_eval/survey/app.py for every M2P_* setting)."""
+
 
 def add_serve(sub: argparse._SubParsersAction) -> None:
     p = add_command(
@@ -20,13 +44,7 @@ def add_serve(sub: argparse._SubParsersAction) -> None:
         "m2p-eval serve study.toml --host 0.0.0.0 --port 8000 --workers 4 "
         "--db postgresql+psycopg://survey@localhost/survey",
         serve_command,
-        description=(
-            "Serve the study's survey (consent, about you, instructions, practice, every clip in "
-            "each participant's own random order, a completion code) and the experimenter's "
-            "/admin page. Ratings are kept in a SQLite database under survey/ beside the study "
-            "file unless --db names another. Behind HTTPS in production, set "
-            "M2P_SECURE_COOKIES=1 and M2P_PROXY_HOPS=1 (see m2p_eval/survey/app.py)."
-        ),
+        description=SERVE_DESCRIPTION,
     )
     p.add_argument("study", help="the study file (study.toml), rendered with 'm2p-eval render'")
     p.add_argument(
@@ -42,6 +60,11 @@ def add_serve(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--threads", type=int, default=8, help="threads a process (default %(default)s)")
     p.add_argument("--access-log", action="store_true", help="print one line per request")
+    p.add_argument(
+        "--show-means",
+        action="store_true",
+        help="show the mean ratings on the admin page from the start (logged; default: hidden)",
+    )
 
 
 def add_export(sub: argparse._SubParsersAction) -> None:
@@ -115,7 +138,9 @@ def serve_command(args: argparse.Namespace) -> int:
     from m2p_eval.survey.app import create_app
 
     try:
-        app = create_app(args.study, args.db, args.stimuli, announce=False)
+        app = create_app(
+            args.study, args.db, args.stimuli, announce=False, show_means=args.show_means
+        )
     except sa.exc.OperationalError as error:
         raise _database_error(args.db or "sqlite://", error) from None
     survey = app.extensions["m2p_survey"]
@@ -142,6 +167,9 @@ def serve_command(args: argparse.Namespace) -> int:
     }
     if args.stimuli:
         environment["M2P_STIMULI"] = str(Path(args.stimuli).resolve())
+    if args.show_means:
+        environment["M2P_SHOW_MEANS"] = "1"
+        survey["store"].log_admin("show_means_flag")
     try:
         from gunicorn.app.base import BaseApplication
     except ImportError:  # on Windows there is no gunicorn: Werkzeug's threaded server instead

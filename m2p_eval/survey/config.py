@@ -60,6 +60,14 @@ class Clip:
     item: str = ""
 
 
+#: Seconds a participant typically spends on a clip besides watching it (answering, loading).
+ANSWER_S = 6.0
+#: Seconds for consent, questions, instructions and the sound check, in the expected length.
+SETUP_S = 120.0
+#: The default break: about every this many seconds of clips.
+BREAK_AFTER_S = 300.0
+
+
 @dataclass(frozen=True)
 class SurveyConfig:
     study_path: Path
@@ -86,6 +94,43 @@ class SurveyConfig:
     sound_check: bool = False
     screened_code: str = ""
     screened_url: str = ""
+    #: A pause screen after every this many clips (0: none; None: about every BREAK_AFTER_S).
+    break_every_clips: int | None = None
+    max_video_reports: int = 2
+    target_participants: int = 0
+    dropped_after_min: float = 0.0
+
+    @property
+    def clip_s(self) -> float:
+        """A typical clip's length in seconds: the stimuli's mean (the manifest's)."""
+        lengths = [c.duration_s for c in self.clips.values() if c.kind == "trial" and c.duration_s]
+        return sum(lengths) / len(lengths) if lengths else 15.0
+
+    @property
+    def break_every(self) -> int:
+        """Clips between two pause screens (0: no breaks)."""
+        if self.break_every_clips is not None:
+            return self.break_every_clips
+        return max(1, round(BREAK_AFTER_S / (self.clip_s + ANSWER_S)))
+
+    def seconds_left(self, position: int, n_trials: int) -> float:
+        """The expected seconds from the trial at ``position`` to the end of the study."""
+        return max(0, n_trials - position) * (self.clip_s + ANSWER_S)
+
+    @property
+    def expected_s(self) -> float:
+        """The study's expected length in seconds, from consent to the last answer (no breaks)."""
+        return SETUP_S + self.seconds_left(0, self.n_trials)
+
+    @property
+    def dropped_after_s(self) -> float:
+        """Seconds of silence after which the admin view counts a participant as dropped."""
+        return 60 * self.dropped_after_min if self.dropped_after_min else 2 * self.expected_s
+
+    @property
+    def target(self) -> int:
+        """Participants the study aims for (0: not set)."""
+        return self.target_participants or self.max_participants
 
     @property
     def sounds(self) -> list[Clip]:
@@ -213,6 +258,10 @@ def read_survey_config(
         sound_check=survey.sound_check,
         screened_code=survey.screened_code,
         screened_url=survey.screened_url,
+        break_every_clips=survey.break_every,
+        max_video_reports=survey.max_video_reports,
+        target_participants=survey.target_participants,
+        dropped_after_min=survey.dropped_after_min,
     )
     if config.sound_check and not config.sounds:
         raise InputError(

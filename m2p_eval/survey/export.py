@@ -45,6 +45,7 @@ LAST = (
     "clip_first_requested_at",
     "server_watch_s",
     "early_ratings",
+    "break_before_s",
     "performer",
     "take",
     "sequence_position",
@@ -55,6 +56,7 @@ LAST = (
     "completed_at",
     "checks_total",
     "checks_failed",
+    "clips_reported",
     "prolific_pid",
     "study_id",
     "session_id",
@@ -83,6 +85,8 @@ def results_csv(
     line, e.g. "simulated raters") is written among the leading ``#`` lines."""
     rows = list(store.rating_rows())
     replays = store.read_setting("replays") or ""
+    paused = store.break_seconds()
+    reported = store.video_reports_by_participant()
     checks: dict[str, list[bool]] = defaultdict(list)
     about: dict[str, dict[str, str]] = {}  # each participant's answers, parsed once
     questions: list[str] = []
@@ -133,6 +137,9 @@ def results_csv(
             if row.presented_at is None
             else f"{seconds_between(row.presented_at, row.rated_at):.3f}",
             "early_ratings": row.early_ratings,
+            "break_before_s": f"{paused[key]:.3f}"
+            if (key := (row.participant_id, row.position)) in paused
+            else "",
             "performer": row.performer,
             "take": row.take,
             "sequence_position": row.position + 1,
@@ -143,6 +150,7 @@ def results_csv(
             "completed_at": row.completed_at or "",
             "checks_total": len(outcome),
             "checks_failed": outcome.count(False),
+            "clips_reported": reported.get(row.participant_id, 0),
             "prolific_pid": row.prolific_pid or "",
             "study_id": row.study_id,
             "session_id": row.session_id,

@@ -106,6 +106,30 @@ ratings = sa.Table(
 )
 
 
+breaks = sa.Table(  # a pause screen before the trial at position: shown, and ended
+    "breaks",
+    metadata,
+    sa.Column("participant_id", sa.String(32), primary_key=True),
+    sa.Column("position", sa.Integer, primary_key=True),
+    sa.Column("started_at", sa.String(32), nullable=False),
+    sa.Column("ended_at", sa.String(32), nullable=True),
+)
+video_reports = sa.Table(  # "the video does not play": the trial is skipped, its state kept
+    "video_reports",
+    metadata,
+    sa.Column("participant_id", sa.String(32), primary_key=True),
+    sa.Column("position", sa.Integer, primary_key=True),
+    sa.Column("clip_id", sa.String(32), nullable=False),
+    sa.Column("reported_at", sa.String(32), nullable=False),
+    sa.Column("details", sa.String(300), nullable=False, default=""),
+)
+admin_events = sa.Table(  # what the experimenter did that bears on the results: kept for the record
+    "admin_events",
+    metadata,
+    sa.Column("event_id", sa.Integer, primary_key=True, autoincrement=True),
+    sa.Column("at", sa.String(32), nullable=False),
+    sa.Column("action", sa.String(64), nullable=False),
+)
 admin_sessions = sa.Table(  # kept here, so that signing out or a new admin token ends them
     "admin_sessions",
     metadata,
@@ -190,6 +214,12 @@ class TooEarly(RatingRefused):
     def __init__(self, wait_s: float) -> None:
         super().__init__("please watch the whole clip before you answer.", 425)
         self.wait_s = wait_s
+
+
+def break_due(position: int, n_trials: int, every: int) -> bool:
+    """Whether a pause screen comes before the trial at ``position`` (0-based) of ``n_trials``,
+    with one every ``every`` clips (0: none)."""
+    return every > 0 and 0 < position < n_trials and position % every == 0
 
 
 def stamp_before(seconds: float) -> str:
@@ -381,10 +411,32 @@ class Store:
         return int(conn.execute(query).scalar())
 
     def enrolment_open(self, config: SurveyConfig) -> bool:
+        """Whether a new participant may start: not closed by the experimenter, not full."""
+        if self.enrolment_paused():
+            return False
         if not config.max_participants:
             return True
         with self.engine.begin() as conn:
             return self.counted_participants(conn, config) < config.max_participants
+
+    # -- the experimenter's switches and record ----------------------------------------------
+    def enrolment_paused(self) -> bool:
+        """Whether the experimenter has closed enrolment (the admin view's switch)."""
+        return self.read_setting("enrolment") == "closed"
+
+    def set_enrolment(self, is_open: bool) -> None:
+        self.put_setting("enrolment", "open" if is_open else "closed")
+        self.log_admin("enrolment_reopened" if is_open else "enrolment_closed")
+
+    def log_admin(self, action: str) -> None:
+        """Record an experimenter's action (a key of the admin texts' ``log_*``)."""
+        with self.engine.begin() as conn:
+            conn.execute(sa.insert(admin_events).values(at=now(), action=action[:64]))
+
+    def admin_log(self) -> list[sa.Row]:
+        """What the experimenter did (enrolment switched, means shown), oldest first."""
+        with self.engine.begin() as conn:
+            return conn.execute(sa.select(admin_events).order_by(admin_events.c.event_id)).all()
 
     # -- the experimenter's sessions -------------------------------------------------------
     def start_admin_session(self, token: str) -> str:
@@ -502,6 +554,94 @@ class Store:
                 )
         return failures >= screened_after
 
+    def end_break(self, participant_id: str) -> None:
+        """The participant ends their pause: back to the trials (the pause's end is recorded)."""
+        stamp = now()
+        with self.engine.begin() as conn:
+            person = conn.execute(_person(participant_id)).first()
+            if person is None or person.step != "break":
+                return
+            conn.execute(
+                sa.update(breaks)
+                .where(
+                    breaks.c.participant_id == participant_id,
+                    breaks.c.position == person.position,
+                    breaks.c.ended_at.is_(None),
+                )
+                .values(ended_at=stamp)
+            )
+            conn.execute(
+                sa.update(participants)
+                .where(participants.c.participant_id == participant_id)
+                .values(step="trials", last_seen_at=stamp)
+            )
+
+    def report_video(
+        self,
+        participant_id: str,
+        position: int,
+        clip_id: str,
+        details: str,
+        allowed: int,
+        break_every: int = 0,
+    ) -> tuple[bool, int]:
+        """ "The video does not play": record it and skip the trial, at most ``allowed`` times a
+        participant (RatingRefused 429 after that); returns (study complete, reports left)."""
+        with self.engine.begin() as conn:
+            query = _person(participant_id)
+            if self.postgres:
+                query = query.with_for_update()
+            person = conn.execute(query).first()
+            if person is None:
+                raise RatingRefused("no such participant; start the study from its link.", 403)
+            if person.step != "trials" or position != person.position:
+                raise RatingRefused("that is not the current trial; reload the page.", 409)
+            trial = conn.execute(
+                sa.select(trials).where(
+                    trials.c.participant_id == participant_id, trials.c.position == position
+                )
+            ).first()
+            if trial is None or trial.clip_id != clip_id:
+                raise RatingRefused("that clip is not this participant's trial.", 403)
+            made = conn.execute(
+                sa.select(sa.func.count())
+                .select_from(video_reports)
+                .where(video_reports.c.participant_id == participant_id)
+            ).scalar()
+            if made >= allowed:
+                raise RatingRefused(f"at most {allowed} video reports are allowed.", 429)
+            stamp = now()
+            conn.execute(
+                sa.insert(video_reports).values(
+                    participant_id=participant_id,
+                    position=position,
+                    clip_id=clip_id,
+                    reported_at=stamp,
+                    details=details[:300],
+                )
+            )
+            return _advance(conn, person, stamp, break_every), allowed - made - 1
+
+    def video_reports_by_participant(self) -> dict[str, int]:
+        """How many videos each participant reported as not playing (those who reported any)."""
+        with self.engine.begin() as conn:
+            rows = conn.execute(
+                sa.select(video_reports.c.participant_id, sa.func.count()).group_by(
+                    video_reports.c.participant_id
+                )
+            ).all()
+        return {participant: int(count) for participant, count in rows}
+
+    def video_reports_made(self, participant_id: str) -> int:
+        with self.engine.begin() as conn:
+            return int(
+                conn.execute(
+                    sa.select(sa.func.count())
+                    .select_from(video_reports)
+                    .where(video_reports.c.participant_id == participant_id)
+                ).scalar()
+            )
+
     def set_language(self, participant_id: str, language: str) -> None:
         self._update_participant(participant_id, language=language)
 
@@ -542,20 +682,29 @@ class Store:
             )
             return person, trial, rows[1].clip_id if len(rows) > 1 else None
 
-    def rate(self, participant_id: str, rating: Rating, min_watch_s: float = 0.0) -> bool:
+    def rate(
+        self,
+        participant_id: str,
+        rating: Rating,
+        min_watch_s: float = 0.0,
+        break_every: int = 0,
+    ) -> bool:
         """Store one rating and move the participant on; returns whether the study is complete.
 
         A resubmission of a stored rating (same trial, clip and answer) is accepted again and
         changes nothing; anything else that is not the participant's current trial is refused,
         and so is a rating that comes sooner than ``min_watch_s`` seconds after the server first
         served the trial's page (:class:`TooEarly`; counted in the trial's ``early_ratings``).
+        Every ``break_every`` clips the participant goes to a pause screen (step ``break``).
         """
         if rating.rating not in range(1, 6):
             raise RatingRefused("rating must be a whole number from 1 to 5.")
         # a concurrent duplicate fails on the unique keys; the next pass sees it as stored
         try:
             return _retried(
-                lambda: self._rate(participant_id, rating, min_watch_s), sa.exc.IntegrityError, 3
+                lambda: self._rate(participant_id, rating, min_watch_s, break_every),
+                sa.exc.IntegrityError,
+                3,
             )
         except TooEarly:
             with self.engine.begin() as conn:
@@ -569,7 +718,9 @@ class Store:
                 )
             raise
 
-    def _rate(self, participant_id: str, rating: Rating, min_watch_s: float) -> bool:
+    def _rate(
+        self, participant_id: str, rating: Rating, min_watch_s: float, break_every: int
+    ) -> bool:
         with self.engine.begin() as conn:
             query = _person(participant_id)
             if self.postgres:
@@ -623,64 +774,52 @@ class Store:
                     play_error=rating.play_error[:100],
                 )
             )
-            done = rating.position + 1 >= person.n_trials
-            values = {"position": rating.position + 1, "last_seen_at": stamp}
-            if done:
-                values.update(step="done", completed_at=stamp)
-            conn.execute(
-                sa.update(participants)
-                .where(
-                    participants.c.participant_id == participant_id,
-                    participants.c.position == rating.position,
-                )
-                .values(**values)
-            )
-            return done
+            return _advance(conn, person, stamp, break_every)
 
     # -- the experimenter's view ------------------------------------------------------------
-    def progress(self, dropped_after_s: float = 3600.0) -> dict[str, object]:
-        """Participants started, completed, in progress and dropped (silent for an hour)."""
-        cutoff = datetime.fromtimestamp(time.time() - dropped_after_s, timezone.utc)
-        cutoff_text = cutoff.isoformat(timespec="milliseconds").replace("+00:00", "Z")
-        with self.engine.begin() as conn:
-            people = conn.execute(sa.select(participants.c.step, participants.c.last_seen_at)).all()
-            per_clip = conn.execute(
-                sa.select(
-                    clips.c.clip_id,
-                    clips.c.kind,
-                    clips.c.piece,
-                    clips.c.condition,
-                    sa.func.count(ratings.c.rating),
-                    sa.func.avg(ratings.c.rating),
+    def monitor_rows(self) -> dict[str, list[sa.Row]]:
+        """What the admin view summarises, in one transaction: every participant, every trial
+        (with its clip and, once rated, its rating), every pause and every video report."""
+        trial_rows = (
+            sa.select(
+                trials,
+                clips.c.kind,
+                clips.c.piece,
+                clips.c.condition,
+                clips.c.duration_s,
+                clips.c.answers.label("check_answers"),
+                ratings.c.rating,
+                ratings.c.rated_at,
+                ratings.c.stalls,
+                ratings.c.play_error,
+            )
+            .select_from(
+                trials.join(clips, clips.c.clip_id == trials.c.clip_id).outerjoin(
+                    ratings,
+                    sa.and_(
+                        ratings.c.participant_id == trials.c.participant_id,
+                        ratings.c.position == trials.c.position,
+                    ),
                 )
-                .select_from(clips.outerjoin(ratings, ratings.c.clip_id == clips.c.clip_id))
-                .where(clips.c.kind == "trial")
-                .group_by(clips.c.clip_id, clips.c.kind, clips.c.piece, clips.c.condition)
-                .order_by(clips.c.piece, clips.c.condition)
-            ).all()
-            n_ratings = conn.execute(sa.select(sa.func.count()).select_from(ratings)).scalar()
-        completed = sum(p.step == "done" for p in people)
-        screened = sum(p.step == "screened" for p in people)
-        dropped = sum(
-            p.step not in ("done", "screened") and p.last_seen_at < cutoff_text for p in people
+            )
+            .order_by(trials.c.participant_id, trials.c.position)
         )
+        with self.engine.begin() as conn:
+            return {
+                "participants": conn.execute(
+                    sa.select(participants).order_by(participants.c.started_at)
+                ).all(),
+                "trials": conn.execute(trial_rows).all(),
+                "breaks": conn.execute(sa.select(breaks)).all(),
+                "reports": conn.execute(sa.select(video_reports)).all(),
+            }
+
+    def break_seconds(self) -> dict[tuple[str, int], float]:
+        """Seconds of each ended pause, by (participant, the position it came before)."""
+        with self.engine.begin() as conn:
+            rows = conn.execute(sa.select(breaks).where(breaks.c.ended_at.is_not(None))).all()
         return {
-            "started": len(people),
-            "completed": completed,
-            "screened_out": screened,
-            "dropped": dropped,
-            "in_progress": len(people) - completed - screened - dropped,
-            "ratings": n_ratings,
-            "per_clip": [
-                {
-                    "stimulus_id": row[0],
-                    "piece": row[2],
-                    "condition": row[3],
-                    "ratings": row[4],
-                    "mean": None if row[5] is None else float(row[5]),
-                }
-                for row in per_clip
-            ],
+            (r.participant_id, r.position): seconds_between(r.started_at, r.ended_at) for r in rows
         }
 
     def rating_rows(self) -> Iterator[sa.Row]:
@@ -724,6 +863,32 @@ class Store:
         )
         with self.engine.begin() as conn:
             yield from conn.execute(query).all()
+
+
+def _advance(conn: Connection, person: sa.Row, stamp: str, break_every: int) -> bool:
+    """Move a participant past their current trial (rated or reported): to the next, to a pause
+    screen before it, or to the end; returns whether the study is complete."""
+    following = person.position + 1
+    done = following >= person.n_trials
+    values: dict[str, object] = {"position": following, "last_seen_at": stamp}
+    if done:
+        values.update(step="done", completed_at=stamp)
+    elif break_due(following, person.n_trials, break_every):
+        values.update(step="break")
+        conn.execute(
+            sa.insert(breaks).values(
+                participant_id=person.participant_id, position=following, started_at=stamp
+            )
+        )
+    conn.execute(
+        sa.update(participants)
+        .where(
+            participants.c.participant_id == person.participant_id,
+            participants.c.position == person.position,
+        )
+        .values(**values)
+    )
+    return done
 
 
 def _person(participant_id: str) -> sa.Select:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hmac
 import secrets
+from dataclasses import asdict
 from typing import Any
 
 from flask import (
@@ -30,8 +31,10 @@ from flask_wtf.csrf import CSRFError
 
 from m2p_eval import __version__
 from m2p_eval.study import derived_id
+from m2p_eval.survey.admin_texts import ADMIN_TEXTS
 from m2p_eval.survey.config import SurveyConfig
 from m2p_eval.survey.export import results_csv
+from m2p_eval.survey.monitor import overview
 from m2p_eval.survey.order import draw_sequence
 from m2p_eval.survey.storage import EnrolmentClosed, Rating, RatingRefused, Store, TooEarly
 
@@ -41,6 +44,7 @@ STEP_PAGES = {
     "instructions": "instructions",
     "sound": "sound",
     "trials": "trial",
+    "break": "pause",
     "done": "done",
     "screened": "screened",
 }
@@ -64,6 +68,8 @@ def _store() -> Store:
     return _survey()["store"]
 
 
+#: The admin page reloads itself this often (seconds).
+ADMIN_REFRESH_S = 30
 #: Admin sign-in: this many wrong tokens from one address within the window, then 429.
 LOGIN_FAILURES = 10
 LOGIN_WINDOW_S = 600
@@ -99,7 +105,13 @@ def _error_page(message: str, status: int) -> tuple[str, int]:
 
 
 def _wants_json() -> bool:
-    return request.path == "/rate" or request.path.endswith(".json")
+    return request.path in ("/rate", "/report") or request.path.endswith(".json")
+
+
+def _text(key: str) -> str:
+    """A participant's text in their language (the first language before it is known)."""
+    texts = g.get("t") or _config().texts[_config().languages[0]]
+    return texts[key]
 
 
 def register(app: Flask) -> None:
@@ -128,6 +140,7 @@ def register(app: Flask) -> None:
             "paragraphs": _paragraphs,
             "other_languages": g.get("other_languages", []),
             "texts": _config().texts,
+            "a": ADMIN_TEXTS[g.get("lang", "en")],
         }
 
     @app.after_request
@@ -142,18 +155,22 @@ def register(app: Flask) -> None:
 
     @app.errorhandler(CSRFError)
     def _csrf(error: CSRFError):
-        message = (
-            "the form's security token is missing or wrong (CSRF); reload the page and try again."
-        )
         if _wants_json():
+            message = "the form's security token is missing or wrong (CSRF); reload the page."
             return jsonify(error=message), 400
-        return _error_page(message, 400)
+        return _error_page(_text("error_csrf"), 400)
 
     @app.errorhandler(404)
     def _not_found(_error):
         if _wants_json():
             return jsonify(error="not found"), 404
-        return _error_page("this page does not exist.", 404)
+        return _error_page(_text("error_not_found"), 404)
+
+    @app.errorhandler(500)
+    def _server_error(_error):
+        if _wants_json():
+            return jsonify(error="the server could not answer; try again."), 500
+        return _error_page(_text("error_server"), 500)
 
     @app.errorhandler(413)
     def _too_large(_error):
@@ -170,6 +187,8 @@ def register(app: Flask) -> None:
         config = _config()
         if config.require_prolific and not session.get("prolific", {}).get("PROLIFIC_PID"):
             return _closed("prolific_required", 403)
+        if _store().enrolment_paused():
+            return _closed("study_closed", 403)
         if not _store().enrolment_open(config):
             return _closed("study_full", 403)
         return None
@@ -272,7 +291,7 @@ def register(app: Flask) -> None:
             return redirect(url_for("consent"))
         if current is None:
             if person.step == "trials":  # every trial rated but not marked done: cannot happen
-                return _error_page("this study has no trial left for you.", 500)
+                return _error_page(_text("error_no_trial"), 500)
             return _to_step(person)
         config = _config()
         n_practice = config.n_practice
@@ -283,9 +302,15 @@ def register(app: Flask) -> None:
                 n=current.position - n_practice + 1, total=person.n_trials - n_practice
             )
         )
+        minutes = round(config.seconds_left(current.position, person.n_trials) / 60)
+        reports_left = config.max_video_reports - _store().video_reports_made(person.participant_id)
         return _page(
             "trial.html",
             label=label,
+            time_left=g.t["time_left"].format(minutes=minutes)
+            if minutes >= 1
+            else g.t["time_left_short"],
+            reports_left=max(0, reports_left),
             position=current.position,
             clip=current.clip_id,
             src=url_for("clip", clip_id=config.shown_as(current.clip_id, g.lang)),
@@ -311,7 +336,7 @@ def register(app: Flask) -> None:
             known = _config().clips.get(rating.clip_id)
             min_watch_s = _config().min_watch_s(rating.clip_id) if known else 0.0
             # one transaction: the trial, the server's clock (watched long enough), the rest
-            done = _store().rate(participant_id, rating, min_watch_s)
+            done = _store().rate(participant_id, rating, min_watch_s, _config().break_every)
         except TooEarly as early:
             current_app.logger.warning(
                 "refused a rating %.1f s too soon (participant %s, trial %d)",
@@ -323,6 +348,63 @@ def register(app: Flask) -> None:
         except RatingRefused as refused:
             return jsonify(error=str(refused), next=url_for("trial")), refused.status
         return jsonify(ok=True, next=url_for("done") if done else url_for("trial"))
+
+    @app.post("/report")
+    def report():
+        """ "The video does not play": recorded with what the player knew, the clip skipped
+        (at most ``max_video_reports`` a participant)."""
+        participant_id = session.get("pid")
+        if not participant_id:
+            return jsonify(error="no participant in this session."), 403
+        data = request.get_json(silent=True)
+        if not isinstance(data, dict):
+            return jsonify(error="expected a JSON object with position and clip."), 400
+        config = _config()
+        try:
+            position = _whole(data, "position", 0, 100_000, required=True)
+            clip = data.get("clip")
+            if not isinstance(clip, str) or not clip.isalnum() or len(clip) > 32:
+                raise RatingRefused("clip must be the id of the clip shown.")
+            details = data.get("details") or ""
+            if not isinstance(details, str):
+                raise RatingRefused("details must be text.")
+            details = "".join(ch for ch in details if ch.isprintable())
+            done, left = _store().report_video(
+                participant_id,
+                position,
+                clip,
+                details,
+                config.max_video_reports,
+                config.break_every,
+            )
+        except RatingRefused as refused:
+            return jsonify(error=str(refused), next=url_for("trial")), refused.status
+        current_app.logger.warning(
+            "video reported as not playing (participant %s, trial %d): %s",
+            participant_id,
+            position,
+            details[:100],
+        )
+        return jsonify(ok=True, left=left, next=url_for("done") if done else url_for("trial"))
+
+    @app.route("/break", methods=["GET", "POST"])
+    def pause():
+        """A pause screen every ``break_every`` clips: the participant ends it."""
+        person = _participant()
+        if person is None:
+            return redirect(url_for("consent"))
+        if person.step != "break":
+            return _to_step(person)
+        if request.method == "POST":
+            _store().end_break(person.participant_id)
+            return redirect(url_for("trial"))
+        n_practice = min(_config().n_practice, person.position)
+        return _page(
+            "break.html",
+            done=person.position - n_practice,
+            total=person.n_trials - _config().n_practice,
+            progress=round(100 * person.position / max(person.n_trials, 1)),
+        )
 
     @app.get("/done")
     def done():
@@ -418,16 +500,44 @@ def register(app: Flask) -> None:
         header = request.headers.get("Authorization", "")
         return header.startswith("Bearer ") and _token_ok(header[7:])
 
+    def _show_means() -> bool:
+        """Per-condition means are shown when serve had --show-means, or when this admin
+        session asked for them (logged, like every look)."""
+        return bool(_survey().get("show_means")) or session.get("show_means") is True
+
     @app.get("/admin")
     def admin():
         if not _is_admin():
             return _page("admin_login.html")
+        store = _store()
         return _page(
             "admin.html",
-            progress=_store().progress(),
+            view=overview(store, _config(), _show_means()),
             config=_config(),
             database=_survey()["database"],
+            enrolment_open=not store.enrolment_paused(),
+            log=store.admin_log(),
+            refresh_s=ADMIN_REFRESH_S,
         )
+
+    @app.post("/admin/enrolment")
+    def admin_enrolment():
+        """Close or reopen enrolment (participants already in carry on either way)."""
+        if not _is_admin():
+            return _error_page(ADMIN_TEXTS[g.lang]["wrong_token"], 403)
+        _store().set_enrolment(request.form.get("open") == "1")
+        return redirect(url_for("admin"))
+
+    @app.post("/admin/means")
+    def admin_means():
+        """Show (logged) or hide the mean ratings for this admin session."""
+        if not _is_admin():
+            return _error_page(ADMIN_TEXTS[g.lang]["wrong_token"], 403)
+        show = request.form.get("show") == "1"
+        if show:
+            _store().log_admin("means_shown")
+        session["show_means"] = show
+        return redirect(url_for("admin") + "#clips")
 
     @app.post("/admin/login")
     def admin_login():
@@ -437,18 +547,18 @@ def register(app: Flask) -> None:
             return _page(
                 "admin_login.html",
                 429,
-                error=f"too many wrong tokens from your address; try again in "
-                f"{LOGIN_WINDOW_S // 60} minutes.",
+                error=ADMIN_TEXTS[g.lang]["too_many_tries"].format(minutes=LOGIN_WINDOW_S // 60),
             )
         if not _token_ok(request.form.get("token", "")):
             store.record_login_failure(address)
-            return _page("admin_login.html", 403, error="wrong admin token.")
+            return _page("admin_login.html", 403, error=ADMIN_TEXTS[g.lang]["wrong_token"])
         session["admin"] = store.start_admin_session(_survey()["admin_token"])
         return redirect(url_for("admin"))
 
     @app.post("/admin/logout")
     def admin_logout():
         admin = session.pop("admin", None)
+        session.pop("show_means", None)
         if isinstance(admin, str):
             _store().end_admin_session(admin)  # a copied cookie no longer works either
         return redirect(url_for("admin"))
@@ -457,12 +567,15 @@ def register(app: Flask) -> None:
     def admin_progress():
         if not _is_admin():
             return jsonify(error="wrong or missing admin token."), 403
-        return jsonify(_store().progress())
+        view = overview(_store(), _config(), _show_means())
+        view["people"] = [asdict(person) for person in view["people"]]
+        view["enrolment_open"] = not _store().enrolment_paused()
+        return jsonify(view)
 
     @app.get("/admin/results.csv")
     def admin_results():
         if not _is_admin():
-            return _error_page("wrong or missing admin token.", 403)
+            return _error_page(ADMIN_TEXTS[g.lang]["wrong_token"], 403)
         text, _counts = results_csv(_store(), request.args.get("completed") == "1")
         return Response(
             text,

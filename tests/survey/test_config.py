@@ -41,7 +41,9 @@ def _study(clips, survey: str):
 def test_texts_exist_in_both_languages_with_the_papers_scale():
     texts = default_texts()
     assert set(texts["en"]) == set(texts["ja"])
-    assert tuple(texts["ja"][f"rating_{k}"] for k in range(1, 6)) == PAPER_SCALE_JA
+    # the Japanese labels carry break hints (U+200B) between their words, nothing else
+    shown = tuple(texts["ja"][f"rating_{k}"].replace("\u200b", "") for k in range(1, 6))
+    assert shown == PAPER_SCALE_JA
     assert tuple(texts["en"][f"rating_{k}"] for k in range(1, 6)) == PAPER_SCALE_EN
 
 

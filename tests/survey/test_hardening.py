@@ -41,7 +41,10 @@ def test_require_prolific_turns_away_a_link_without_an_id(tmp_path):
 
 
 def started(app) -> int:
-    return app.extensions["m2p_survey"]["store"].progress()["started"]
+    from m2p_eval.survey.monitor import overview
+
+    survey = app.extensions["m2p_survey"]
+    return overview(survey["store"], survey["config"])["counts"]["started"]
 
 
 def test_max_participants_closes_enrolment_and_unrated_places_are_released(tmp_path):

@@ -362,7 +362,7 @@ def test_japanese_by_browser_language_and_by_switch(app):
         "おそらく実演奏データ",
         "明らかに実演奏データ",
     ):
-        assert label in trial
+        assert label in trial.replace("\u200b", "")  # the labels' break hints aside
     person.finish()
     assert _export(app)[0]["language"] == "ja"
 
@@ -377,7 +377,9 @@ def test_admin_needs_the_token(app):
     assert "Admin token" in login.get_data(as_text=True)
     assert admin.get("/admin/results.csv").status_code == 403
     wrong = admin.post("/admin/login", data={"token": "wrong-token", "csrf_token": token})
-    assert wrong.status_code == 403 and "Wrong admin token" in wrong.get_data(as_text=True)
+    assert wrong.status_code == 403 and "Wrong or missing admin token" in wrong.get_data(
+        as_text=True
+    )
     assert admin.get("/admin/progress.json").status_code == 403
     assert admin.post("/admin/login", data={"token": "right-token"}).status_code == 400  # no CSRF
     assert (
@@ -392,8 +394,9 @@ def test_admin_needs_the_token(app):
         "/admin/progress.json", headers={"Authorization": "Bearer right-token"}
     )
     progress = bearer.get_json()
-    assert progress["completed"] == 1 and progress["ratings"] == 7
-    assert sum(row["ratings"] for row in progress["per_clip"]) == 6
+    assert progress["counts"]["completed"] == 1 and progress["counts"]["ratings"] == 7
+    assert sum(row["ratings"] for row in progress["clips"]) == 6
+    assert all(row["mean"] is None for row in progress["clips"])  # hidden unless asked for
 
 
 def test_completion_redirect_and_attention_checks(tmp_path, make_app):

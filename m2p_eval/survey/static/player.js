@@ -1,5 +1,6 @@
 // The trial page: play the clip on a button press (a user gesture, so browsers allow sound),
-// unlock the five answers when it has ended, send the answer with what was measured, go on.
+// unlock the five answers when it has ended (said aloud, focus on the answers), send the answer
+// with what was measured, go on. A video that does not play can be reported (and is skipped).
 (function () {
   "use strict";
   var root = document.getElementById("trial");
@@ -7,23 +8,44 @@
   var video = document.getElementById("clip");
   var play = document.getElementById("play");
   var status = document.getElementById("status");
+  var group = document.getElementById("rating");
+  var problem = document.getElementById("problem");
+  var problemText = document.getElementById("problem-text");
+  var retry = document.getElementById("retry");
+  var report = document.getElementById("report");
+  var frame = document.getElementById("frame");
   var answers = Array.prototype.slice.call(document.querySelectorAll("#rating .answer"));
   var csrf = document.querySelector('meta[name="csrf-token"]').getAttribute("content");
   var text = root.dataset;
   var replays = parseInt(text.replays, 10) || 0;
   var plays = 0, stalls = 0, playError = "", endedAt = null, sending = false, playing = false;
+  var chosen = null;
 
   function say(message) { status.textContent = message; }
+  function alarm(message, canRetry) {  // a problem: in the alert box, not the status line
+    problemText.textContent = message;
+    retry.hidden = !canRetry;
+    problem.hidden = !message;
+  }
   function watchedSeconds() {
     var total = 0;
     for (var i = 0; i < video.played.length; i++) total += video.played.end(i) - video.played.start(i);
     return Math.round(total * 1000) / 1000;
   }
-  function unlock(on) { answers.forEach(function (b) { b.disabled = !on || sending; }); }
+  function unlock(on) {
+    answers.forEach(function (b) { b.disabled = !on || sending; });
+    group.classList.toggle("ready", on && !sending);
+  }
 
+  video.addEventListener("loadedmetadata", function () {  // the frame takes the clip's shape
+    if (video.videoWidth && video.videoHeight) {
+      frame.style.setProperty("--ratio", String(video.videoWidth / video.videoHeight));
+    }
+  });
   play.addEventListener("click", function () {
     if (plays > replays) return;
     play.disabled = true;
+    alarm("");
     video.currentTime = 0;
     var started = video.play();
     plays += 1;
@@ -33,37 +55,49 @@
         plays -= 1;
         play.disabled = false;
         play.hidden = false;
-        say(text.textBlocked);
+        alarm(text.textBlocked, false);
       });
     }
   });
-  video.addEventListener("playing", function () { playing = true; play.hidden = true; say(""); });
+  video.addEventListener("playing", function () {
+    playing = true; play.hidden = true; say(text.textWatch); alarm("");
+  });
   video.addEventListener("waiting", function () { if (playing) { stalls += 1; say(text.textStalled); } });
+  video.addEventListener("error", function () {
+    playError = playError || ("MediaError " + (video.error ? video.error.code : "?"));
+  });
   video.addEventListener("ended", function () {
     playing = false;
     endedAt = performance.now();
-    say("");
     unlock(true);
+    say(text.textChoose);  // the live region announces it
+    group.focus();
     if (plays <= replays) { play.textContent = text.textReplay; play.disabled = false; play.hidden = false; }
   });
   video.addEventListener("contextmenu", function (event) { event.preventDefault(); });
 
-  function send(rating) {
-    if (sending || endedAt === null) return;
-    sending = true;
-    unlock(false);
-    say(text.textSaving);
-    var body = {
-      position: parseInt(text.position, 10), clip: text.clip, rating: rating,
-      response_ms: Math.round(performance.now() - endedAt), plays: plays,
-      watched_s: watchedSeconds(), stalls: stalls, play_error: playError
-    };
-    fetch(text.rateUrl, {
+  function post(url, body) {
+    return fetch(url, {
       method: "POST", credentials: "same-origin",
       headers: { "Content-Type": "application/json", "X-CSRFToken": csrf },
       body: JSON.stringify(body)
     }).then(function (response) {
       return response.json().then(function (data) { return { status: response.status, data: data }; });
+    });
+  }
+
+  function send(rating) {
+    if (sending || endedAt === null) return;
+    sending = true;
+    chosen = rating;
+    answers.forEach(function (b) { b.classList.toggle("chosen", parseInt(b.dataset.rating, 10) === rating); });
+    unlock(false);
+    alarm("");
+    say(text.textSaving);
+    post(text.rateUrl, {
+      position: parseInt(text.position, 10), clip: text.clip, rating: rating,
+      response_ms: Math.round(performance.now() - endedAt), plays: plays,
+      watched_s: watchedSeconds(), stalls: stalls, play_error: playError
     }).then(function (result) {
       if (result.status === 200) { window.location.replace(result.data.next); return; }
       if (result.status === 409) {  // answered already (another tab): say so, then go on
@@ -72,7 +106,8 @@
         return;
       }
       if (result.status === 425) {  // the server's clock: sooner than the clip could be watched
-        say(text.textWatchWhole);
+        say("");
+        alarm(text.textWatchWhole, false);
         window.setTimeout(function () { sending = false; unlock(true); }, 1000 * (result.data.wait_s || 1));
         return;
       }
@@ -80,13 +115,46 @@
     }).catch(function () {
       sending = false;
       unlock(true);
-      say(text.textFailed);
+      say("");
+      alarm(text.textFailed, true);
     });
   }
+  retry.addEventListener("click", function () { if (chosen !== null) send(chosen); });
   answers.forEach(function (button) {
     button.addEventListener("click", function () { send(parseInt(button.dataset.rating, 10)); });
   });
   document.addEventListener("keydown", function (event) {
     if (event.key >= "1" && event.key <= "5" && endedAt !== null) send(parseInt(event.key, 10));
   });
+
+  if (report) {
+    report.addEventListener("click", function () {
+      if (sending) return;
+      sending = true;
+      report.disabled = true;
+      unlock(false);
+      var error = video.error ? video.error.code : "";
+      post(text.reportUrl, {
+        position: parseInt(text.position, 10), clip: text.clip,
+        details: "readyState " + video.readyState + "; networkState " + video.networkState +
+          "; error " + error + "; played " + watchedSeconds() + " s; " + (playError || "no play error")
+      }).then(function (result) {
+        if (result.status === 200) {
+          alarm("");
+          say(text.textReported);
+          window.setTimeout(function () { window.location.replace(result.data.next); }, 1500);
+          return;
+        }
+        sending = false;
+        report.hidden = true;
+        unlock(endedAt !== null);
+        alarm(result.status === 429 ? text.textReportLimit : text.textFailed, false);
+      }).catch(function () {
+        sending = false;
+        report.disabled = false;
+        unlock(endedAt !== null);
+        alarm(text.textFailed, false);
+      });
+    });
+  }
 })();

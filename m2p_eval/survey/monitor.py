@@ -1,0 +1,300 @@
+"""The admin view's summaries of a running study: who is where, where people drop out, how long
+the study takes, who looks suspicious (from the server's own clock), how many complete pairs each
+piece has, and which clips fail to play.
+
+Everything is computed from :meth:`Store.monitor_rows` (one read); nothing here writes.
+"""
+
+from __future__ import annotations
+
+import statistics
+from collections import Counter, defaultdict
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+from m2p_eval.study.schema import WATCH_TOLERANCE_S
+from m2p_eval.survey.config import SurveyConfig
+from m2p_eval.survey.storage import Store, now, seconds_between
+
+#: A median answer sooner than this after the clip's end (server clock) is flagged (seconds).
+FAST_ANSWER_S = 0.4
+#: Trial pages served more often than this, over a participant's trials, are flagged.
+RELOADS_FLAGGED = 3
+#: The steps of a participant's way, in order (a pause is part of the trials).
+STEPS = ("about", "instructions", "sound", "trials", "done")
+
+
+@lru_cache(maxsize=512)
+def device_and_browser(user_agent: str) -> tuple[str, str]:
+    """("phone" | "tablet" | "desktop", e.g. "Mobile Safari 17") from a User-Agent header."""
+    import ua_parser
+
+    if not user_agent:
+        return "unknown", "unknown"
+    parsed = ua_parser.parse(user_agent)
+    agent, device = parsed.user_agent, parsed.device
+    family = device.family if device else ""
+    if (
+        "iPad" in family
+        or "Tablet" in user_agent
+        or ("Android" in user_agent and "Mobile" not in user_agent)
+    ):
+        kind = "tablet"
+    elif "Mobi" in user_agent or "iPhone" in family:
+        kind = "phone"
+    else:
+        kind = "desktop"
+    browser = f"{agent.family} {agent.major}" if agent and agent.major else "unknown"
+    return kind, browser
+
+
+@dataclass
+class Person:
+    """One participant's row in the admin view."""
+
+    participant_id: str
+    prolific_pid: str
+    step: str
+    status: str  # active, dropped, completed, screened out
+    clip: int  # the clip they are on (1-based; 0 before the trials)
+    n_trials: int
+    started_at: str
+    last_seen_at: str
+    elapsed_min: float  # started to last seen (or completed), pauses left out
+    device: str
+    browser: str
+    language: str
+    completion_code: str
+    #: (key of the admin texts' ``flag_*``, its values), e.g. ("early", {"n": 2})
+    flags: list[tuple[str, dict]] = field(default_factory=list)
+
+
+def _minutes(seconds: float) -> float:
+    return round(seconds / 60, 1)
+
+
+def overview(store: Store, config: SurveyConfig, show_means: bool = False) -> dict:
+    """Everything the admin page shows, as plain data (also served as JSON)."""
+    tables = store.monitor_rows()
+    stamp = now()
+    dropped_after_s = config.dropped_after_s
+    trials_of = defaultdict(list)
+    for row in tables["trials"]:
+        trials_of[row.participant_id].append(row)
+    paused_s: dict[str, float] = defaultdict(float)
+    for row in tables["breaks"]:
+        paused_s[row.participant_id] += seconds_between(row.started_at, row.ended_at or stamp)
+    reports_of = Counter(r.participant_id for r in tables["reports"])
+    people: list[Person] = []
+    for row in tables["participants"]:
+        end = row.completed_at or row.last_seen_at
+        silent_s = seconds_between(row.last_seen_at, stamp)
+        if row.step == "done":
+            status = "completed"
+        elif row.step == "screened":
+            status = "screened out"
+        elif silent_s > dropped_after_s:
+            status = "dropped"
+        else:
+            status = "active"
+        device, browser = device_and_browser(row.user_agent or "")
+        in_trials = row.step in ("trials", "break", "done")
+        people.append(
+            Person(
+                participant_id=row.participant_id,
+                prolific_pid=row.prolific_pid or "",
+                step=row.step,
+                status=status,
+                clip=min(row.position + 1, row.n_trials) if in_trials else 0,
+                n_trials=row.n_trials,
+                started_at=row.started_at,
+                last_seen_at=row.last_seen_at,
+                elapsed_min=_minutes(
+                    seconds_between(row.started_at, end) - paused_s[row.participant_id]
+                ),
+                device=device,
+                browser=browser,
+                language=row.language,
+                completion_code=row.completion_code,
+                flags=_flags(trials_of[row.participant_id], reports_of[row.participant_id]),
+            )
+        )
+    statuses = Counter(p.status for p in people)
+    return {
+        "as_of": stamp,
+        "dropped_after_min": _minutes(dropped_after_s),
+        "expected_min": _minutes(config.expected_s),
+        "counts": {
+            "started": len(people),
+            "completed": statuses["completed"],
+            "active": statuses["active"],
+            "dropped": statuses["dropped"],
+            "screened_out": statuses["screened out"],
+            "flagged": sum(bool(p.flags) for p in people),
+            "ratings": sum(r.rating is not None for r in tables["trials"]),
+        },
+        "people": people,
+        "funnel": _funnel(people, config),
+        "positions": _positions(people),
+        "durations": _durations(people),
+        "pairs": _pairs(tables["trials"], config),
+        "clips": _clips(tables["trials"], tables["reports"], show_means),
+        "show_means": show_means,
+        "condition_means": _condition_means(tables["trials"]) if show_means else {},
+    }
+
+
+def _flags(rows: list, reports: int) -> list[tuple[str, dict]]:
+    """Why a participant deserves a look, from what the server saw itself."""
+    flags = []
+    refused = sum(r.early_ratings for r in rows)
+    if refused:
+        flags.append(("early", {"n": refused}))
+    rated = [r for r in rows if r.rating is not None]
+    after_end = [
+        seconds_between(r.presented_at, r.rated_at) - r.duration_s
+        for r in rated
+        if r.presented_at and r.duration_s
+    ]
+    if len(after_end) >= 3 and statistics.median(after_end) < FAST_ANSWER_S - WATCH_TOLERANCE_S:
+        flags.append(("fast", {"s": f"{statistics.median(after_end):+.1f}"}))
+    failed = sum(
+        r.kind == "check" and str(r.rating) not in r.check_answers.split(",") for r in rated
+    )
+    if failed:
+        flags.append(("checks", {"n": failed}))
+    answers = [r.rating for r in rated if r.kind == "trial"]
+    if len(answers) >= 4 and len(set(answers)) == 1:
+        flags.append(("same", {"answer": answers[0], "n": len(answers)}))
+    reloads = sum(max(0, r.page_loads - 1) for r in rows)
+    if reloads > RELOADS_FLAGGED:
+        flags.append(("reloads", {"n": reloads}))
+    if reports:
+        flags.append(("reports", {"n": reports}))
+    return flags
+
+
+def _funnel(people: list[Person], config: SurveyConfig) -> list[dict]:
+    """Per step: how many reached it, and how many dropped out there."""
+    steps = [s for s in STEPS if s != "sound" or config.sound_check]
+    order = {step: i for i, step in enumerate(steps)}
+    rows = []
+    for index, step in enumerate(steps):
+        reached = dropped = 0
+        for person in people:
+            at = "trials" if person.step == "break" else person.step
+            if at == "screened":  # stopped at the sound check, the step before the trials
+                at = steps[order["trials"] - 1]
+            if order.get(at, -1) >= index:
+                reached += 1
+            if at == step and person.status == "dropped":
+                dropped += 1
+        rows.append({"step": step, "reached": reached, "dropped": dropped})
+    return rows
+
+
+def _positions(people: list[Person]) -> list[dict]:
+    """Per trial position: how many reached it and how many dropped out there."""
+    most = max((p.n_trials for p in people), default=0)
+    reached = [0] * most
+    dropped = [0] * most
+    for person in people:
+        if not person.clip:
+            continue
+        last = person.n_trials if person.status == "completed" else person.clip
+        for k in range(last):
+            reached[k] += 1
+        if person.status == "dropped":
+            dropped[person.clip - 1] += 1
+    return [{"clip": k + 1, "reached": reached[k], "dropped": dropped[k]} for k in range(most)]
+
+
+def _durations(people: list[Person]) -> dict:
+    """Completion times in minutes (pauses left out): the values, their median and bins."""
+    minutes = sorted(p.elapsed_min for p in people if p.status == "completed")
+    if not minutes:
+        return {"minutes": [], "median": None, "bins": []}
+    low, high = int(minutes[0]), int(minutes[-1]) + 1
+    width = max(1, -(-(high - low) // 12))  # at most 12 bins, whole minutes each
+    counts = Counter((int(m) - low) // width for m in minutes)
+    bins = [
+        {"from": low + k * width, "to": low + (k + 1) * width, "count": counts.get(k, 0)}
+        for k in range(-(-(high - low) // width))
+    ]
+    return {"minutes": minutes, "median": round(statistics.median(minutes), 1), "bins": bins}
+
+
+def _pairs(rows: list, config: SurveyConfig) -> list[dict]:
+    """Per piece: participants who rated every condition of it (the n of its paired test)."""
+    conditions: dict[str, set[str]] = defaultdict(set)
+    for clip in config.of_kind("trial"):
+        conditions[clip.piece].add(clip.condition)
+    rated: dict[tuple[str, str], set[str]] = defaultdict(set)
+    for row in rows:
+        if row.kind == "trial" and row.rating is not None:
+            rated[(row.piece, row.participant_id)].add(row.condition)
+    target = config.target
+    out = []
+    for piece in sorted(conditions):
+        complete = sum(
+            1 for (p, _who), seen in rated.items() if p == piece and conditions[piece] <= seen
+        )
+        out.append(
+            {
+                "piece": piece,
+                "conditions": " / ".join(sorted(conditions[piece])),
+                "complete": complete,
+                "target": target,
+                "share": round(complete / target, 3) if target else None,
+            }
+        )
+    return out
+
+
+def _clips(rows: list, reports: list, show_means: bool) -> list[dict]:
+    """Per stimulus and attention check: ratings, play errors, stalls, reports and refusals;
+    the mean rating only when the experimenter asked for it."""
+    reported = Counter(r.clip_id for r in reports)
+    per: dict[str, dict] = {}
+    for row in rows:
+        if row.kind not in ("trial", "check"):
+            continue
+        clip = per.setdefault(
+            row.clip_id,
+            {
+                "stimulus_id": row.clip_id,
+                "kind": "stimulus" if row.kind == "trial" else "check",
+                "piece": row.piece,
+                "condition": row.condition,
+                "ratings": 0,
+                "play_errors": 0,
+                "stalls": 0,
+                "reports": reported.get(row.clip_id, 0),
+                "refused_early": 0,
+                "sum": 0,
+            },
+        )
+        clip["refused_early"] += row.early_ratings
+        if row.rating is not None:
+            clip["ratings"] += 1
+            clip["sum"] += row.rating
+            clip["stalls"] += row.stalls or 0
+            clip["play_errors"] += bool(row.play_error)
+    out = []
+    for clip in sorted(per.values(), key=lambda c: (c["kind"], c["piece"], c["condition"])):
+        total = clip.pop("sum")
+        clip["mean"] = round(total / clip["ratings"], 2) if show_means and clip["ratings"] else None
+        out.append(clip)
+    return out
+
+
+def _condition_means(rows: list) -> dict[str, dict]:
+    """Per condition: ratings of the stimuli and their mean (shown only on request)."""
+    values: dict[str, list[int]] = defaultdict(list)
+    for row in rows:
+        if row.kind == "trial" and row.rating is not None:
+            values[row.condition].append(row.rating)
+    return {
+        condition: {"ratings": len(v), "mean": round(sum(v) / len(v), 2)}
+        for condition, v in sorted(values.items())
+    }

@@ -1,0 +1,334 @@
+"""The admin view against a study with participants at every step (about you, instructions, in
+the clips, on a pause, done, screened out, dropped, flagged): its table, funnel, completion
+times, complete pairs per piece (against results.csv), hidden means and the enrolment switch."""
+
+from __future__ import annotations
+
+import io
+import re
+from datetime import datetime, timedelta, timezone
+
+import pandas as pd
+import pytest
+import sqlalchemy as sa
+
+from m2p_eval.survey.app import create_app
+from m2p_eval.survey.export import results_csv
+from m2p_eval.survey.storage import admin_events, participants, trials
+from tests.helpers import tiny_survey_study
+from tests.survey_client import Participant
+
+IPHONE = (
+    "Mozilla/5.0 (iPhone; CPU iPhone OS 17_5 like Mac OS X) AppleWebKit/605.1.15 "
+    "(KHTML, like Gecko) Version/17.5 Mobile/15E148 Safari/604.1"
+)
+FIREFOX = "Mozilla/5.0 (X11; Linux x86_64; rv:140.0) Gecko/20100101 Firefox/140.0"
+SURVEY = "min_watch_fraction = 1.0\nbreak_every = 3\nmax_video_reports = 1\ntarget_participants = 4"
+
+
+def _stamp(seconds_ago: float) -> str:
+    moment = datetime.now(timezone.utc) - timedelta(seconds=seconds_ago)
+    return moment.isoformat(timespec="milliseconds").replace("+00:00", "Z")
+
+
+def _pid(person: Participant) -> str:
+    with person.client.session_transaction() as session:
+        return session["pid"]
+
+
+def _set(app, person, **values) -> None:
+    with app.extensions["m2p_survey"]["store"].engine.begin() as conn:
+        conn.execute(
+            sa.update(participants)
+            .where(participants.c.participant_id == _pid(person))
+            .values(**values)
+        )
+
+
+def _age_trial(app, person, position: int) -> None:
+    """As if the trial's page had been served a minute ago (the clip watched to its end)."""
+    with app.extensions["m2p_survey"]["store"].engine.begin() as conn:
+        conn.execute(
+            sa.update(trials)
+            .where(trials.c.participant_id == _pid(person), trials.c.position == position)
+            .values(presented_at=_stamp(60))
+        )
+
+
+def _rate(app, person, rating_of, count: int | None = None) -> int:
+    """Rate up to ``count`` trials (all when None), each as if watched; returns how many."""
+    done = 0
+    while count is None or done < count:
+        current = person.trial()
+        if current is None:
+            break
+        _age_trial(app, person, current[0])
+        assert person.rate(*current, rating_of(current)).status_code == 200
+        done += 1
+    return done
+
+
+def _person(app, agent: str = FIREFOX, query: str = "") -> Participant:
+    client = app.test_client()
+    client.environ_base["HTTP_USER_AGENT"] = agent
+    person = Participant.__new__(Participant)
+    person.app, person.client, person.headers = app, client, {}
+    person.first = client.get("/" + query)
+    person.token = Participant.csrf(person.first.get_data(as_text=True))
+    return person
+
+
+@pytest.fixture
+def running(tmp_path):
+    """A running study: participants at every step, their expected status and step."""
+    study = tiny_survey_study(tmp_path, pieces=3, checks=1, survey=SURVEY)
+    app = create_app(
+        study, f"sqlite:///{tmp_path / 'survey.sqlite'}", admin_token="t", announce=False
+    )
+    config = app.extensions["m2p_survey"]["config"]
+    check = next(c.clip_id for c in config.of_kind("check"))
+    answer = {c.clip_id: c.answers[0] for c in config.clips.values() if c.kind == "check"}
+    honest = lambda current: answer.get(current[1], 1 + current[0] % 5)  # noqa: E731
+    people = {}
+
+    at_about = _person(app, IPHONE, "?PROLIFIC_PID=pp-about")
+    at_about.client.post("/consent", data={"agree": "yes", "csrf_token": at_about.token})
+    people["about"] = (at_about, "active", "about")
+
+    at_instructions = _person(app)
+    at_instructions.client.post(
+        "/consent", data={"agree": "yes", "csrf_token": at_instructions.token}
+    )
+    at_instructions.client.post(
+        "/about",
+        data={
+            "csrf_token": at_instructions.token,
+            "age_group": "30s",
+            "instrument_experience": "none",
+            "piano_experience": "none",
+        },
+    )
+    people["instructions"] = (at_instructions, "active", "instructions")
+
+    in_clips = _person(app)
+    in_clips.enrol()
+    _rate(app, in_clips, honest, 2)
+    people["clips"] = (in_clips, "active", "trials")
+
+    paused = _person(app)
+    paused.enrol()
+    _rate(app, paused, honest, 3)  # a pause comes before the fourth clip
+    assert paused.client.get("/trial").headers["Location"] == "/break"
+    people["break"] = (paused, "active", "break")
+
+    done = _person(app, IPHONE, "?PROLIFIC_PID=pp-done")
+    done.enrol()
+    assert _rate(app, done, honest) == config.n_trials
+    people["done"] = (done, "completed", "done")
+
+    careless = _person(app)  # the same answer everywhere, the check failed, one early answer
+    careless.enrol()
+    position, clip = careless.trial()
+    assert careless.rate(position, clip, 3).status_code == 425  # sooner than the clip: refused
+    _rate(app, careless, lambda current: 1 if current[1] == check else 3)
+    people["careless"] = (careless, "completed", "done")
+
+    dropped = _person(app)
+    dropped.enrol()
+    _rate(app, dropped, honest, 1)
+    people["dropped"] = (dropped, "dropped", "trials")
+
+    screened = _person(app)
+    screened.enrol()
+    people["screened"] = (screened, "screened out", "screened")
+
+    reporter = _person(app)
+    reporter.enrol()
+    position, clip = reporter.trial()
+    reported = reporter.client.post(
+        "/report",
+        json={"position": position, "clip": clip, "details": "readyState 0"},
+        headers={"X-CSRFToken": reporter.token},
+    )
+    assert reported.status_code == 200 and reported.get_json()["left"] == 0
+    _rate(app, reporter, honest)
+    people["reporter"] = (reporter, "completed", "done")
+
+    expected_s = config.expected_s
+    _set(app, dropped, last_seen_at=_stamp(2.5 * expected_s))  # twice the expected length: out
+    _set(app, in_clips, last_seen_at=_stamp(1.5 * expected_s))  # not yet
+    _set(app, screened, step="screened")
+    for key, minutes in (("done", 10), ("careless", 20), ("reporter", 30)):
+        person = people[key][0]
+        with app.extensions["m2p_survey"]["store"].engine.begin() as conn:
+            completed = conn.execute(
+                sa.select(participants.c.completed_at).where(
+                    participants.c.participant_id == _pid(person)
+                )
+            ).scalar()
+        started = datetime.fromisoformat(completed.replace("Z", "+00:00")) - timedelta(
+            minutes=minutes
+        )
+        _set(app, person, started_at=started.isoformat(timespec="milliseconds")[:23] + "Z")
+    admin = app.test_client()
+    token = Participant.csrf(admin.get("/admin").get_data(as_text=True))
+    assert admin.post("/admin/login", data={"token": "t", "csrf_token": token}).status_code == 302
+    yield app, admin, token, people, config
+    app.extensions["m2p_survey"]["store"].engine.dispose()
+
+
+def _rows(page: str) -> dict[str, dict]:
+    rows = {}
+    for match in re.finditer(
+        r'<tr data-participant="(\w+)" data-status="([^"]+)" data-step="(\w+)"[^>]*>(.*?)</tr>',
+        page,
+        re.S,
+    ):
+        cells = [
+            re.sub(r"<[^>]+>", "", c).strip()
+            for c in re.findall(r"<td[^>]*>(.*?)</td>", match[4], re.S)
+        ]
+        rows[match[1]] = {"status": match[2], "step": match[3], "cells": cells}
+    return rows
+
+
+def test_the_table_shows_everyone_where_they_are_with_the_servers_flags(running):
+    app, admin, _token, people, config = running
+    page = admin.get("/admin").get_data(as_text=True)
+    rows = _rows(page)
+    assert len(rows) == len(people)
+    for key, (person, status, step) in people.items():
+        row = rows[_pid(person)]
+        assert (row["status"], row["step"]) == (status, step), key
+    n = config.n_trials
+    assert rows[_pid(people["clips"][0])]["cells"][4] == f"3 / {n}"  # on its third clip
+    assert rows[_pid(people["break"][0])]["cells"][4] == f"4 / {n}"  # the pause before clip 4
+    assert rows[_pid(people["about"][0])]["cells"][4] == "–"
+    assert rows[_pid(people["about"][0])]["cells"][1] == "pp-about"
+    assert "phone, Mobile Safari 17" in rows[_pid(people["done"][0])]["cells"][8]
+    assert "desktop, Firefox 140" in rows[_pid(people["clips"][0])]["cells"][8]
+    code = rows[_pid(people["done"][0])]["cells"][10]
+    assert re.fullmatch(r"M2P-[0-9A-F]{8}", code)
+    flags = rows[_pid(people["careless"][0])]["cells"][11]
+    assert "1 answer(s) refused as sooner than the clip" in flags
+    assert "failed 1 attention check(s)" in flags
+    assert "the same answer (3) to all 6 clips" in flags
+    assert "1 video(s) reported as not playing" in rows[_pid(people["reporter"][0])]["cells"][11]
+    assert rows[_pid(people["done"][0])]["cells"][11] == ""  # the honest one is not flagged
+    counts = {k: int(v) for k, v in re.findall(r'<strong id="([\w-]+)">(\d+)</strong>', page)}
+    assert counts == {
+        "started": 9,
+        "completed": 3,
+        "in-progress": 4,  # about, instructions, in the clips (not silent long enough), paused
+        "dropped": 1,
+        "screened-out": 1,
+        "flagged": 2,
+        "ratings": sum(1 for _ in app.extensions["m2p_survey"]["store"].rating_rows()),
+    }
+    minutes = round(2 * config.expected_s / 60, 1)
+    assert f"silent for over {minutes} min counts as dropped" in page
+
+
+def test_the_funnel_and_completion_times(running):
+    app, admin, _token, people, config = running
+    view = admin.get("/admin/progress.json").get_json()
+    funnel = {row["step"]: (row["reached"], row["dropped"]) for row in view["funnel"]}
+    # about: all 9; instructions: all but one; trials: those who started the clips (7, the
+    # screened one stopped before them); done: 3; the dropped one left in the clips
+    assert funnel == {
+        "about": (9, 0),
+        "instructions": (8, 0),
+        "trials": (6, 1),
+        "done": (3, 0),
+    }
+    positions = {row["clip"]: (row["reached"], row["dropped"]) for row in view["positions"]}
+    # the dropped one left on its second clip: it reached it, no one after it did
+    assert positions[1] == (6, 0) and positions[2] == (6, 1) and positions[3] == (5, 0)
+    assert positions[config.n_trials] == (3, 0)
+    durations = view["durations"]
+    assert durations["minutes"] == pytest.approx([10, 20, 30], abs=0.05)
+    assert durations["median"] == pytest.approx(20, abs=0.05)
+    assert sum(b["count"] for b in durations["bins"]) == 3
+    page = admin.get("/admin").get_data(as_text=True)
+    assert page.count("<rect ") == len(durations["bins"])
+
+
+def test_complete_pairs_per_piece_match_the_results_file(running):
+    app, admin, _token, _people, _config = running
+    text, _ = results_csv(app.extensions["m2p_survey"]["store"])
+    frame = pd.read_csv(io.StringIO(text), comment="#")
+    conditions = frame.groupby("piece")["condition"].unique().map(set)
+    expected = {
+        piece: sum(
+            set(group.condition) >= conditions[piece]
+            for _, group in frame[frame.piece == piece].groupby("participant_id")
+        )
+        for piece in conditions.index
+    }
+    view = admin.get("/admin/progress.json").get_json()
+    assert {row["piece"]: row["complete"] for row in view["pairs"]} == expected
+    assert {row["target"] for row in view["pairs"]} == {4}
+    assert sorted(expected.values())[-1] == 3  # the three who finished (one skipped a clip)
+    page = admin.get("/admin").get_data(as_text=True)
+    for piece, complete in expected.items():
+        row = re.search(rf'<tr data-piece="{piece}">(.*?)</tr>', page, re.S)[1]
+        assert f'<td class="num">{complete}</td>' in row
+
+
+def test_means_stay_hidden_until_asked_for_and_each_look_is_logged(running):
+    app, admin, token, _people, _config = running
+    page = admin.get("/admin").get_data(as_text=True)
+    assert 'id="means-hidden"' in page and 'id="condition-means"' not in page
+    assert all(row["mean"] is None for row in admin.get("/admin/progress.json").get_json()["clips"])
+    assert admin.post("/admin/means", data={"show": "1"}).status_code == 400  # no CSRF token
+    shown = admin.post("/admin/means", data={"show": "1", "csrf_token": token})
+    assert shown.status_code == 302
+    page = admin.get("/admin").get_data(as_text=True)
+    text, _ = results_csv(app.extensions["m2p_survey"]["store"])
+    frame = pd.read_csv(io.StringIO(text), comment="#")
+    for condition, mean in frame.groupby("condition")["rating"].mean().items():
+        assert re.search(
+            rf'<td translate="no">{condition}</td><td class="num">\d+</td><td class="num">{mean:.2f}</td>',
+            page,
+        )
+    assert "showed the mean ratings" in page
+    with app.extensions["m2p_survey"]["store"].engine.connect() as conn:
+        assert conn.execute(sa.select(admin_events.c.action)).scalars().all() == ["means_shown"]
+    admin.post("/admin/means", data={"show": "0", "csrf_token": token})
+    assert 'id="means-hidden"' in admin.get("/admin").get_data(as_text=True)
+    other = app.test_client()  # another admin session: hidden again for them
+    assert (
+        other.get("/admin/progress.json", headers={"Authorization": "Bearer t"}).get_json()[
+            "clips"
+        ][0]["mean"]
+        is None
+    )
+
+
+def test_enrolment_closes_and_reopens_and_those_in_carry_on(running):
+    app, admin, token, people, _config = running
+    assert admin.post("/admin/enrolment", data={"open": "0"}).status_code == 400  # no CSRF
+    assert (
+        admin.post("/admin/enrolment", data={"open": "0", "csrf_token": token}).status_code == 302
+    )
+    newcomer = app.test_client().get("/")
+    assert newcomer.status_code == 403
+    assert "This study is not open right now" in newcomer.get_data(as_text=True)
+    assert people["clips"][0].trial() is not None  # already in: carries on
+    page = admin.get("/admin").get_data(as_text=True)
+    assert 'id="enrolment-switch">Reopen enrolment<' in page and "closed enrolment" in page
+    admin.post("/admin/enrolment", data={"open": "1", "csrf_token": token})
+    assert app.test_client().get("/").status_code == 200
+    assert "reopened enrolment" in admin.get("/admin").get_data(as_text=True)
+    assert app.test_client().post("/admin/enrolment", data={"open": "0"}).status_code in (400, 403)
+
+
+def test_the_admin_pages_carry_no_participant_chrome(running):
+    app, admin, _token, _people, config = running
+    page = admin.get("/admin").get_data(as_text=True)
+    assert config.texts["en"]["title"] not in page  # "Piano motion study": the participants'
+    assert "survey.css" not in page and "admin.css" in page
+    assert re.search(r'<meta http-equiv="refresh" content="\d+">', page)
+    assert re.search(r'id="as-of">As of \d\d:\d\d:\d\d UTC', page)
+    japanese = admin.get("/admin?lang=ja").get_data(as_text=True)
+    assert "参加者" in japanese and "離脱の位置" in japanese
