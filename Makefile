@@ -13,7 +13,9 @@ setup: $(VENV)/.installed
 
 $(VENV)/.installed: pyproject.toml scripts/install-system-packages.sh
 	scripts/install-system-packages.sh chromium postgresql:pg_ctlcluster \
-	  fonts-ipafont-gothic:/usr/share/fonts/opentype/ipafont-gothic/ipag.ttf
+	  fonts-ipafont-gothic:/usr/share/fonts/opentype/ipafont-gothic/ipag.ttf \
+	  firefox-esr webkit2gtk-driver:WebKitWebDriver xvfb:Xvfb \
+	  gstreamer1.0-libav:dpkg gstreamer1.0-plugins-good:dpkg
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --disable-pip-version-check "$(TORCH)"
 	$(BIN)/python -m pip install -q --disable-pip-version-check -e '.[test]'
@@ -38,11 +40,10 @@ bench: setup
 	$(BIN)/m2p-eval bench model
 	$(BIN)/m2p-eval bench survey
 
-# The survey's pages at laptop and phone size, as the browser test sees them, into docs/screenshots/
-# (a Japanese font first, so the phone's Japanese pages are legible).
+# The survey's pages at laptop and phone size in both languages, and the trial page in Chromium,
+# Firefox and WebKit at five window sizes, as the browser tests see them, into docs/screenshots/.
 screenshots: setup
-	scripts/install-system-packages.sh fonts-ipafont-gothic:/usr/share/fonts/opentype/ipafont-gothic/ipag.ttf
-	M2P_UPDATE_SCREENSHOTS=1 $(BIN)/python -m pytest tests/survey/test_browser.py -q
+	M2P_UPDATE_SCREENSHOTS=1 $(BIN)/python -m pytest tests/survey/test_browser.py tests/survey/test_engines.py -q
 
 clean:
 	rm -rf $(VENV) $(DEMO) .pytest_cache .ruff_cache *.egg-info

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs the system libraries m2p-eval needs, where they are missing, on Debian/Ubuntu:
-# FluidSynth (libfluidsynth3) for the stimuli's audio, and what the tests need (Chromium, a
-# PostgreSQL server). Elsewhere it says what to install.
+# FluidSynth (libfluidsynth3) for the stimuli's audio, and what the tests need (Chromium, Firefox
+# ESR, WebKitGTK's WebDriver with Xvfb and GStreamer's H.264/AAC decoders, a PostgreSQL server).
+# Elsewhere it says what to install.
 set -euo pipefail
 
 need=()
@@ -9,8 +10,10 @@ if ! ldconfig -p 2>/dev/null | grep -q 'libfluidsynth\.so'; then
   need+=(libfluidsynth3)
 fi
 for extra in "$@"; do  # PACKAGE or PACKAGE:COMMAND, e.g. chromium, postgresql:pg_ctlcluster
-  package="${extra%%:*}" command="${extra#*:}"  # COMMAND may be a file's absolute path
-  if [ "${command#/}" != "$command" ]; then [ -e "$command" ] || need+=("$package")
+  package="${extra%%:*}" command="${extra#*:}"  # COMMAND may be a file's path, or "dpkg"
+  if [ "$command" = dpkg ]; then
+    dpkg-query -W -f='${Status}' "$package" 2>/dev/null | grep -q 'ok installed' || need+=("$package")
+  elif [ "${command#/}" != "$command" ]; then [ -e "$command" ] || need+=("$package")
   else command -v "$command" >/dev/null 2>&1 || need+=("$package"); fi
 done
 [ ${#need[@]} -eq 0 ] && exit 0

@@ -21,7 +21,7 @@ import requests
 
 Rater = Callable[[str, bytes | None], int]
 _CSRF = re.compile(r'<meta name="csrf-token" content="([^"]+)"')
-_TRIAL = re.compile(r'<section id="trial" data-position="(\d+)" data-clip="(\w+)"')
+_TRIAL = re.compile(r'<section id="trial"[^>]*? data-position="(\d+)" data-clip="(\w+)"')
 
 
 @dataclass
@@ -71,7 +71,7 @@ class SimulatedParticipant:
         return html.unescape(match.group(1))
 
     def run(self) -> dict[str, int]:
-        """Consent, questions, instructions, every trial; returns {clip id: rating}."""
+        """Consent, questions, instructions, every trial (and pause); returns {clip id: rating}."""
         query = ""
         if self.prolific_pid:
             query = f"?PROLIFIC_PID={self.prolific_pid}&STUDY_ID=sim&SESSION_ID={self.seed}"
@@ -88,7 +88,10 @@ class SimulatedParticipant:
             page = self._request("POST", "/about", data=answers)
         if "/instructions" in page.url:
             page = self._request("POST", "/instructions", data={"csrf_token": token})
-        while "/trial" in page.url:
+        while "/trial" in page.url or "/break" in page.url:
+            if "/break" in page.url:  # a pause screen: ended at once
+                page = self._request("POST", "/break", data={"csrf_token": token})
+                continue
             if self.random.random() < self.reload:
                 page = self._request("GET", "/trial")
             match = _TRIAL.search(page.text)

@@ -23,6 +23,8 @@ import pytest
 from tests.helpers import CHROMIUM, CHROMIUM_FLAGS
 
 ENGINES = ("chromium", "firefox", "webkit")
+#: Where ``make screenshots`` (M2P_UPDATE_SCREENSHOTS=1) puts the browser tests' screenshots.
+DOCS = Path(__file__).resolve().parents[2] / "docs" / "screenshots"
 #: The window sizes a participant's answers must fit in without scrolling (CSS pixels): a real
 #: laptop window (a 768 px screen less the browser's bars), 720p, 1080p, a phone upright and on
 #: its side.
@@ -116,6 +118,10 @@ class Page:
         """Make the page's viewport ``width`` x ``height`` CSS pixels."""
         raise NotImplementedError
 
+    def press(self, key: str) -> None:
+        """Press and release one key (e.g. "3") on the page, as a person at a keyboard."""
+        raise NotImplementedError
+
     def screenshot(self, path: Path) -> None:
         raise NotImplementedError
 
@@ -178,6 +184,16 @@ class Page:
     def trial(self) -> dict:
         return self.js("return Object.assign({}, document.getElementById('trial').dataset)")
 
+    def wait_next(self, position: str, timeout_s: float = 20.0) -> None:
+        """Wait for the page after the trial at ``position``: another trial, a pause, the end."""
+        self.wait(
+            "const t = document.getElementById('trial');"
+            "return document.readyState === 'complete' && (location.pathname !== '/trial'"
+            " || (!!t && t.dataset.position !== arguments[0]))",
+            timeout_s,
+            position,
+        )
+
 
 class PlaywrightPage(Page):
     engine = "chromium"
@@ -198,6 +214,9 @@ class PlaywrightPage(Page):
 
     def resize(self, width: int, height: int) -> None:
         self.page.set_viewport_size({"width": width, "height": height})
+
+    def press(self, key: str) -> None:
+        self.page.keyboard.press(key)
 
     def screenshot(self, path: Path) -> None:
         self.page.screenshot(path=str(path), full_page=True)
@@ -233,6 +252,11 @@ class SeleniumPage(Page):
             )
             time.sleep(0.2)
         assert self.viewport() == (width, height), f"{self.engine}: viewport {self.viewport()}"
+
+    def press(self, key: str) -> None:
+        from selenium.webdriver.common.action_chains import ActionChains
+
+        ActionChains(self.driver).send_keys(key).perform()
 
     def screenshot(self, path: Path) -> None:
         if hasattr(self.driver, "get_full_page_screenshot_as_file"):  # Firefox
@@ -367,6 +391,16 @@ def serve(study: Path, token: str = "browser-test-token", extra: tuple[str, ...]
         server.terminate()
         server.wait(timeout=30)
         server.stdout.close()
+
+
+def update_docs(folder: Path, names: list[str], docs: Path = DOCS) -> None:
+    """Copy the screenshots ``names`` from ``folder`` into ``docs`` under
+    ``M2P_UPDATE_SCREENSHOTS=1`` (``make screenshots``)."""
+    if os.environ.get("M2P_UPDATE_SCREENSHOTS") != "1":
+        return
+    docs.mkdir(parents=True, exist_ok=True)
+    for name in names:
+        shutil.copyfile(folder / name, docs / name)
 
 
 #: Boxes of what must be visible at once on the trial page, and the page's scroll size.

@@ -201,20 +201,20 @@ def test_the_table_shows_everyone_where_they_are_with_the_servers_flags(running)
         row = rows[_pid(person)]
         assert (row["status"], row["step"]) == (status, step), key
     n = config.n_trials
-    assert rows[_pid(people["clips"][0])]["cells"][4] == f"3 / {n}"  # on its third clip
-    assert rows[_pid(people["break"][0])]["cells"][4] == f"4 / {n}"  # the pause before clip 4
-    assert rows[_pid(people["about"][0])]["cells"][4] == "–"
+    assert rows[_pid(people["clips"][0])]["cells"][5] == f"3 / {n}"  # on its third clip
+    assert rows[_pid(people["break"][0])]["cells"][5] == f"4 / {n}"  # the pause before clip 4
+    assert rows[_pid(people["about"][0])]["cells"][5] == "–"
     assert rows[_pid(people["about"][0])]["cells"][1] == "pp-about"
-    assert "phone, Mobile Safari 17" in rows[_pid(people["done"][0])]["cells"][8]
-    assert "desktop, Firefox 140" in rows[_pid(people["clips"][0])]["cells"][8]
-    code = rows[_pid(people["done"][0])]["cells"][10]
+    assert "phone, Mobile Safari 17" in rows[_pid(people["done"][0])]["cells"][9]
+    assert "desktop, Firefox 140" in rows[_pid(people["clips"][0])]["cells"][9]
+    code = rows[_pid(people["done"][0])]["cells"][11]
     assert re.fullmatch(r"M2P-[0-9A-F]{8}", code)
-    flags = rows[_pid(people["careless"][0])]["cells"][11]
+    flags = rows[_pid(people["careless"][0])]["cells"][3]
     assert "1 answer(s) refused as sooner than the clip" in flags
     assert "failed 1 attention check(s)" in flags
     assert "the same answer (3) to all 6 clips" in flags
-    assert "1 video(s) reported as not playing" in rows[_pid(people["reporter"][0])]["cells"][11]
-    assert rows[_pid(people["done"][0])]["cells"][11] == ""  # the honest one is not flagged
+    assert "1 video(s) reported as not playing" in rows[_pid(people["reporter"][0])]["cells"][3]
+    assert rows[_pid(people["done"][0])]["cells"][3] == ""  # the honest one is not flagged
     counts = {k: int(v) for k, v in re.findall(r'<strong id="([\w-]+)">(\d+)</strong>', page)}
     assert counts == {
         "started": 9,

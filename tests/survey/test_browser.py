@@ -1,18 +1,18 @@
-"""A participant takes the survey in a real browser (Debian's Chromium, driven by Playwright) on
-a laptop-sized and a phone-sized window: consent, questions, clips played to their end, ratings,
-a reload and a closed tab in mid-study, completion; then the export holds exactly those rows.
+"""A participant takes the survey in a real browser (Debian's Chromium, driven by Playwright),
+on a laptop-sized and a phone-sized window, in English and in Japanese: consent, questions, the
+sound check, clips played to their end, the unlock said aloud and focused, a pause, a failed
+save retried, a video reported as not playing, a reload and a closed tab in mid-study, the code
+copied; then the export holds exactly those rows. The experimenter's page at both sizes too.
 
 The clips are a real rendered study (``m2p-eval study init`` + ``m2p-eval render``) served by the
 real ``m2p-eval serve`` command. Screenshots of every page go to the test's folder, and to
-``docs/screenshots/`` when ``M2P_UPDATE_SCREENSHOTS=1`` (``make screenshots``).
+``docs/screenshots/`` when ``M2P_UPDATE_SCREENSHOTS=1`` (``make screenshots``). The same flow in
+Firefox and WebKit, at five window sizes, is ``test_engines.py``.
 """
 
 from __future__ import annotations
 
-import os
-import shutil
-import subprocess
-import sys
+import re
 from pathlib import Path
 
 import pandas as pd
@@ -20,174 +20,267 @@ import pytest
 
 from m2p_eval.cli import main
 from m2p_eval.study.manifest import read_manifest
-from m2p_eval.survey.server import free_port, wait_for_http
 from tests.conftest import small_study_copy
-from tests.helpers import CHROMIUM, CHROMIUM_FLAGS
+from tests.survey.browsers import SIZES, PlaywrightPage, check_fits, open_page, serve, update_docs
 
 pytestmark = pytest.mark.slow  # the whole module: make test-quick leaves it out
 
-DOCS = Path(__file__).resolve().parents[2] / "docs" / "screenshots"
-VIEWPORTS = {
-    "laptop": {"viewport": {"width": 1280, "height": 800}, "locale": "en-GB"},
-    "phone": {
-        "viewport": {"width": 390, "height": 844},
-        "device_scale_factor": 2,
-        "is_mobile": True,
-        "has_touch": True,
-        "locale": "ja-JP",
+TEXTS = {
+    "en": {
+        "choose": "Now choose an answer.",
+        "blocked": "Your browser did not start the video. Please press Play again.",
+        "failed": "Your answer could not be saved. Check your connection and try again.",
+        "reported": "Thank you for telling us. This video is skipped.",
+        "copied": "Copied",
+        "watch_whole": "Please watch the whole clip before you answer.",
+    },
+    "ja": {
+        "choose": "回答を選んでください。",
+        "blocked": "ブラウザが動画を再生しませんでした。もう一度「再生」を押してください。",
+        "failed": "回答を保存できませんでした。接続を確認してもう一度お試しください。",
+        "reported": "ご報告ありがとうございます。この動画はとばします。",
+        "copied": "コピーしました",
+        "watch_whole": "動画を最後までご覧になってからお答えください（まだ終わっていません）。",
     },
 }
+#: Each run shoots every page in its language, and again in the other (the page's own switch).
+RUNS = [("laptop", "en"), ("phone", "ja")]
 
 
 @pytest.fixture(scope="module")
 def served_study(tmp_path_factory, small_study_template):
-    if os.environ.get("M2P_REQUIRE_BROWSER") and not Path(CHROMIUM).exists():
-        raise RuntimeError(f"{CHROMIUM} is missing and M2P_REQUIRE_BROWSER is set")
-    pytest.importorskip("playwright.sync_api")
-    if not Path(CHROMIUM).exists():
-        pytest.skip("Debian's chromium is not installed (make test installs it)")
+    from tests.survey.browsers import require
+
+    require("chromium")
     study = small_study_copy(small_study_template, tmp_path_factory.mktemp("browser"))
     text = study.read_text().replace('screened_code = ""', 'screened_code = "SCREENED-TEST"')
+    text = text.replace("# break_every = 14 ", "break_every = 4   ")
+    text = text.replace("target_participants = 0 ", "target_participants = 6 ")
     study.write_text(text)
+    assert "break_every = 4" in study.read_text()
     assert main(["render", str(study)]) == 0
-    port = free_port()
-    environment = dict(os.environ, M2P_ADMIN_TOKEN="browser-test-token")
-    server = subprocess.Popen(
-        [sys.executable, "-m", "m2p_eval.cli", "serve", str(study), "--port", str(port)],
-        env=environment,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
-    base = f"http://127.0.0.1:{port}"
-    try:
-        wait_for_http(base + "/healthz", server)
+    with serve(study) as base:
         yield study, base
-    finally:
-        server.terminate()
-        server.wait(timeout=30)
-        banner = server.stdout.read()
-        server.stdout.close()
-        assert f"participants:  {base}/" in banner and "browser-test-token" in banner
 
 
-def _shoot(page, folder: Path, name: str) -> None:
-    path = folder / f"{name}.png"
-    page.screenshot(path=str(path), full_page=True)
-    if os.environ.get("M2P_UPDATE_SCREENSHOTS") == "1":
-        DOCS.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(path, DOCS / path.name)
+class Shots:
+    """Screenshots named ``<size>-<language>-<n>-<page>.png``, numbered in the order taken;
+    ``both``: the page again in the other language, through its language switch, then back."""
+
+    def __init__(self, page: PlaywrightPage, folder: Path, size: str, language: str) -> None:
+        self.page, self.folder, self.size, self.language = page, folder, size, language
+        self.names: list[str] = []
+        self.count = 0
+
+    def __call__(self, name: str, both: bool = False) -> None:
+        self.count += 1
+        self._shoot(self.language, name)
+        if both:
+            other = "ja" if self.language == "en" else "en"
+            path = self.page.js("return location.pathname")
+            for language in (other, self.language):
+                self.page.goto(f"{self.page.js('return location.origin')}{path}?lang={language}")
+                assert self.page.js("return document.documentElement.lang") == language
+                self.page.wait(
+                    "const v = document.getElementById('clip'); return !v || v.readyState >= 2"
+                )
+                if language == other:
+                    self._shoot(other, name)
+
+    def _shoot(self, language: str, name: str) -> None:
+        file = f"{self.size}-{language}-{self.count:02d}-{name}.png"
+        self.page.screenshot(self.folder / file)
+        self.names.append(file)
 
 
 def _sound_check(page, study: Path, wrong: bool = False) -> None:
     """Listen to the notes and count them as a person would (the answer from the manifest, the
     experimenter's key); ``wrong``: count wrong."""
-    assert page.url.endswith("/sound")
-    clip = page.eval_on_selector("#notes", "a => a.src").rsplit("/", 1)[1].removesuffix(".mp4")
+    assert page.js("return location.pathname") == "/sound"
+    source = page.js("return document.getElementById('notes').src")
+    clip = source.rsplit("/", 1)[1].removesuffix(".mp4")
     answers = {
         r.stimulus_id: r.answers for r in read_manifest(study.parent / "stimuli/manifest.csv")
     }
     count = int(answers[clip]) + (1 if wrong else 0)
-    assert page.is_disabled(f".answer[value='{count}']")  # locked until the notes have played
+    assert page.disabled(f".answer[value='{count}']")  # locked until the notes have played
     page.click("#play-notes")
-    page.wait_for_selector(f".answer[value='{count}']:not([disabled])", timeout=20_000)
-    with page.expect_navigation():
+    page.wait(f"return !document.querySelector(\".answer[value='{count}']\").disabled")
+    with page.page.expect_navigation():
         page.click(f".answer[value='{count}']")
 
 
-def _play_to_end_and_rate(page, rating: int) -> dict:
-    """Press play, wait for the answers to unlock at the clip's end, answer; returns the trial."""
-    trial = page.eval_on_selector("#trial", "e => ({...e.dataset})")
-    assert page.is_disabled(".answer[data-rating='3']")  # locked before the clip has played
+def _enter(page, study: Path, pid: str, language: str, base: str, shots: Shots | None = None):
+    """Consent, questions, instructions and the sound check: to the first trial."""
+    page.goto(f"{base}/?lang={language}&PROLIFIC_PID={pid}&STUDY_ID=browser&SESSION_ID=s1")
+    assert page.js("return document.documentElement.lang") == language
+    if shots:
+        shots("consent", both=True)
+    page.click("#consent-continue")
+    page.wait_for(".error")  # must agree
+    page.click("#agree")
+    page.click("#consent-continue")
+    page.wait_path("/about")
+    if shots:
+        shots("about", both=True)
+    page.page.select_option("#q-age_group", "30s")
+    page.page.select_option("#q-instrument_experience", "over_10y")
+    page.page.select_option("#q-piano_experience", "5_10y")
+    page.click("#about-continue")
+    page.wait_path("/instructions")
+    if shots:
+        shots("instructions", both=True)
+    page.click("#start")
+    page.wait_path("/sound")
+    _sound_check(page, study, wrong=True)  # a wrong count first: another version, said so
+    page.wait_path("/sound")
+    assert page.visible(".error")
+    if shots:
+        shots("sound-check", both=True)
+    _sound_check(page, study)
+    page.wait_path("/trial")
+    page.wait("return document.getElementById('clip').readyState >= 2")
+
+
+def _play_and_answer(page, rating: int, key: bool = False) -> dict:
+    trial = page.trial()
+    assert page.disabled(".answer[data-rating='3']")  # locked before the clip has played
     page.click("#play")  # at 1x: the server refuses an answer sooner than the clip
-    page.wait_for_selector(".answer[data-rating='1']:not([disabled])", timeout=20_000)
-    assert page.eval_on_selector("#clip", "v => v.ended")
-    with page.expect_navigation():
+    page.wait("return !document.querySelector(\".answer[data-rating='1']\").disabled")
+    if key:
+        page.press(str(rating))
+    else:
         page.click(f".answer[data-rating='{rating}']")
+    page.wait_next(trial["position"])
     return trial
 
 
-@pytest.mark.parametrize("device", list(VIEWPORTS))
-def test_a_participant_takes_the_whole_survey(served_study, device, tmp_path):
-    from playwright.sync_api import sync_playwright
+def _end_pause(page, shots: Shots | None = None, seen: list | None = None) -> None:
+    if page.js("return location.pathname") == "/break":
+        if shots and not any("pause" in n for n in shots.names):
+            shots("pause", both=True)
+        if seen is not None:
+            seen.append(page.text("#break-body"))
+        page.click("#end-break")
+        page.wait_path("/trial")
 
+
+@pytest.mark.parametrize(("size", "language"), RUNS)
+def test_a_participant_takes_the_whole_survey(served_study, size, language, tmp_path):
     study, base = served_study
-    pid = f"browser-{device}"
-    answers = {}
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_FLAGS)
-        try:
-            context = browser.new_context(**VIEWPORTS[device])
-            page = context.new_page()
-            page.goto(f"{base}/?PROLIFIC_PID={pid}&STUDY_ID=browser&SESSION_ID=s1")
-            japanese = device == "phone"
-            assert page.locator("html").get_attribute("lang") == ("ja" if japanese else "en")
-            _shoot(page, tmp_path, f"{device}-1-consent")
-            page.click("#consent-continue")
-            assert page.locator(".error").is_visible()  # must agree
-            page.check("#agree")
-            page.click("#consent-continue")
-            page.select_option("#q-age_group", "30s")
-            page.select_option("#q-instrument_experience", "over_10y")
-            page.select_option("#q-piano_experience", "5_10y")
-            _shoot(page, tmp_path, f"{device}-2-about")
-            page.click("#about-continue")
-            _shoot(page, tmp_path, f"{device}-3-instructions")
-            page.click("#start")
-            if device == "phone":  # a wrong count first: another version, said so, then right
-                _sound_check(page, study, wrong=True)
-                assert page.url.endswith("/sound") and page.locator(".error").is_visible()
-            _shoot(page, tmp_path, f"{device}-4-sound-check")
-            _sound_check(page, study)
-            page.wait_for_function("() => document.getElementById('clip').readyState >= 2")
-            _shoot(page, tmp_path, f"{device}-5-trial")  # the clip's first frame is shown
-            trial = page.eval_on_selector("#trial", "e => ({...e.dataset})")
-            assert trial["replays"] == "0"
-            page.click("#play")
-            page.wait_for_selector(".answer[data-rating='1']:not([disabled])", timeout=20_000)
-            assert page.is_hidden("#play")  # no replay by default
-            with page.expect_navigation():
-                page.click(".answer[data-rating='2']")
-            first = trial
-            assert first["position"] == "0"  # the practice clip
-            # a browser that refuses to play (as Safari may) is told so, and it is recorded
-            page.evaluate(
-                """() => { const play = HTMLMediaElement.prototype.play; let once = true;
-                   HTMLMediaElement.prototype.play = function () {
-                     if (once) { once = false; return Promise.reject(new DOMException('no', 'NotAllowedError')); }
-                     return play.call(this); }; }"""
-            )
-            page.click("#play")
-            page.wait_for_selector("#play:not([disabled])")
-            assert page.text_content("#status").strip() in (
-                "Your browser did not start the video. Please press Play again.",
-                "ブラウザが動画を再生しませんでした。もう一度「再生」を押してください。",
-            )
-            page.click("#play")
-            page.wait_for_selector(".answer[data-rating='1']:not([disabled])", timeout=20_000)
-            _shoot(page, tmp_path, f"{device}-6-trial-answer")
-            blocked = page.eval_on_selector("#trial", "e => e.dataset.clip")
-            with page.expect_navigation():
-                page.click(".answer[data-rating='5']")
-            answers[blocked] = 5
-            before = page.eval_on_selector("#trial", "e => e.dataset.position")
-            page.reload()  # in mid-study: the same trial again, locked again
-            assert page.eval_on_selector("#trial", "e => e.dataset.position") == before
-            assert page.is_disabled(".answer[data-rating='1']")
-            page.close()  # a closed tab: the study's address leads back to the same trial
-            page = context.new_page()
-            page.goto(base + "/")
-            assert page.url.endswith("/trial")
-            assert page.eval_on_selector("#trial", "e => e.dataset.position") == before
-            while page.url.endswith("/trial"):
-                trial = _play_to_end_and_rate(page, 4)
-                answers[trial["clip"]] = 4
-            assert page.url.endswith("/done")
-            code = page.text_content("#completion-code")
-            assert code.startswith("M2P-")
-            _shoot(page, tmp_path, f"{device}-7-done")
-        finally:
-            browser.close()
+    words = TEXTS[language]
+    pid = f"browser-{size}-{language}"
+    answers, pauses = {}, []
+    with open_page("chromium", size, language) as page:
+        page.page.context.grant_permissions(["clipboard-read", "clipboard-write"], origin=base)
+        shots = Shots(page, tmp_path, size, language)
+        _enter(page, study, pid, language, base, shots)
+        check_fits(page, size)
+        shots("trial", both=True)  # the clip's first frame is shown
+        assert page.trial()["replays"] == "0"
+        assert (
+            page.visible("#progress")
+            and page.js("return document.getElementById('progress').getAttribute('aria-hidden')")
+            is None
+        )
+        assert (
+            page.js("return document.getElementById('progress').getBoundingClientRect().height")
+            >= 6
+        )
+        # the answer's moment: a message, a clear change, focus on the answers, a live region
+        page.click("#play")
+        page.wait("return !document.querySelector(\".answer[data-rating='1']\").disabled")
+        assert page.text("#status") == words["choose"]
+        assert page.js("return document.activeElement.id") == "rating"
+        assert page.js("return document.getElementById('status').getAttribute('role')") == "status"
+        colours = page.js(
+            "const a = document.querySelector('.answer'); const s = getComputedStyle(a);"
+            "return [s.borderTopColor, s.backgroundColor]"
+        )
+        assert colours[0] == "rgb(31, 95, 191)"  # the accent, where the locked ones are grey
+        assert not page.visible("#play")  # no replay by default
+        check_fits(page, size)
+        shots("trial-answer")
+        page.press("2")  # the practice, answered with a key
+        page.wait_next("0")
+        label = page.text("#label")
+        assert re.fullmatch(r"(Video|動画) 1 (of|/) \d+", label)
+        # a browser that refuses to play (as Safari may): said in the alert box, recorded
+        page.js(
+            "const play = HTMLMediaElement.prototype.play; let once = true;"
+            "HTMLMediaElement.prototype.play = function () {"
+            "  if (once) { once = false; return Promise.reject(new DOMException('no', 'NotAllowedError')); }"
+            "  return play.call(this); };"
+        )
+        page.click("#play")
+        page.wait("return !document.getElementById('play').disabled")
+        assert page.visible("#problem") and page.text("#problem-text") == words["blocked"]
+        # a save that fails (the network drops the answer): an alert with a retry that works
+        page.page.route("**/rate", lambda route: route.abort())
+        page.click("#play")
+        page.wait("return !document.querySelector(\".answer[data-rating='1']\").disabled")
+        blocked = page.trial()
+        page.click(".answer[data-rating='5']")
+        page.wait(
+            "return !document.getElementById('problem').hidden && !document.getElementById('retry').hidden"
+        )
+        assert page.text("#problem-text") == words["failed"]
+        assert page.js("return document.getElementById('problem').getAttribute('role')") == "alert"
+        assert (
+            page.js("return getComputedStyle(document.getElementById('problem')).color")
+            == "rgb(164, 32, 26)"
+        )
+        shots("save-failed")
+        page.page.unroute("**/rate")
+        page.click("#retry")
+        page.wait_next(blocked["position"])
+        answers[blocked["clip"]] = 5
+        _end_pause(page, shots, pauses)
+        # "the video does not play": recorded, said, skipped
+        reported = page.trial()
+        page.click("#report")
+        page.wait(f"return document.getElementById('status').textContent === {words['reported']!r}")
+        shots("video-reported")
+        page.wait_next(reported["position"])
+        _end_pause(page, shots, pauses)
+        before = page.trial()["position"]
+        page.reload()  # in mid-study: the same trial again, locked again
+        page.wait_path("/trial")
+        assert page.trial()["position"] == before
+        assert page.disabled(".answer[data-rating='1']")
+        page.page.close()  # a closed tab: the study's address leads back to the same trial
+        page = PlaywrightPage(page.page.context.new_page())
+        shots.page = page
+        page.goto(base + "/")
+        page.wait_path("/trial")
+        assert page.trial()["position"] == before
+        while page.js("return location.pathname") in ("/trial", "/break"):
+            _end_pause(page, shots, pauses)
+            if page.js("return location.pathname") != "/trial":
+                break
+            trial = _play_and_answer(page, 4)
+            answers[trial["clip"]] = 4
+        assert page.js("return location.pathname") == "/done"
+        code = page.text("#completion-code")
+        assert code.startswith("M2P-")
+        page.click("#copy-code")
+        page.wait(
+            f"return document.getElementById('copy-status').textContent === {words['copied']!r}"
+        )
+        assert page.page.evaluate("navigator.clipboard.readText()") == code
+        assert (
+            page.js("return document.getElementById('completion-code').getClientRects().length")
+            == 1
+        )
+        shots("done", both=True)
+        page.goto(f"{base}/no-such-page")
+        shots("not-found", both=True)
+        assert page.text("#error-message") in (
+            "This page does not exist.",
+            "このページは存在しません。",
+        )
+        update_docs(tmp_path, shots.names)
+    assert pauses  # a pause every 4 clips
     out = tmp_path / "results.csv"
     assert main(["export", str(study), "-o", str(out)]) == 0
     frame = pd.read_csv(out, comment="#")
@@ -197,11 +290,11 @@ def test_a_participant_takes_the_whole_survey(served_study, device, tmp_path):
         for row in read_manifest(study.parent / "stimuli" / "manifest.csv")
         if row.kind == "stimulus"
     }
-    assert sorted(rows.stimulus_id) == sorted(manifest)  # exactly one row per stimulus
+    skipped = reported["clip"]
+    assert sorted(rows.stimulus_id) == sorted(set(manifest) - {skipped})  # one row a stimulus
     shown = {clip: rating for clip, rating in answers.items() if clip in manifest}
-    assert len(shown) == len(answers) - 2  # the others were render's two attention checks
     assert dict(zip(rows.stimulus_id, rows.rating, strict=True)) == shown
-    assert set(rows.language) == {"ja" if device == "phone" else "en"}
+    assert set(rows.language) == {language} and set(rows.clips_reported) == {1}
     for row in rows.itertuples():
         assert (row.piece, row.condition) == (
             manifest[row.stimulus_id].piece,
@@ -210,77 +303,106 @@ def test_a_participant_takes_the_whole_survey(served_study, device, tmp_path):
         assert row.plays == 1 and 2.5 <= row.watched_s <= 3.2 and row.response_ms >= 0
         assert row.server_watch_s >= row.clip_s - 0.5 and row.early_ratings == 0
         assert row.clip_downloads >= 1 and row.page_loads >= 1
-        assert str(row.clip_first_requested_at).endswith("Z")  # the server sent it: when
         assert row.completed == "yes" and row.age_group == "30s"
-        assert row.checks_total == 2  # render's two attention checks
-    assert list(rows.play_error.fillna("")) == ["NotAllowedError"] + [""] * (len(rows) - 1)
+    played = rows.set_index("stimulus_id")
+    if blocked["clip"] in played.index:
+        assert played.loc[blocked["clip"], "play_error"] == "NotAllowedError"
 
 
 def test_a_faked_player_is_refused_by_the_server(served_study, tmp_path):
     """A participant who fires the video's ``ended`` at once and claims the whole clip was played
     is refused: the page says to watch the whole clip and stays; nothing is stored."""
-    from playwright.sync_api import sync_playwright
-
     study, base = served_study
     pid = "browser-cheat"
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_FLAGS)
-        try:
-            page = browser.new_context(**VIEWPORTS["laptop"]).new_page()
-            page.goto(f"{base}/?PROLIFIC_PID={pid}")
-            page.check("#agree")
-            page.click("#consent-continue")
-            for question, value in (("age_group", "30s"), ("instrument_experience", "none")):
-                page.select_option(f"#q-{question}", value)
-            page.select_option("#q-piano_experience", "none")
-            page.click("#about-continue")
-            page.click("#start")
-            _sound_check(page, study)
-            position = page.eval_on_selector("#trial", "e => e.dataset.position")
+    names = []
+    for language in ("en",):
+        with open_page("chromium", "laptop", language) as page:
+            _enter(page, study, f"{pid}-{language}", language, base)
+            position = page.trial()["position"]
             # forge what the page measures, then pretend the clip has ended
-            page.evaluate(
-                """() => { const real = window.fetch;
-                   window.fetch = (url, options) => { const body = JSON.parse(options.body);
-                     body.watched_s = 3.0; body.plays = 1; body.response_ms = 1500;
-                     return real(url, {...options, body: JSON.stringify(body)}); };
-                   document.getElementById('clip').dispatchEvent(new Event('ended')); }"""
+            page.js(
+                "const real = window.fetch;"
+                "window.fetch = (url, options) => { const body = JSON.parse(options.body);"
+                "  body.watched_s = 3.0; body.plays = 1; body.response_ms = 1500;"
+                "  return real(url, {...options, body: JSON.stringify(body)}); };"
+                "document.getElementById('clip').dispatchEvent(new Event('ended'));"
             )
             page.click(".answer[data-rating='5']")
-            page.wait_for_function(
-                "() => document.getElementById('status').textContent.includes('watch the whole')"
+            page.wait(
+                f"return document.getElementById('problem-text').textContent === {TEXTS[language]['watch_whole']!r}"
             )
-            assert page.url.endswith("/trial")
-            assert page.eval_on_selector("#trial", "e => e.dataset.position") == position
-            _shoot(page, tmp_path, "laptop-8-too-early")
-        finally:
-            browser.close()
+            assert page.js("return location.pathname") == "/trial"
+            assert page.trial()["position"] == position
+            names.append(f"laptop-{language}-too-early.png")
+            page.screenshot(tmp_path / names[-1])
+    update_docs(tmp_path, names)
     out = tmp_path / "results.csv"
     assert main(["export", str(study), "-o", str(out)]) == 0
     frame = pd.read_csv(out, comment="#")
-    assert pid not in set(frame.prolific_pid.dropna())  # the refused answer was not stored
+    assert not set(frame.prolific_pid.dropna()) & {f"{pid}-en", f"{pid}-ja"}  # nothing stored
 
 
 def test_two_wrong_sound_checks_screen_a_participant_out_politely(served_study, tmp_path):
-    from playwright.sync_api import sync_playwright
-
     study, base = served_study
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_FLAGS)
-        try:
-            page = browser.new_context(**VIEWPORTS["phone"]).new_page()
-            page.goto(f"{base}/?PROLIFIC_PID=browser-deaf")
-            page.check("#agree")
-            page.click("#consent-continue")
-            for question in ("age_group", "instrument_experience", "piano_experience"):
-                page.select_option(f"#q-{question}", index=1)
-            page.click("#about-continue")
-            page.click("#start")
-            _sound_check(page, study, wrong=True)
-            _sound_check(page, study, wrong=True)
-            assert page.url.endswith("/screened")
-            assert page.text_content("#screened-code") == "SCREENED-TEST"
-            _shoot(page, tmp_path, "phone-9-screened-out")
-            page.goto(base + "/trial")  # no way back to the trials
-            assert page.url.endswith("/screened")
-        finally:
-            browser.close()
+    language = "ja"
+    with open_page("chromium", "phone", language) as page:
+        page.goto(f"{base}/?lang={language}&PROLIFIC_PID=browser-deaf-{language}")
+        page.click("#agree")
+        page.click("#consent-continue")
+        page.wait_path("/about")
+        for question in ("age_group", "instrument_experience", "piano_experience"):
+            page.page.select_option(f"#q-{question}", index=1)
+        page.click("#about-continue")
+        page.wait_path("/instructions")
+        page.click("#start")
+        page.wait_path("/sound")
+        _sound_check(page, study, wrong=True)
+        page.wait_path("/sound")
+        _sound_check(page, study, wrong=True)
+        page.wait_path("/screened")
+        assert page.text("#screened-code") == "SCREENED-TEST"
+        shots = Shots(page, tmp_path, "phone", language)
+        shots("screened-out", both=True)
+        page.goto(base + "/trial")  # no way back to the trials
+        page.wait_path("/screened")
+    update_docs(tmp_path, shots.names)
+
+
+@pytest.mark.parametrize("size", ["laptop", "phone"])
+def test_the_experimenters_page_in_a_browser(served_study, size, tmp_path):
+    """Signed in on a laptop and a phone, in both languages: the page never scrolls sideways
+    (its tables scroll in their own boxes), carries no participant chrome, shows the means only
+    when asked, and closes and reopens enrolment."""
+    study, base = served_study
+    names = []
+    for language in ("en", "ja"):
+        with open_page("chromium", size, language) as page:
+            page.goto(f"{base}/admin?lang={language}")
+            name = f"{size}-{language}-admin-sign-in.png"
+            page.screenshot(tmp_path / name)
+            names.append(name)
+            page.page.fill("#token", "browser-test-token")
+            page.click("button[type=submit]")
+            page.wait_for("#people")
+            width = SIZES[size][0]
+            assert page.js("return document.documentElement.scrollWidth") <= width
+            assert not page.js(
+                "return !!document.querySelector('.language + .title, header .title')"
+                " && document.querySelector('header .title').textContent.includes('Piano motion')"
+            )
+            assert not page.visible("#condition-means")
+            page.click("#show-means")
+            page.wait_for("#condition-means")
+            assert (
+                page.js("return document.querySelectorAll('#condition-means tbody tr').length") == 2
+            )
+            page.click("#enrolment-switch")
+            page.wait("return document.getElementById('enrolment-state').className === 'alert'")
+            page.click("#enrolment-switch")
+            page.wait("return document.getElementById('enrolment-state').className === 'ok'")
+            page.click("#hide-means")
+            page.wait_for("#means-hidden")
+            name = f"{size}-{language}-admin.png"
+            page.screenshot(tmp_path / name)
+            names.append(name)
+    update_docs(tmp_path, names)

@@ -21,7 +21,15 @@ from tests.survey_client import Participant
 
 TEMPLATES = Path(views.__file__).parent / "templates"
 #: Names and technical terms a Japanese page may show as they are.
-KEPT = {"m2p-eval", "UTC", "ID", "Prolific", "results.csv", "M2P_ADMIN_TOKEN", "target_participants"}
+KEPT = {
+    "m2p-eval",
+    "UTC",
+    "ID",
+    "Prolific",
+    "results.csv",
+    "M2P_ADMIN_TOKEN",
+    "target_participants",
+}
 SHOWN_ATTRIBUTES = ("aria-label", "title", "placeholder", "alt")
 JAPANESE = re.compile(r"[\u3040-\u30ff\u3400-\u9fff\uff01-\uff60]")
 

@@ -1,0 +1,154 @@
+"""The participant's way through the survey in the three browser engines participants arrive
+with: Chromium (Chrome, Edge), Firefox ESR (Gecko) and WebKitGTK (Safari's engine; on iOS every
+browser is WebKit). From consent to the completion code, each clip played to its end at 1x for
+real (H.264/AAC), a pause, a reload that resumes, keys and clicks; at five window sizes the
+video, the play control and all five answers fit without scrolling. The server is the real
+``m2p-eval serve``; results.csv holds exactly what was answered."""
+
+from __future__ import annotations
+
+import shutil
+
+import pandas as pd
+import pytest
+
+from m2p_eval.cli import main
+from m2p_eval.study.manifest import read_manifest
+from tests.helpers import tiny_survey_study
+from tests.survey.browsers import DOCS, ENGINES, SIZES, check_fits, open_page, serve, update_docs
+
+pytestmark = [
+    pytest.mark.slow,
+    # Selenium's own WebKitGTK driver still passes an address its RemoteConnection deprecates
+    pytest.mark.filterwarnings("ignore:setting remote_server_addr:DeprecationWarning"),
+]
+
+CLIP_S = 1.5
+
+
+@pytest.fixture(scope="module")
+def served(tmp_path_factory):
+    root = tmp_path_factory.mktemp("engines")
+    study = tiny_survey_study(
+        root,
+        pieces=2,
+        clip_s=CLIP_S,
+        practices=1,
+        checks=1,
+        survey="min_watch_fraction = 1.0\nbreak_every = 3",
+    )
+    with serve(study) as base:
+        yield study, base
+
+
+def _play_to_the_end(page) -> None:
+    """Press play; the answers unlock when the clip has ended, which is said and focused."""
+    assert page.disabled(".answer[data-rating='1']")  # locked before the clip has played
+    page.click("#play")
+    page.wait("return !document.querySelector(\".answer[data-rating='1']\").disabled", 20)
+    assert page.js("return document.getElementById('clip').ended")
+    assert page.text("#status") == "Now choose an answer."
+    assert page.js("return document.getElementById('status').getAttribute('aria-live')") == "polite"
+    assert page.js("return document.activeElement.id") == "rating"  # focus on the answers
+    assert page.js("return document.getElementById('rating').classList.contains('ready')")
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_a_participant_takes_the_survey(served, engine, tmp_path):
+    study, base = served
+    pid = f"engine-{engine}"
+    answered = {}
+    with open_page(engine, "laptop") as page:
+        page.goto(f"{base}/?lang=en&PROLIFIC_PID={pid}")
+        page.wait_for("#consent-continue")
+        page.click("#consent-continue")  # not agreed: said, as a problem
+        page.wait_for(".error")
+        page.click("#agree")
+        page.click("#consent-continue")
+        page.wait_path("/about")
+        for index, question in enumerate(
+            ("age_group", "instrument_experience", "piano_experience")
+        ):
+            page.select(f"#q-{question}", index + 1)
+        page.click("#about-continue")
+        page.wait_path("/instructions")
+        page.click("#start")
+        page.wait_path("/trial")
+        page.wait("return document.getElementById('clip').readyState >= 2")
+        for size, (width, height) in SIZES.items():  # the first clip's page at every size
+            page.resize(width, height)
+            page.wait("return document.getElementById('frame').getBoundingClientRect().width > 0")
+            check_fits(page, size)
+            page.screenshot(tmp_path / f"{engine}-{size}.png")
+        update_docs(tmp_path, [f"{engine}-{size}.png" for size in SIZES], DOCS / "engines")
+        page.resize(*SIZES["laptop"])
+        assert page.text("#label") == "Practice"
+        assert page.visible("#progress") and page.visible("#time-left")
+        assert page.text("#time-left").startswith(("About", "Less than"))
+        trial = page.trial()
+        _play_to_the_end(page)
+        page.press("3")  # keys 1-5 answer
+        page.wait_next(trial["position"])
+        answered[trial["clip"]] = 3
+        position = page.trial()["position"]
+        page.reload()  # in mid-study: the same trial again, locked again
+        page.wait_path("/trial")
+        assert page.trial()["position"] == position
+        assert page.disabled(".answer[data-rating='1']")
+        assert page.text("#label") == "Video 1 of 5"
+        pauses = 0
+        while True:
+            path = page.js("return location.pathname")
+            if path == "/break":
+                pauses += 1
+                assert "You have watched 2 of 5 videos" in page.text("#break-body")
+                page.click("#end-break")
+                page.wait_path("/trial")
+                continue
+            if path != "/trial":
+                break
+            trial = page.trial()
+            _play_to_the_end(page)
+            page.click(".answer[data-rating='4']")
+            page.wait_next(trial["position"])
+            answered[trial["clip"]] = 4
+        assert pauses == 1  # after the third of six clips
+        assert page.js("return location.pathname") == "/done"
+        code = page.text("#completion-code")
+        assert code.startswith("M2P-")
+        # the code on one line: one line box, no taller than one line of its font
+        assert page.js(
+            "const e = document.getElementById('completion-code');"
+            "return e.getClientRects().length === 1 &&"
+            " e.getBoundingClientRect().height < 2 * parseFloat(getComputedStyle(e).fontSize)"
+        )
+        page.click("#copy-code")
+        page.wait("return document.getElementById('copy-status').textContent === 'Copied'", 5)
+        page.resize(*SIZES["phone"])
+        assert page.js("return document.documentElement.scrollWidth") <= SIZES["phone"][0]
+        assert (
+            page.js("return document.getElementById('completion-code').getClientRects().length")
+            == 1
+        )
+    out = tmp_path / "results.csv"
+    assert main(["export", str(study), "-o", str(out)]) == 0
+    frame = pd.read_csv(out, comment="#")
+    rows = frame[frame.prolific_pid == pid]
+    stimuli = {
+        r.stimulus_id
+        for r in read_manifest(study.parent / "stimuli" / "manifest.csv")
+        if r.kind == "stimulus"
+    }
+    assert sorted(rows.stimulus_id) == sorted(stimuli)
+    assert dict(zip(rows.stimulus_id, rows.rating, strict=True)) == {
+        clip: rating for clip, rating in answered.items() if clip in stimuli
+    }
+    assert (rows.plays == 1).all()
+    assert rows.watched_s.between(CLIP_S - 0.25, CLIP_S + 0.25).all(), rows.watched_s.tolist()
+    assert (rows.server_watch_s >= CLIP_S - 0.5).all() and (rows.early_ratings == 0).all()
+    assert set(
+        rows.user_agent.str.contains(
+            {"chromium": "Chrome", "firefox": "Firefox", "webkit": "AppleWebKit"}[engine]
+        )
+    ) == {True}
+    shutil.rmtree(tmp_path, ignore_errors=True)
