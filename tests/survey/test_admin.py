@@ -332,3 +332,41 @@ def test_the_admin_pages_carry_no_participant_chrome(running):
     assert re.search(r'id="as-of">As of \d\d:\d\d:\d\d UTC', page)
     japanese = admin.get("/admin?lang=ja").get_data(as_text=True)
     assert "参加者" in japanese and "離脱の位置" in japanese
+
+
+def test_show_means_from_the_start(tmp_path):
+    study = tiny_survey_study(tmp_path, pieces=2, survey=SURVEY)
+    app = create_app(
+        study,
+        f"sqlite:///{tmp_path / 'db.sqlite'}",
+        admin_token="t",
+        announce=False,
+        show_means=True,
+    )
+    person = _person(app)
+    person.enrol()
+    _rate(app, person, lambda current: 4)
+    view = app.test_client().get("/admin/progress.json", headers={"Authorization": "Bearer t"})
+    means = view.get_json()["condition_means"]
+    assert means == {"generated": {"ratings": 2, "mean": 4.0}, "human": {"ratings": 2, "mean": 4.0}}
+    app.extensions["m2p_survey"]["store"].engine.dispose()
+
+
+def test_serve_help_explains_the_admin_page(capsys):
+    from m2p_eval.cli import main
+
+    with pytest.raises(SystemExit) as exit_:
+        main(["serve", "--help"])
+    assert exit_.value.code == 0
+    text = capsys.readouterr().out
+    for needed in (
+        "/admin",
+        "admin token",
+        "M2P_ADMIN_TOKEN",
+        "PROLIFIC_PID",
+        "--show-means",
+        "M2P_SECURE_COOKIES=1",
+        "--workers 4 --db postgresql+psycopg://",
+        "progress.json",
+    ):
+        assert needed in text, needed

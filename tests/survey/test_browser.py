@@ -111,7 +111,8 @@ def _sound_check(page, study: Path, wrong: bool = False) -> None:
 
 
 def _enter(page, study: Path, pid: str, language: str, base: str, shots: Shots | None = None):
-    """Consent, questions, instructions and the sound check: to the first trial."""
+    """Consent, questions, instructions and the sound check (with ``shots``, counted wrong
+    first): to the first trial."""
     page.goto(f"{base}/?lang={language}&PROLIFIC_PID={pid}&STUDY_ID=browser&SESSION_ID=s1")
     assert page.js("return document.documentElement.lang") == language
     if shots:
@@ -132,10 +133,10 @@ def _enter(page, study: Path, pid: str, language: str, base: str, shots: Shots |
         shots("instructions", both=True)
     page.click("#start")
     page.wait_path("/sound")
-    _sound_check(page, study, wrong=True)  # a wrong count first: another version, said so
-    page.wait_path("/sound")
-    assert page.visible(".error")
     if shots:
+        _sound_check(page, study, wrong=True)  # a wrong count first: another version, said so
+        page.wait_path("/sound")
+        assert page.visible(".error")
         shots("sound-check", both=True)
     _sound_check(page, study)
     page.wait_path("/trial")
@@ -398,6 +399,18 @@ def test_the_experimenters_page_in_a_browser(served_study, size, tmp_path):
             )
             page.click("#enrolment-switch")
             page.wait("return document.getElementById('enrolment-state').className === 'alert'")
+            fresh = page.page.context.browser.new_context(  # a new participant now
+                viewport=page.page.viewport_size, device_scale_factor=2 if size == "phone" else 1
+            )
+            newcomer = PlaywrightPage(fresh.new_page())
+            newcomer.goto(f"{base}/?lang={language}")
+            assert newcomer.js("return document.querySelector('h1').textContent") in (
+                "This study is not open right now",
+                "現在、この調査は受け付けていません",
+            )
+            names.append(f"{size}-{language}-enrolment-closed.png")
+            newcomer.screenshot(tmp_path / names[-1])
+            fresh.close()
             page.click("#enrolment-switch")
             page.wait("return document.getElementById('enrolment-state').className === 'ok'")
             page.click("#hide-means")
