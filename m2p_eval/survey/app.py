@@ -88,4 +88,6 @@ def create_app(
     }
     register(app)  # first: its language hook runs before CSRF's check, so errors speak it too
     CSRFProtect(app)
+    if app.extensions["m2p_survey"]["show_means"]:
+        store.log_admin("show_means_flag")  # every worker that starts with it: on the record
     return app

@@ -169,7 +169,6 @@ def serve_command(args: argparse.Namespace) -> int:
         environment["M2P_STIMULI"] = str(Path(args.stimuli).resolve())
     if args.show_means:
         environment["M2P_SHOW_MEANS"] = "1"
-        survey["store"].log_admin("show_means_flag")
     try:
         from gunicorn.app.base import BaseApplication
     except ImportError:  # on Windows there is no gunicorn: Werkzeug's threaded server instead

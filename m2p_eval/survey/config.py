@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from pathlib import Path
 
 from m2p_eval.errors import InputError
@@ -100,13 +101,13 @@ class SurveyConfig:
     target_participants: int = 0
     dropped_after_min: float = 0.0
 
-    @property
+    @cached_property
     def clip_s(self) -> float:
         """A typical clip's length in seconds: the stimuli's mean (the manifest's)."""
         lengths = [c.duration_s for c in self.clips.values() if c.kind == "trial" and c.duration_s]
         return sum(lengths) / len(lengths) if lengths else 15.0
 
-    @property
+    @cached_property
     def break_every(self) -> int:
         """Clips between two pause screens (0: no breaks)."""
         if self.break_every_clips is not None:

@@ -16,7 +16,7 @@ from pathlib import Path
 from m2p_eval.files import write_atomically
 from m2p_eval.provenance import header_text, made_by
 from m2p_eval.study import RATING_LABELS
-from m2p_eval.survey.storage import Store, seconds_between
+from m2p_eval.survey.storage import Store, check_passed, seconds_between
 
 #: The documented columns first (``docs/formats.md``), then the rest; answers to other questions follow ``language``.
 FIRST = (
@@ -57,6 +57,7 @@ LAST = (
     "checks_total",
     "checks_failed",
     "clips_reported",
+    "pauses_s",
     "prolific_pid",
     "study_id",
     "session_id",
@@ -86,14 +87,20 @@ def results_csv(
     rows = list(store.rating_rows())
     replays = store.read_setting("replays") or ""
     paused = store.break_seconds()
-    reported = store.video_reports_by_participant()
+    paused_total: dict[str, float] = defaultdict(float)
+    for (participant, _position), seconds in paused.items():
+        paused_total[participant] += seconds
     checks: dict[str, list[bool]] = defaultdict(list)
+    reported: dict[str, int] = defaultdict(int)
+    for report in store.report_rows():
+        reported[report.participant_id] += 1
+        if report.kind == "check":  # reporting cannot skip a check: it counts as failed
+            checks[report.participant_id].append(False)
     about: dict[str, dict[str, str]] = {}  # each participant's answers, parsed once
     questions: list[str] = []
     for row in rows:
         if row.kind == "check":
-            allowed = {int(a) for a in row.check_answers.split(",") if a}
-            checks[row.participant_id].append(row.rating in allowed)
+            checks[row.participant_id].append(check_passed(row.rating, row.check_answers))
         if row.participant_id not in about:
             about[row.participant_id] = json.loads(row.about or "{}")
             for key in about[row.participant_id]:
@@ -151,6 +158,7 @@ def results_csv(
             "checks_total": len(outcome),
             "checks_failed": outcome.count(False),
             "clips_reported": reported.get(row.participant_id, 0),
+            "pauses_s": f"{paused_total[row.participant_id]:.3f}",
             "prolific_pid": row.prolific_pid or "",
             "study_id": row.study_id,
             "session_id": row.session_id,

@@ -14,7 +14,7 @@ from functools import lru_cache
 
 from m2p_eval.study.schema import WATCH_TOLERANCE_S
 from m2p_eval.survey.config import SurveyConfig
-from m2p_eval.survey.storage import Store, now, seconds_between
+from m2p_eval.survey.storage import Store, check_passed, now, seconds_between
 
 #: A median answer sooner than this after the clip's end (server clock) is flagged (seconds).
 FAST_ANSWER_S = 0.4
@@ -55,8 +55,8 @@ class Person:
     participant_id: str
     prolific_pid: str
     step: str
-    status: str  # active, dropped, completed, screened out
-    clip: int  # the clip they are on (1-based; 0 before the trials)
+    status: str  # active, dropped, completed, screened
+    clip: int  # the clip they are on, or on a pause the clips done (1-based; 0: not yet)
     n_trials: int
     started_at: str
     last_seen_at: str
@@ -82,9 +82,10 @@ def overview(store: Store, config: SurveyConfig, show_means: bool = False) -> di
     for row in tables["trials"]:
         trials_of[row.participant_id].append(row)
     paused_s: dict[str, float] = defaultdict(float)
-    for row in tables["breaks"]:
-        paused_s[row.participant_id] += seconds_between(row.started_at, row.ended_at or stamp)
+    for (participant, _position), seconds in store.break_seconds().items():
+        paused_s[participant] += seconds
     reports_of = Counter(r.participant_id for r in tables["reports"])
+    reported = {(r.participant_id, r.position) for r in tables["reports"]}
     people: list[Person] = []
     for row in tables["participants"]:
         end = row.completed_at or row.last_seen_at
@@ -92,7 +93,7 @@ def overview(store: Store, config: SurveyConfig, show_means: bool = False) -> di
         if row.step == "done":
             status = "completed"
         elif row.step == "screened":
-            status = "screened out"
+            status = "screened"
         elif silent_s > dropped_after_s:
             status = "dropped"
         else:
@@ -105,7 +106,9 @@ def overview(store: Store, config: SurveyConfig, show_means: bool = False) -> di
                 prolific_pid=row.prolific_pid or "",
                 step=row.step,
                 status=status,
-                clip=min(row.position + 1, row.n_trials) if in_trials else 0,
+                clip=(row.position if row.step == "break" else min(row.position + 1, row.n_trials))
+                if in_trials
+                else 0,
                 n_trials=row.n_trials,
                 started_at=row.started_at,
                 last_seen_at=row.last_seen_at,
@@ -116,7 +119,9 @@ def overview(store: Store, config: SurveyConfig, show_means: bool = False) -> di
                 browser=browser,
                 language=row.language,
                 completion_code=row.completion_code,
-                flags=_flags(trials_of[row.participant_id], reports_of[row.participant_id]),
+                flags=_flags(
+                    trials_of[row.participant_id], reports_of[row.participant_id], reported
+                ),
             )
         )
     statuses = Counter(p.status for p in people)
@@ -129,7 +134,7 @@ def overview(store: Store, config: SurveyConfig, show_means: bool = False) -> di
             "completed": statuses["completed"],
             "active": statuses["active"],
             "dropped": statuses["dropped"],
-            "screened_out": statuses["screened out"],
+            "screened_out": statuses["screened"],
             "flagged": sum(bool(p.flags) for p in people),
             "ratings": sum(r.rating is not None for r in tables["trials"]),
         },
@@ -144,8 +149,9 @@ def overview(store: Store, config: SurveyConfig, show_means: bool = False) -> di
     }
 
 
-def _flags(rows: list, reports: int) -> list[tuple[str, dict]]:
-    """Why a participant deserves a look, from what the server saw itself."""
+def _flags(rows: list, reports: int, reported: set) -> list[tuple[str, dict]]:
+    """Why a participant deserves a look, from what the server saw itself (a reported attention
+    check counts as failed: reporting cannot skip one)."""
     flags = []
     refused = sum(r.early_ratings for r in rows)
     if refused:
@@ -158,9 +164,8 @@ def _flags(rows: list, reports: int) -> list[tuple[str, dict]]:
     ]
     if len(after_end) >= 3 and statistics.median(after_end) < FAST_ANSWER_S - WATCH_TOLERANCE_S:
         flags.append(("fast", {"s": f"{statistics.median(after_end):+.1f}"}))
-    failed = sum(
-        r.kind == "check" and str(r.rating) not in r.check_answers.split(",") for r in rated
-    )
+    failed = sum(r.kind == "check" and not check_passed(r.rating, r.check_answers) for r in rated)
+    failed += sum(r.kind == "check" and (r.participant_id, r.position) in reported for r in rows)
     if failed:
         flags.append(("checks", {"n": failed}))
     answers = [r.rating for r in rated if r.kind == "trial"]
@@ -201,10 +206,11 @@ def _positions(people: list[Person]) -> list[dict]:
     for person in people:
         if not person.clip:
             continue
+        # done: all; on a pause: the clips done; else the clip they are on
         last = person.n_trials if person.status == "completed" else person.clip
         for k in range(last):
             reached[k] += 1
-        if person.status == "dropped":
+        if person.status == "dropped":  # on a pause: after the last clip done
             dropped[person.clip - 1] += 1
     return [{"clip": k + 1, "reached": reached[k], "dropped": dropped[k]} for k in range(most)]
 

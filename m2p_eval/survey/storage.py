@@ -411,9 +411,8 @@ class Store:
         return int(conn.execute(query).scalar())
 
     def enrolment_open(self, config: SurveyConfig) -> bool:
-        """Whether a new participant may start: not closed by the experimenter, not full."""
-        if self.enrolment_paused():
-            return False
+        """Whether the study has room for a new participant (``max_participants``; whether the
+        experimenter closed enrolment is :meth:`enrolment_paused`)."""
         if not config.max_participants:
             return True
         with self.engine.begin() as conn:
@@ -603,11 +602,7 @@ class Store:
             ).first()
             if trial is None or trial.clip_id != clip_id:
                 raise RatingRefused("that clip is not this participant's trial.", 403)
-            made = conn.execute(
-                sa.select(sa.func.count())
-                .select_from(video_reports)
-                .where(video_reports.c.participant_id == participant_id)
-            ).scalar()
+            made = _reports_made(conn, participant_id)
             if made >= allowed:
                 raise RatingRefused(f"at most {allowed} video reports are allowed.", 429)
             stamp = now()
@@ -622,36 +617,29 @@ class Store:
             )
             return _advance(conn, person, stamp, break_every), allowed - made - 1
 
-    def video_reports_by_participant(self) -> dict[str, int]:
-        """How many videos each participant reported as not playing (those who reported any)."""
+    def report_rows(self) -> list[sa.Row]:
+        """Every "the video does not play" report with its clip's kind (a reported attention
+        check counts as failed, so reporting cannot skip one)."""
         with self.engine.begin() as conn:
-            rows = conn.execute(
-                sa.select(video_reports.c.participant_id, sa.func.count()).group_by(
-                    video_reports.c.participant_id
+            return conn.execute(
+                sa.select(video_reports, clips.c.kind).join(
+                    clips, clips.c.clip_id == video_reports.c.clip_id
                 )
             ).all()
-        return {participant: int(count) for participant, count in rows}
-
-    def video_reports_made(self, participant_id: str) -> int:
-        with self.engine.begin() as conn:
-            return int(
-                conn.execute(
-                    sa.select(sa.func.count())
-                    .select_from(video_reports)
-                    .where(video_reports.c.participant_id == participant_id)
-                ).scalar()
-            )
 
     def set_language(self, participant_id: str, language: str) -> None:
         self._update_participant(participant_id, language=language)
 
-    def current_trial(self, participant_id: str) -> tuple[sa.Row | None, sa.Row | None, str | None]:
+    def current_trial(
+        self, participant_id: str
+    ) -> tuple[sa.Row | None, sa.Row | None, str | None, int]:
         """The participant (None if unknown), the trial they are on (marked presented; None unless
-        they are at the trials), and the next clip's id: one transaction per trial page."""
+        they are at the trials), the next clip's id and the videos they have reported: one
+        transaction per trial page."""
         with self.engine.begin() as conn:
             person = conn.execute(_person(participant_id)).first()
             if person is None or person.step != "trials":
-                return person, None, None
+                return person, None, None, 0
             rows = conn.execute(
                 sa.select(trials)
                 .where(
@@ -661,7 +649,7 @@ class Store:
                 .order_by(trials.c.position)
             ).all()
             if not rows or rows[0].position != person.position:
-                return person, None, None
+                return person, None, None, 0
             trial = rows[0]
             stamp = now()
             conn.execute(  # every serving is counted; the first is when the watching began
@@ -680,7 +668,8 @@ class Store:
                 .where(participants.c.participant_id == participant_id)
                 .values(last_seen_at=stamp)
             )
-            return person, trial, rows[1].clip_id if len(rows) > 1 else None
+            reported = _reports_made(conn, participant_id)
+            return person, trial, rows[1].clip_id if len(rows) > 1 else None, reported
 
     def rate(
         self,
@@ -779,7 +768,7 @@ class Store:
     # -- the experimenter's view ------------------------------------------------------------
     def monitor_rows(self) -> dict[str, list[sa.Row]]:
         """What the admin view summarises, in one transaction: every participant, every trial
-        (with its clip and, once rated, its rating), every pause and every video report."""
+        (with its clip and, once rated, its rating) and every video report."""
         trial_rows = (
             sa.select(
                 trials,
@@ -810,16 +799,22 @@ class Store:
                     sa.select(participants).order_by(participants.c.started_at)
                 ).all(),
                 "trials": conn.execute(trial_rows).all(),
-                "breaks": conn.execute(sa.select(breaks)).all(),
                 "reports": conn.execute(sa.select(video_reports)).all(),
             }
 
     def break_seconds(self) -> dict[tuple[str, int], float]:
-        """Seconds of each ended pause, by (participant, the position it came before)."""
+        """Seconds of each pause, by (participant, the position it came before); one not ended
+        yet lasts until the participant was last seen."""
+        query = sa.select(breaks, participants.c.last_seen_at).join(
+            participants, participants.c.participant_id == breaks.c.participant_id
+        )
         with self.engine.begin() as conn:
-            rows = conn.execute(sa.select(breaks).where(breaks.c.ended_at.is_not(None))).all()
+            rows = conn.execute(query).all()
         return {
-            (r.participant_id, r.position): seconds_between(r.started_at, r.ended_at) for r in rows
+            (r.participant_id, r.position): max(
+                0.0, seconds_between(r.started_at, r.ended_at or r.last_seen_at)
+            )
+            for r in rows
         }
 
     def rating_rows(self) -> Iterator[sa.Row]:
@@ -889,6 +884,21 @@ def _advance(conn: Connection, person: sa.Row, stamp: str, break_every: int) -> 
         .values(**values)
     )
     return done
+
+
+def _reports_made(conn: Connection, participant_id: str) -> int:
+    query = (
+        sa.select(sa.func.count())
+        .select_from(video_reports)
+        .where(video_reports.c.participant_id == participant_id)
+    )
+    return int(conn.execute(query).scalar())
+
+
+def check_passed(rating: int, answers: str) -> bool:
+    """Whether ``rating`` answers an attention check whose right answers are ``answers``
+    ("2" or "4,5", as stored)."""
+    return rating in {int(a) for a in answers.split(",") if a.strip()}
 
 
 def _person(participant_id: str) -> sa.Select:

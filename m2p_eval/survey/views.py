@@ -285,7 +285,7 @@ def register(app: Flask) -> None:
 
     @app.get("/trial")
     def trial():
-        person, current, next_clip = _store().current_trial(session.get("pid", ""))
+        person, current, next_clip, reported = _store().current_trial(session.get("pid", ""))
         if person is None:
             session.pop("pid", None)
             return redirect(url_for("consent"))
@@ -303,14 +303,13 @@ def register(app: Flask) -> None:
             )
         )
         minutes = round(config.seconds_left(current.position, person.n_trials) / 60)
-        reports_left = config.max_video_reports - _store().video_reports_made(person.participant_id)
         return _page(
             "trial.html",
             label=label,
             time_left=g.t["time_left"].format(minutes=minutes)
             if minutes >= 1
             else g.t["time_left_short"],
-            reports_left=max(0, reports_left),
+            reports_left=max(0, config.max_video_reports - reported),
             position=current.position,
             clip=current.clip_id,
             src=url_for("clip", clip_id=config.shown_as(current.clip_id, g.lang)),
@@ -362,9 +361,7 @@ def register(app: Flask) -> None:
         config = _config()
         try:
             position = _whole(data, "position", 0, 100_000, required=True)
-            clip = data.get("clip")
-            if not isinstance(clip, str) or not clip.isalnum() or len(clip) > 32:
-                raise RatingRefused("clip must be the id of the clip shown.")
+            clip = _clip_id(data)
             details = data.get("details") or ""
             if not isinstance(details, str):
                 raise RatingRefused("details must be text.")
@@ -501,18 +498,25 @@ def register(app: Flask) -> None:
         return header.startswith("Bearer ") and _token_ok(header[7:])
 
     def _show_means() -> bool:
-        """Per-condition means are shown when serve had --show-means, or when this admin
-        session asked for them (logged, like every look)."""
-        return bool(_survey().get("show_means")) or session.get("show_means") is True
+        """Per-condition means are shown when serve had --show-means (logged at start), or when
+        this admin session asked for them (each page that shows them is logged)."""
+        asked = session.get("show_means")
+        return bool(_survey().get("show_means")) or (
+            isinstance(asked, str) and asked == session.get("admin")
+        )
 
     @app.get("/admin")
     def admin():
         if not _is_admin():
             return _page("admin_login.html")
         store = _store()
+        show = _show_means()
+        if show and not _survey().get("show_means"):
+            store.log_admin("means_shown")
         return _page(
             "admin.html",
-            view=overview(store, _config(), _show_means()),
+            view=overview(store, _config(), show),
+            means_by_flag=bool(_survey().get("show_means")),
             config=_config(),
             database=_survey()["database"],
             enrolment_open=not store.enrolment_paused(),
@@ -533,10 +537,10 @@ def register(app: Flask) -> None:
         """Show (logged) or hide the mean ratings for this admin session."""
         if not _is_admin():
             return _error_page(ADMIN_TEXTS[g.lang]["wrong_token"], 403)
-        show = request.form.get("show") == "1"
-        if show:
-            _store().log_admin("means_shown")
-        session["show_means"] = show
+        if request.form.get("show") == "1":  # for this admin session only; logged per look
+            session["show_means"] = session.get("admin")
+        else:
+            session.pop("show_means", None)
         return redirect(url_for("admin") + "#clips")
 
     @app.post("/admin/login")
@@ -552,6 +556,7 @@ def register(app: Flask) -> None:
         if not _token_ok(request.form.get("token", "")):
             store.record_login_failure(address)
             return _page("admin_login.html", 403, error=ADMIN_TEXTS[g.lang]["wrong_token"])
+        session.pop("show_means", None)
         session["admin"] = store.start_admin_session(_survey()["admin_token"])
         return redirect(url_for("admin"))
 
@@ -567,7 +572,10 @@ def register(app: Flask) -> None:
     def admin_progress():
         if not _is_admin():
             return jsonify(error="wrong or missing admin token."), 403
-        view = overview(_store(), _config(), _show_means())
+        show = _show_means()
+        if show and not _survey().get("show_means"):
+            _store().log_admin("means_shown")
+        view = overview(_store(), _config(), show)
         view["people"] = [asdict(person) for person in view["people"]]
         view["enrolment_open"] = not _store().enrolment_paused()
         return jsonify(view)
@@ -577,6 +585,7 @@ def register(app: Flask) -> None:
         if not _is_admin():
             return _error_page(ADMIN_TEXTS[g.lang]["wrong_token"], 403)
         text, _counts = results_csv(_store(), request.args.get("completed") == "1")
+        _store().log_admin("results_downloaded")  # the file holds every rating: a look too
         return Response(
             text,
             mimetype="text/csv",
@@ -597,11 +606,16 @@ def _whole(data: dict, key: str, low: int, high: int, required: bool = False) ->
     return value
 
 
-def _parse_rating(data: dict) -> Rating:
-    """A rating POST's fields, each checked; RatingRefused names the first that is wrong."""
+def _clip_id(data: dict) -> str:
     clip = data.get("clip")
     if not isinstance(clip, str) or not clip.isalnum() or len(clip) > 32:
         raise RatingRefused("clip must be the id of the clip shown.")
+    return clip
+
+
+def _parse_rating(data: dict) -> Rating:
+    """A rating POST's fields, each checked; RatingRefused names the first that is wrong."""
+    clip = _clip_id(data)
     watched = data.get("watched_s")
     if watched is not None and (
         isinstance(watched, bool) or not isinstance(watched, (int, float)) or not 0 <= watched < 1e6

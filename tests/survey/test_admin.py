@@ -140,7 +140,7 @@ def running(tmp_path):
 
     screened = _person(app)
     screened.enrol()
-    people["screened"] = (screened, "screened out", "screened")
+    people["screened"] = (screened, "screened", "screened")
 
     reporter = _person(app)
     reporter.enrol()
@@ -202,7 +202,7 @@ def test_the_table_shows_everyone_where_they_are_with_the_servers_flags(running)
         assert (row["status"], row["step"]) == (status, step), key
     n = config.n_trials
     assert rows[_pid(people["clips"][0])]["cells"][5] == f"3 / {n}"  # on its third clip
-    assert rows[_pid(people["break"][0])]["cells"][5] == f"4 / {n}"  # the pause before clip 4
+    assert rows[_pid(people["break"][0])]["cells"][5] == f"3 / {n}"  # 3 done, a pause
     assert rows[_pid(people["about"][0])]["cells"][5] == "–"
     assert rows[_pid(people["about"][0])]["cells"][1] == "pp-about"
     assert "phone, Mobile Safari 17" in rows[_pid(people["done"][0])]["cells"][9]
@@ -349,6 +349,14 @@ def test_show_means_from_the_start(tmp_path):
     view = app.test_client().get("/admin/progress.json", headers={"Authorization": "Bearer t"})
     means = view.get_json()["condition_means"]
     assert means == {"generated": {"ratings": 2, "mean": 4.0}, "human": {"ratings": 2, "mean": 4.0}}
+    admin = app.test_client()
+    token = Participant.csrf(admin.get("/admin").get_data(as_text=True))
+    admin.post("/admin/login", data={"token": "t", "csrf_token": token})
+    page = admin.get("/admin").get_data(as_text=True)
+    assert 'id="condition-means"' in page and 'id="hide-means"' not in page  # the server's choice
+    assert "started the server with --show-means" in page
+    admin.get("/admin/results.csv")
+    assert "downloaded results.csv" in admin.get("/admin").get_data(as_text=True)
     app.extensions["m2p_survey"]["store"].engine.dispose()
 
 

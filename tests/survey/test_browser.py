@@ -56,6 +56,7 @@ def served_study(tmp_path_factory, small_study_template):
     text = study.read_text().replace('screened_code = ""', 'screened_code = "SCREENED-TEST"')
     text = text.replace("# break_every = 14 ", "break_every = 4   ")
     text = text.replace("target_participants = 0 ", "target_participants = 6 ")
+    text = text.replace("generated_checks = 2 ", "generated_checks = 1 ")  # one is enough here
     study.write_text(text)
     assert "break_every = 4" in study.read_text()
     assert main(["render", str(study)]) == 0
@@ -239,7 +240,15 @@ def test_a_participant_takes_the_whole_survey(served_study, size, language, tmp_
         _end_pause(page, shots, pauses)
         # "the video does not play": recorded, said, skipped
         reported = page.trial()
+        page.click("#report")  # asked first: it skips the clip
+        assert (
+            page.visible("#report-ask")
+            and page.js("return document.activeElement.id") == "report-yes"
+        )
+        page.click("#report-no")
+        assert not page.visible("#report-ask") and page.trial() == reported
         page.click("#report")
+        page.click("#report-yes")
         page.wait(f"return document.getElementById('status').textContent === {words['reported']!r}")
         shots("video-reported")
         page.wait_next(reported["position"])

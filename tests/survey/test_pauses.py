@@ -153,3 +153,26 @@ def test_a_reported_stimulus_has_no_row_and_shows_on_the_admin_page(make):
     view = app.test_client().get("/admin/progress.json", headers={"Authorization": "Bearer t"})
     row = next(r for r in view.get_json()["clips"] if r["stimulus_id"] == clip)
     assert row["reports"] == 1 and row["ratings"] == 0
+
+
+def test_reporting_an_attention_check_counts_as_failing_it(make):
+    """A report cannot be used to skip an attention check (nor does refusing it say which clip
+    is one): the reported check counts as failed, in results.csv and on the admin page."""
+    app = make("practice_trials = 0", checks=1)
+    person = Participant(app)
+    person.enrol()
+    config = app.extensions["m2p_survey"]["config"]
+    checks = {c.clip_id for c in config.of_kind("check")}
+    headers = {"X-CSRFToken": person.token}
+    while (current := person.trial()) is not None:
+        position, clip = current
+        if clip in checks:
+            body = {"position": position, "clip": clip}
+            assert person.client.post("/report", json=body, headers=headers).status_code == 200
+        else:
+            assert person.rate(position, clip, 3).status_code == 200
+    table = _table(app)
+    assert set(table.checks_total) == {1} and set(table.checks_failed) == {1}
+    view = app.test_client().get("/admin/progress.json", headers={"Authorization": "Bearer t"})
+    flags = dict(map(tuple, view.get_json()["people"][0]["flags"]))
+    assert flags["checks"] == {"n": 1} and flags["reports"] == {"n": 1}

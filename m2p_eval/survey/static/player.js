@@ -13,6 +13,7 @@
   var problemText = document.getElementById("problem-text");
   var retry = document.getElementById("retry");
   var report = document.getElementById("report");
+  var ask = document.getElementById("report-ask");
   var frame = document.getElementById("frame");
   var answers = Array.prototype.slice.call(document.querySelectorAll("#rating .answer"));
   var csrf = document.querySelector('meta[name="csrf-token"]').getAttribute("content");
@@ -63,8 +64,14 @@
     playing = true; play.hidden = true; say(text.textWatch); alarm("");
   });
   video.addEventListener("waiting", function () { if (playing) { stalls += 1; say(text.textStalled); } });
-  video.addEventListener("error", function () {
+  video.addEventListener("error", function () {  // the file cannot be played: say so, let them retry
     playError = playError || ("MediaError " + (video.error ? video.error.code : "?"));
+    if (endedAt !== null) return;
+    if (play.disabled && plays > 0) plays -= 1;
+    playing = false;
+    play.disabled = false;
+    play.hidden = false;
+    alarm(text.textPlayFailed, false);
   });
   video.addEventListener("ended", function () {
     playing = false;
@@ -72,6 +79,8 @@
     unlock(true);
     say(text.textChoose);  // the live region announces it
     group.focus();
+    if (report) report.hidden = true;  // it played: nothing to report
+    if (ask) ask.hidden = true;
     if (plays <= replays) { play.textContent = text.textReplay; play.disabled = false; play.hidden = false; }
   });
   video.addEventListener("contextmenu", function (event) { event.preventDefault(); });
@@ -111,6 +120,12 @@
         window.setTimeout(function () { sending = false; unlock(true); }, 1000 * (result.data.wait_s || 1));
         return;
       }
+      if (result.status >= 400 && result.status < 500) {  // refused for good: to where the server says
+        say("");
+        alarm(text.textFailed, false);
+        window.setTimeout(function () { window.location.replace(result.data.next || window.location.href); }, 2500);
+        return;
+      }
       throw new Error(result.data.error || "refused");
     }).catch(function () {
       sending = false;
@@ -128,9 +143,19 @@
   });
 
   if (report) {
-    report.addEventListener("click", function () {
+    report.addEventListener("click", function () {  // first: are you sure? (it skips the clip)
+      if (sending) return;
+      ask.hidden = false;
+      document.getElementById("report-yes").focus();
+    });
+    document.getElementById("report-no").addEventListener("click", function () {
+      ask.hidden = true;
+      report.focus();
+    });
+    document.getElementById("report-yes").addEventListener("click", function () {
       if (sending) return;
       sending = true;
+      ask.hidden = true;
       report.disabled = true;
       unlock(false);
       var error = video.error ? video.error.code : "";
@@ -139,16 +164,22 @@
         details: "readyState " + video.readyState + "; networkState " + video.networkState +
           "; error " + error + "; played " + watchedSeconds() + " s; " + (playError || "no play error")
       }).then(function (result) {
-        if (result.status === 200) {
+        if (result.status === 200 || result.status === 409) {  // skipped (or moved on elsewhere)
+          video.pause();
           alarm("");
-          say(text.textReported);
+          say(result.status === 200 ? text.textReported : text.textAlreadyAnswered);
           window.setTimeout(function () { window.location.replace(result.data.next); }, 1500);
           return;
         }
         sending = false;
-        report.hidden = true;
         unlock(endedAt !== null);
-        alarm(result.status === 429 ? text.textReportLimit : text.textFailed, false);
+        if (result.status === 429) {  // no reports left: the button goes
+          report.hidden = true;
+          alarm(text.textReportLimit, false);
+          return;
+        }
+        report.disabled = false;
+        alarm(text.textFailed, false);
       }).catch(function () {
         sending = false;
         report.disabled = false;
