@@ -245,6 +245,7 @@ def test_a_participant_takes_the_whole_survey(served_study, size, language, tmp_
             page.visible("#report-ask")
             and page.js("return document.activeElement.id") == "report-yes"
         )
+        shots("report-ask")
         page.click("#report-no")
         assert not page.visible("#report-ask") and page.trial() == reported
         page.click("#report")
