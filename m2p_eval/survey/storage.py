@@ -587,19 +587,9 @@ class Store:
         """ "The video does not play": record it and skip the trial, at most ``allowed`` times a
         participant (RatingRefused 429 after that); returns (study complete, reports left)."""
         with self.engine.begin() as conn:
-            query = _person(participant_id)
-            if self.postgres:
-                query = query.with_for_update()
-            person = conn.execute(query).first()
-            if person is None:
-                raise RatingRefused("no such participant; start the study from its link.", 403)
+            person, trial = self._locked_trial(conn, participant_id, position)
             if person.step != "trials" or position != person.position:
                 raise RatingRefused("that is not the current trial; reload the page.", 409)
-            trial = conn.execute(
-                sa.select(trials).where(
-                    trials.c.participant_id == participant_id, trials.c.position == position
-                )
-            ).first()
             if trial is None or trial.clip_id != clip_id:
                 raise RatingRefused("that clip is not this participant's trial.", 403)
             made = _reports_made(conn, participant_id)
@@ -707,22 +697,29 @@ class Store:
                 )
             raise
 
+    def _locked_trial(
+        self, conn: Connection, participant_id: str, position: int
+    ) -> tuple[sa.Row, sa.Row | None]:
+        """The participant, locked for this transaction (PostgreSQL; SQLite's writes queue), and
+        their trial at ``position`` (None if there is none); RatingRefused if no such person."""
+        query = _person(participant_id)
+        if self.postgres:
+            query = query.with_for_update()
+        person = conn.execute(query).first()
+        if person is None:
+            raise RatingRefused("no such participant; start the study from its link.", 403)
+        trial = conn.execute(
+            sa.select(trials).where(
+                trials.c.participant_id == participant_id, trials.c.position == position
+            )
+        ).first()
+        return person, trial
+
     def _rate(
         self, participant_id: str, rating: Rating, min_watch_s: float, break_every: int
     ) -> bool:
         with self.engine.begin() as conn:
-            query = _person(participant_id)
-            if self.postgres:
-                query = query.with_for_update()
-            person = conn.execute(query).first()
-            if person is None:
-                raise RatingRefused("no such participant; start the study from its link.", 403)
-            trial = conn.execute(
-                sa.select(trials).where(
-                    trials.c.participant_id == participant_id,
-                    trials.c.position == rating.position,
-                )
-            ).first()
+            person, trial = self._locked_trial(conn, participant_id, rating.position)
             if trial is None or trial.clip_id != rating.clip_id:
                 raise RatingRefused("that clip is not this participant's trial.", 403)
             stored = conn.execute(
