@@ -16,6 +16,7 @@ import scipy
 
 from m2p_eval import __version__
 from m2p_eval.analysis import perception_plots as plots
+from m2p_eval.analysis.conditions import compare_conditions, condition_order
 from m2p_eval.analysis.perception import (
     POWER_GRID,
     AnalysisSettings,
@@ -154,6 +155,8 @@ def analyze_command(args: argparse.Namespace) -> int:
             raise InputError(
                 f"{args.results}: every participant was flagged; nothing is left to analyse."
             )
+    if set(frame["condition"]) != {"human", "generated"}:
+        return _analyze_conditions(frame, facts, flags, excluded, settings, formats, args)
     table = per_piece(frame, settings)
     whole = overall(frame, settings)
     power = power_analysis(frame, settings) if settings.power else None
@@ -259,6 +262,115 @@ def analyze_command(args: argparse.Namespace) -> int:
         )
         + (", power.csv, power.png/.pdf" if power is not None else "")
     )
+    return 0
+
+
+def _analyze_conditions(frame, facts, flags, excluded, settings, formats, args) -> int:
+    """Three or more conditions: Friedman per piece, every pair of conditions with Holm's
+    correction, a figure of every condition, the report."""
+    friedman, pairs = compare_conditions(frame, settings)
+    order = condition_order(set(frame["condition"]))
+    out = Path(args.out)
+    description = (
+        f"m2p-eval {__version__} analyze {Path(args.results).name} (sha256 {facts['sha256'][:16]}); "
+        f"{len(order)} conditions; alpha {settings.alpha:g}, correction {settings.correction}"
+    )
+    provenance = {
+        "made_by": f"m2p-eval {__version__} analyze",
+        "input": f"{facts['path']} (sha256 {facts['sha256']})",
+        "conditions": ", ".join(order),
+        "settings": (
+            f"alpha={settings.alpha:g} correction={settings.correction} (Friedman over pieces) "
+            f"pairs=holm within each piece zero_method={settings.zero_method} "
+            f"continuity={settings.continuity} exclude_flagged={settings.exclude_flagged}"
+        ),
+        "difference": "first - second (1 = clearly generated ... 5 = clearly human)",
+    }
+    if args.note:
+        provenance["note"] = " ".join(args.note.split())
+    differ = friedman.loc[friedman["significant"], "piece"].tolist()
+    sentence = (
+        f"the {len(order)} conditions ({', '.join(order)}) differ for {len(differ)} of "
+        f"{len(friedman)} pieces (Friedman, p < {settings.alpha:g}"
+        + (f", {settings.correction}" if settings.correction != "none" else "")
+        + ")"
+    )
+    participants = int(frame["participant_id"].nunique())
+    methods = (
+        f"{participants} participants rated the clips of {len(friedman)} pieces in "
+        f"{len(order)} conditions ({', '.join(order)}) on five points (1 = clearly generated, "
+        "5 = clearly human). Per piece, a Friedman test compared the conditions over the "
+        "participants who rated every condition of that piece (Kendall's W as its effect size)"
+        + (
+            f", corrected over pieces ({settings.correction})"
+            if settings.correction != "none"
+            else ""
+        )
+        + "; every pair of conditions was compared with a Wilcoxon signed-rank test on the "
+        "participants who rated both, Holm-corrected over the pairs of the piece; the effect "
+        "size is the matched-pairs rank-biserial correlation."
+    )
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix=".analyze-", dir=out.parent) as staging_name:
+        staging = Path(staging_name)
+        (staging / "friedman.csv").write_text(_csv_with_provenance(friedman, provenance))
+        (staging / "pairwise.csv").write_text(_csv_with_provenance(pairs, provenance))
+        (staging / "flags.csv").write_text(
+            _csv_with_provenance(
+                flags.assign(excluded=flags["participant_id"].isin(excluded)), provenance
+            )
+        )
+        plots.conditions_figure(frame, order, friedman, staging / "figure", description)
+        blocks = [
+            ("h1", "Perception study: analysis"),
+            *([("p", "Note: " + provenance["note"])] if args.note else []),
+            ("p", sentence[0].upper() + sentence[1:] + "."),
+            ("h2", "For a paper"),
+            ("p", methods),
+            ("h2", "Per piece: all conditions (Friedman)"),
+            ("table", friedman),
+            ("img", (staging / "figure.png", "Figure: every condition's ratings per piece")),
+            (
+                "p",
+                "Bars: mean rating of each condition; error bars: sample standard deviation "
+                "(n - 1); * marks pieces whose conditions differ at the chosen alpha.",
+            ),
+            ("h2", "Per piece: each pair of conditions (signed-rank, Holm)"),
+            ("table", pairs),
+            ("h2", "Raters"),
+            (
+                "p",
+                f"{len(flags)} participant(s) flagged"
+                + (f", {len(excluded)} excluded." if excluded else " (kept)."),
+            ),
+        ]
+        if len(flags):
+            blocks.append(("table", flags))
+        data = {
+            "summary": sentence,
+            "settings": provenance,
+            "conditions": order,
+            "friedman": friedman,
+            "pairwise": pairs,
+            "flags": flags,
+            "excluded": excluded,
+            "input": facts,
+            "software": _versions(),
+        }
+        write_report(staging, blocks, "Perception study: analysis", formats, data)
+        out.mkdir(parents=True, exist_ok=True)
+        for path in sorted(staging.iterdir()):
+            os.replace(path, out / path.name)
+    print(f"{'piece':<14}{'n':>4}{'chi2':>9}{'p':>9}{'W':>7}")
+    for row in friedman.itertuples():
+        print(
+            f"{str(row.piece)[:13]:<14}{row.n_blocks:>4}{format_value(row.chi2):>9}"
+            f"{format_value(row.p_adjusted):>9}{format_value(row.kendall_w):>7}"
+        )
+    print(sentence)
+    written = ["friedman.csv", "pairwise.csv", "flags.csv", "figure.png/.pdf"]
+    written += [f"report.{f}" if f != "json" else "results.json" for f in FORMATS if f in formats]
+    print(f"wrote {out}/: {', '.join(written)}")
     return 0
 
 

@@ -187,3 +187,34 @@ def power_figure(
         ax.spines[["top", "right"]].set_visible(False)
         ax.legend(frameon=False, fontsize=8)
         return _save(figure, stem, description)
+
+
+def conditions_figure(
+    frame: pd.DataFrame, order: list[str], friedman: pd.DataFrame, stem: Path, description: str
+) -> list[Path]:
+    """Per piece, every condition's mean rating (error bars: SD), * where Friedman's test finds
+    the conditions differ (the legend above the axes, clear of the asterisks)."""
+    pieces = list(friedman["piece"])
+    stats = frame.groupby(["piece", "condition"])["rating"].agg(["mean", "std"])
+    k = len(order)
+    width = 0.8 / k
+    figure, axis = plt.subplots(figsize=(max(6.0, 0.35 * k * len(pieces) + 1.5), 3.6))
+    palette = plt.get_cmap("tab10")
+    for j, condition in enumerate(order):
+        means = [stats["mean"].get((p, condition), np.nan) for p in pieces]
+        sds = [stats["std"].get((p, condition), np.nan) for p in pieces]
+        x = np.arange(len(pieces)) - 0.4 + width * (j + 0.5)
+        colour = COLOURS.get(condition, palette(j % 10))
+        axis.bar(x, means, width * 0.92, yerr=sds, capsize=2, color=colour, label=condition)
+    for i, row in enumerate(friedman.itertuples()):
+        if row.significant:
+            axis.text(i, 5.15, "*", ha="center", va="bottom", fontsize=13)
+    axis.set_xticks(np.arange(len(pieces)), pieces, rotation=45, ha="right", fontsize=9)
+    axis.set_yticks(range(1, 6), SCALE, fontsize=8)
+    axis.set_ylim(1, 5.6)
+    axis.set_ylabel("mean rating")
+    axis.legend(
+        fontsize=8, ncols=min(k, 4), loc="lower center", bbox_to_anchor=(0.5, 1.0), frameon=False
+    )
+    axis.spines[["top", "right"]].set_visible(False)
+    return _save(figure, stem, description)

@@ -100,7 +100,8 @@ def read_results(
     mapping = dict(condition_map or {})
     frame["condition"] = frame["condition"].str.strip().map(lambda c: mapping.get(c, c))
     unknown = sorted(set(frame["condition"]) - set(CONDITIONS))
-    if unknown:
+    several = frame["condition"].nunique() >= 3  # recorded motion and several systems
+    if unknown and not several:
         lines_of = frame.loc[frame.condition.isin(unknown), "line"].tolist()
         raise InputError(
             f"{path}: condition(s) {', '.join(repr(u) for u in unknown)} on line(s) "
@@ -109,7 +110,7 @@ def read_results(
             path,
         )
     present = set(frame["condition"])
-    if present != set(CONDITIONS):
+    if present != set(CONDITIONS) and not several:
         only = ", ".join(sorted(present))
         raise InputError(
             f"{path} holds only {only} ratings; the paired analysis needs both human and "

@@ -1,0 +1,121 @@
+"""More than two conditions (recorded motion and several generated systems): per piece, a
+Friedman test across the conditions, over the participants who rated every condition of the
+piece, and a signed-rank test for every pair of conditions with Holm's correction over the
+pairs of that piece.
+
+The Friedman statistic is SciPy's (ties within a participant get average ranks, with its tie
+correction); Kendall's W = chi2 / (n (k - 1)) says how consistently the participants ordered the
+conditions (0: not at all, 1: all alike). Pairwise differences are ``first - second`` ratings
+(1 = clearly generated ... 5 = clearly human), so a positive difference means the first condition
+looked more human; the test is :func:`m2p_eval.analysis.signed_rank.signed_rank` with the
+study's zero method, as the paper's analysis uses.
+"""
+
+from __future__ import annotations
+
+from itertools import combinations
+
+import numpy as np
+import pandas as pd
+from scipy.stats import friedmanchisquare
+
+from m2p_eval.analysis.perception import adjust, natural_key
+from m2p_eval.analysis.settings import AnalysisSettings
+from m2p_eval.analysis.signed_rank import signed_rank
+
+FRIEDMAN_COLUMNS = (
+    "piece",
+    "conditions",
+    "n_blocks",
+    "chi2",
+    "p_value",
+    "p_adjusted",
+    "kendall_w",
+    "significant",
+)
+PAIR_COLUMNS = (
+    "piece",
+    "first",
+    "second",
+    "n_pairs",
+    "mean_first",
+    "mean_second",
+    "mean_difference",
+    "statistic",
+    "p_value",
+    "p_holm",
+    "significant",
+    "rank_biserial",
+    "method",
+)
+
+
+def condition_order(conditions: set[str]) -> list[str]:
+    """``human`` first (the reference), then the systems in natural order."""
+    return sorted(conditions, key=lambda c: (c != "human", natural_key(c)))
+
+
+def compare_conditions(
+    frame: pd.DataFrame, settings: AnalysisSettings
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(Friedman per piece, signed-rank per pair of conditions and piece) of ratings with
+    columns participant_id, piece, condition, rating."""
+    order = condition_order(set(frame["condition"]))
+    wide = frame.pivot_table(
+        index=["piece", "participant_id"], columns="condition", values="rating", aggfunc="first"
+    )
+    tests, pairs = [], []
+    for piece in sorted(frame["piece"].unique(), key=natural_key):
+        rows = wide.loc[piece]
+        present = [c for c in order if c in rows.columns and rows[c].notna().any()]
+        blocks = rows[present].dropna()
+        n = len(blocks)
+        if len(present) >= 3 and n >= 2 and blocks.nunique(axis=1).gt(1).any():
+            chi2, p = friedmanchisquare(*(blocks[c].to_numpy(float) for c in present))
+            w = chi2 / (n * (len(present) - 1))
+        else:  # too few blocks, or every participant gave one answer to all: nothing to test
+            chi2, p, w = np.nan, 1.0, np.nan
+        tests.append(
+            {
+                "piece": piece,
+                "conditions": len(present),
+                "n_blocks": n,
+                "chi2": float(chi2),
+                "p_value": float(p),
+                "kendall_w": float(w),
+            }
+        )
+        piece_pairs = []
+        for first, second in combinations(present, 2):
+            both = rows[[first, second]].dropna()
+            d = (both[first] - both[second]).to_numpy(float)
+            if len(d):
+                result = signed_rank(d, settings.zero_method, settings.continuity)
+                statistic, p_pair = result.r_plus, result.p_value
+                effect, method = result.rank_biserial, result.method
+            else:
+                statistic, p_pair, effect, method = np.nan, 1.0, np.nan, "no pairs"
+            piece_pairs.append(
+                {
+                    "piece": piece,
+                    "first": first,
+                    "second": second,
+                    "n_pairs": len(d),
+                    "mean_first": float(both[first].mean()) if len(d) else np.nan,
+                    "mean_second": float(both[second].mean()) if len(d) else np.nan,
+                    "mean_difference": float(d.mean()) if len(d) else np.nan,
+                    "statistic": float(statistic),
+                    "p_value": float(p_pair),
+                    "rank_biserial": float(effect),
+                    "method": method,
+                }
+            )
+        holm = adjust([row["p_value"] for row in piece_pairs], "holm")
+        for row, p_holm in zip(piece_pairs, holm, strict=True):
+            row["p_holm"] = float(p_holm)
+            row["significant"] = bool(p_holm < settings.alpha)
+        pairs += piece_pairs
+    friedman = pd.DataFrame(tests)
+    friedman["p_adjusted"] = adjust(friedman["p_value"].to_numpy(), settings.correction)
+    friedman["significant"] = friedman["p_adjusted"] < settings.alpha
+    return friedman[list(FRIEDMAN_COLUMNS)], pd.DataFrame(pairs)[list(PAIR_COLUMNS)]

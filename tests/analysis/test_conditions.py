@@ -1,0 +1,106 @@
+"""``analyze`` on three or more conditions (recorded motion and several systems): Friedman per
+piece and pairwise signed-rank tests with Holm's correction, against SciPy and a by-hand Holm."""
+
+from __future__ import annotations
+
+import json
+from itertools import combinations
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy.stats import friedmanchisquare, wilcoxon
+
+from m2p_eval.cli import main
+
+CONDITIONS = ("human", "model-beats", "model-no-beats")
+
+
+def _results(path, seed: int = 3) -> pd.DataFrame:
+    """12 participants x 4 pieces x 3 conditions; the recorded motion rated highest, the model
+    without beats lowest; some ratings missing (incomplete blocks)."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for p in range(12):
+        for piece in range(4):
+            for shift, condition in zip((1.2, 0.4, -0.6), CONDITIONS, strict=True):
+                if rng.random() < 0.08:
+                    continue  # not rated (a broken video, a subset)
+                rating = int(np.clip(round(3 + shift + rng.normal(0, 1)), 1, 5))
+                rows.append((f"p{p:02d}", f"piece{piece + 1}", condition, rating))
+    frame = pd.DataFrame(rows, columns=["participant_id", "piece", "condition", "rating"])
+    path.write_text("# made_by: tests.analysis.test_conditions\n" + frame.to_csv(index=False))
+    return frame
+
+
+def _holm(p: list[float]) -> list[float]:
+    """Holm's step-down by its definition: the i-th smallest p times (m - i + 1), never less than
+    the one before, capped at 1."""
+    m = len(p)
+    order = sorted(range(m), key=lambda i: p[i])
+    adjusted, running = [0.0] * m, 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (m - rank) * p[i]))
+        adjusted[i] = running
+    return adjusted
+
+
+def test_three_conditions_friedman_and_holm_agree_with_scipy(tmp_path):
+    results = tmp_path / "results.csv"
+    frame = _results(results)
+    out = tmp_path / "analysis"
+    assert main(["analyze", str(results), "-o", str(out)]) == 0
+    friedman = pd.read_csv(out / "friedman.csv", comment="#")
+    pairs = pd.read_csv(out / "pairwise.csv", comment="#")
+    ratings = {(r.piece, r.participant_id, r.condition): r.rating for r in frame.itertuples()}
+    for row in friedman.itertuples():
+        people = sorted({who for (piece, who, _c) in ratings if piece == row.piece})
+        blocks = [
+            [ratings[(row.piece, who, c)] for c in CONDITIONS]
+            for who in people
+            if all((row.piece, who, c) in ratings for c in CONDITIONS)
+        ]
+        chi2, p = friedmanchisquare(*np.array(blocks, float).T)
+        assert row.n_blocks == len(blocks) and row.conditions == 3
+        assert row.chi2 == pytest.approx(chi2, rel=1e-8) and row.p_value == pytest.approx(
+            p, rel=1e-8
+        )
+        assert row.kendall_w == pytest.approx(chi2 / (len(blocks) * 2))
+        assert row.significant == (row.p_adjusted < 0.05) and row.p_adjusted == row.p_value
+    assert friedman["significant"].any()  # the built-in differences are found somewhere
+    assert len(pairs) == 4 * 3
+    for piece, group in pairs.groupby("piece"):
+        assert list(zip(group["first"], group["second"], strict=True)) == list(
+            combinations(CONDITIONS, 2)
+        )
+        for row in group.itertuples():
+            both = [
+                (ratings[(piece, who, row.first)], ratings[(piece, who, row.second)])
+                for (pc, who, c) in ratings
+                if pc == piece and c == row.first and (piece, who, row.second) in ratings
+            ]
+            d = np.array([a - b for a, b in both], float)
+            assert row.n_pairs == len(d) and row.mean_difference == pytest.approx(d.mean())
+            # exact as R (no zeros, no ties, n < 50), else the tie-corrected normal approximation
+            method = "exact" if row.method == "exact" else "asymptotic"
+            assert method == "exact" or (d == 0).any() or len(set(np.abs(d))) < len(d)
+            reference = wilcoxon(d, zero_method="wilcox", correction=False, method=method)
+            assert row.p_value == pytest.approx(reference.pvalue, rel=1e-8)
+        assert group["p_holm"].tolist() == pytest.approx(_holm(group["p_value"].tolist()))
+    first = pairs[(pairs["first"] == "human") & (pairs["second"] == "model-no-beats")]
+    assert (first["mean_difference"] > 0).all()  # recorded motion looked more human
+    report = (out / "report.md").read_text()
+    for condition in CONDITIONS:
+        assert condition in report
+    data = json.loads((out / "results.json").read_text())
+    assert data["conditions"] == list(CONDITIONS)
+    assert (out / "figure.png").stat().st_size > 10_000 and (out / "figure.pdf").exists()
+
+
+def test_a_correction_over_pieces_applies_to_friedman(tmp_path):
+    results = tmp_path / "results.csv"
+    _results(results, seed=5)
+    out = tmp_path / "analysis"
+    assert main(["analyze", str(results), "-o", str(out), "--correction", "holm"]) == 0
+    friedman = pd.read_csv(out / "friedman.csv", comment="#")
+    assert friedman["p_adjusted"].tolist() == pytest.approx(_holm(friedman["p_value"].tolist()))
