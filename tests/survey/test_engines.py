@@ -101,7 +101,7 @@ def test_a_participant_takes_the_survey(served, engine, tmp_path):
             path = page.js("return location.pathname")
             if path == "/break":
                 pauses += 1
-                assert "You have watched 2 of 5 videos" in page.text("#break-body")
+                assert "You have finished 2 of 5 videos" in page.text("#break-body")
                 page.click("#end-break")
                 page.wait_path("/trial")
                 continue

@@ -96,7 +96,7 @@ def test_a_pause_every_n_clips_its_time_kept_apart(make):
     assert after.break_before_s.between(41.9, 43.5).all()
     assert (after.server_watch_s < 5).all()  # the pause is not in the trial's time
     assert table[~table.sequence_position.isin([3, 5, 7])].break_before_s.isna().all()
-    assert "You have watched" in page  # the pause says how far the participant has come
+    assert "You have finished" in page  # the pause says how far the participant has come
 
 
 def test_a_broken_video_report_skips_the_clip_at_most_max_video_reports_times(make):
