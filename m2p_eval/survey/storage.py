@@ -439,8 +439,12 @@ class Store:
 
     # -- the experimenter's sessions -------------------------------------------------------
     def start_admin_session(self, token: str) -> str:
+        """A new admin session's id; sessions ended over a day ago are deleted on the way."""
         session_id = secrets.token_urlsafe(32)
         with self.engine.begin() as conn:
+            conn.execute(
+                sa.delete(admin_sessions).where(admin_sessions.c.ended_at < stamp_before(86_400))
+            )
             conn.execute(
                 sa.insert(admin_sessions).values(
                     session_id=session_id, token_sha256=token_digest(token), started_at=now()
@@ -471,7 +475,12 @@ class Store:
             )
 
     def login_failures_since(self, address: str, seconds: float) -> int:
+        """Wrong admin tokens from ``address`` within ``seconds``; older ones, which no longer
+        count, are deleted on the way (from every address), so the table stays small."""
         with self.engine.begin() as conn:
+            conn.execute(
+                sa.delete(login_failures).where(login_failures.c.at < stamp_before(seconds))
+            )
             query = (
                 sa.select(sa.func.count())
                 .select_from(login_failures)

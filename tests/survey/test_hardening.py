@@ -146,6 +146,50 @@ def test_admin_sign_in_is_limited_per_address(tmp_path):
     dispose(app)
 
 
+def test_old_login_failures_and_ended_admin_sessions_are_pruned(tmp_path):
+    """Failures older than the window no longer count and are deleted; so are admin sessions
+    ended over a day ago; the recent ones stay."""
+    import sqlalchemy as sa
+
+    from m2p_eval.survey.storage import admin_sessions, login_failures
+    from m2p_eval.survey.views import LOGIN_WINDOW_S
+
+    app = make(tmp_path)
+    store = app.extensions["m2p_survey"]["store"]
+    with store.engine.begin() as conn:
+        conn.execute(
+            sa.insert(login_failures),
+            [{"address": "10.0.0.1", "at": stamp_before(LOGIN_WINDOW_S + 60)}] * 5
+            + [{"address": "10.0.0.2", "at": stamp_before(10)}],
+        )
+        conn.execute(
+            sa.insert(admin_sessions),
+            [
+                {
+                    "session_id": "old",
+                    "token_sha256": "x",
+                    "started_at": stamp_before(3 * 86400),
+                    "ended_at": stamp_before(2 * 86400),
+                },
+                {
+                    "session_id": "recent",
+                    "token_sha256": "x",
+                    "started_at": stamp_before(600),
+                    "ended_at": stamp_before(300),
+                },
+            ],
+        )
+    client = app.test_client()
+    csrf = Participant.csrf(client.get("/admin").get_data(as_text=True))
+    client.post("/admin/login", data={"token": "secret-token", "csrf_token": csrf})
+    with store.engine.connect() as conn:
+        left = conn.execute(sa.select(login_failures.c.address)).scalars().all()
+        sessions = set(conn.execute(sa.select(admin_sessions.c.session_id)).scalars().all())
+    assert left == ["10.0.0.2"]
+    assert "old" not in sessions and "recent" in sessions and len(sessions) == 2
+    dispose(app)
+
+
 @pytest.mark.parametrize("status", [409])
 def test_a_second_tab_is_told_its_clip_was_already_answered(tmp_path, status):
     app = make(tmp_path)
