@@ -198,6 +198,7 @@ def analyze_command(args: argparse.Namespace) -> int:
             settings.alpha,
             settings.correction,
             note=provenance.get("note", ""),
+            bars=args.bars,
         )
         plots.answers_figure(whole["answers"], staging / "answers", description)
         if power is not None:
@@ -424,12 +425,37 @@ def _report_blocks(
     unpaired = [f"{row.piece}: {row.n_unpaired}" for row in table.itertuples() if row.n_unpaired]
     if notes:
         blocks.append(("list", notes))
+    bars_text = (
+        "Bars: mean opinion score of each condition over all its ratings; error bars: its "
+        "Student-t 95% interval"
+        if args.bars == "ci"
+        else "Bars: mean rating of each condition; error bars: sample standard deviation (n - 1)"
+    )
+    blocks += [("p", bars_text + "; * marks pieces whose ratings differ at the chosen alpha.")]
+    mos = pd.DataFrame(
+        [
+            {
+                "piece": row["piece"],
+                "condition": condition,
+                "votes": row[f"votes_{condition}"],
+                "MOS": row[f"mos_{condition}"],
+                "95% CI low": row[f"mos_low_{condition}"],
+                "95% CI high": row[f"mos_high_{condition}"],
+            }
+            for _, row in table.iterrows()
+            for condition in ("human", "generated")
+        ]
+    )
     blocks += [
+        ("h2", "Mean opinion scores"),
         (
             "p",
-            "Bars: mean rating of each condition; error bars: sample standard deviation (n - 1); "
-            "* marks pieces whose ratings differ at the chosen alpha.",
-        )
+            "Each condition's mean rating over all its ratings of the piece (not only the paired "
+            "ones), with its Student-t 95% confidence interval and the number of votes, as "
+            "ITU-T P.800.2 asks. The ratings are ordinal: read the means with the answer "
+            "counts below.",
+        ),
+        ("table", mos),
     ]
     if settings.equivalence_margin is not None:
         blocks += [

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from m2p_eval.analysis.settings import CORRECTIONS, ZERO_METHODS, AnalysisSettings
+from m2p_eval.analysis.settings import BARS, CORRECTIONS, ZERO_METHODS, AnalysisSettings
 from m2p_eval.command import add_command
 
 DEFAULTS = AnalysisSettings()
@@ -91,6 +91,13 @@ def add_analyze(sub: argparse._SubParsersAction) -> None:
         help="seed of the power simulation (default %(default)s)",
     )
     p.add_argument("--condition-map", help="rename conditions, e.g. real=human,model=generated")
+    p.add_argument(
+        "--bars",
+        choices=BARS,
+        default=BARS[0],
+        help="the figure's error bars: sd (the paper's Figure 3) or ci (each condition's mean "
+        "opinion score with its 95%% interval) (default %(default)s)",
+    )
     p.add_argument(
         "--keep",
         choices=["first", "last"],

@@ -85,9 +85,26 @@ def describe(values: np.ndarray) -> tuple[float, float, float]:
     return float(np.mean(values)), sd, float(np.median(values))
 
 
+def mean_opinion(values: np.ndarray, level: float = 0.95) -> tuple[float, float, float, int]:
+    """The mean opinion score of ratings, its Student-t interval (``level``) and the number of
+    votes (ITU-T P.800.2); the interval is nan with fewer than two votes."""
+    from scipy.stats import t
+
+    n = int(values.size)
+    if n == 0:
+        return math.nan, math.nan, math.nan, 0
+    mean = float(np.mean(values))
+    if n < 2:
+        return mean, math.nan, math.nan, n
+    half = float(t.ppf(0.5 + level / 2, n - 1) * np.std(values, ddof=1) / math.sqrt(n))
+    return mean, mean - half, mean + half, n
+
+
 def per_piece(frame: pd.DataFrame, settings: AnalysisSettings) -> pd.DataFrame:
-    """One row per piece: descriptives, the signed-rank test, effect size, adjusted p."""
+    """One row per piece: descriptives, the signed-rank test, effect size, adjusted p, and each
+    condition's mean opinion score over all its ratings with a 95% interval and its votes."""
     pieces, unpaired = paired(frame)
+    votes = frame.groupby(["piece", "condition"])["rating"]
     rows = []
     for piece, pairs in pieces.items():
         human, generated = pairs["human"].to_numpy(), pairs["generated"].to_numpy()
@@ -127,6 +144,21 @@ def per_piece(frame: pd.DataFrame, settings: AnalysisSettings) -> pd.DataFrame:
             "rank_biserial": r,
             "note": note,
         }
+        for condition in ("human", "generated"):
+            ratings = (
+                votes.get_group((piece, condition)).to_numpy(float)
+                if (piece, condition) in votes.groups
+                else np.array([])
+            )
+            mos, low, high, n = mean_opinion(ratings)
+            row.update(
+                {
+                    f"mos_{condition}": mos,
+                    f"mos_low_{condition}": low,
+                    f"mos_high_{condition}": high,
+                    f"votes_{condition}": n,
+                }
+            )
         if settings.equivalence_margin is not None:
             row["p_equivalence"] = tost(
                 d, settings.equivalence_margin, settings.zero_method, settings.continuity

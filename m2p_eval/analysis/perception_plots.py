@@ -48,18 +48,40 @@ def _save(
 
 
 def figure3(
-    table: pd.DataFrame, stem: Path, description: str, alpha: float, correction: str, note: str = ""
+    table: pd.DataFrame,
+    stem: Path,
+    description: str,
+    alpha: float,
+    correction: str,
+    note: str = "",
+    bars: str = "sd",
 ) -> list[Path]:
-    """Per piece, human and generated mean rating with SD error bars; * where significant."""
+    """Per piece, human and generated mean rating with SD error bars (the paper's), or with
+    ``bars="ci"`` each condition's mean opinion score over all its ratings with its Student-t
+    95% interval; * where significant."""
     n = len(table)
     width_in = max(6.5, 0.55 * n + 1.8)
     with plt.rc_context({"font.size": 10.5, "axes.titlesize": 11, "pdf.fonttype": 42}):
         figure, ax = plt.subplots(figsize=(width_in, 3.6))
         x = np.arange(n)
         bar = 0.38
+        tops = np.zeros(n)
         for offset, condition in ((-bar / 2, "human"), (bar / 2, "generated")):
-            means = table[f"mean_{condition}"].to_numpy(float)
-            sds = np.nan_to_num(table[f"sd_{condition}"].to_numpy(float))
+            if bars == "ci":
+                means = table[f"mos_{condition}"].to_numpy(float)
+                sds = np.nan_to_num(
+                    np.vstack(
+                        [
+                            means - table[f"mos_low_{condition}"].to_numpy(float),
+                            table[f"mos_high_{condition}"].to_numpy(float) - means,
+                        ]
+                    )
+                )
+                tops = np.fmax(tops, np.nan_to_num(means + sds[1]))
+            else:
+                means = table[f"mean_{condition}"].to_numpy(float)
+                sds = np.nan_to_num(table[f"sd_{condition}"].to_numpy(float))
+                tops = np.fmax(tops, np.nan_to_num(means + sds))
             heights = np.nan_to_num(means - 1, nan=0.0)
             ax.bar(
                 x + offset,
@@ -74,15 +96,9 @@ def figure3(
             )
         for i, row in enumerate(table.itertuples()):
             if row.significant:
-                top = np.nanmax(
-                    [
-                        row.mean_human + np.nan_to_num(row.sd_human),
-                        row.mean_generated + np.nan_to_num(row.sd_generated),
-                    ]
-                )
                 ax.text(
                     i,
-                    min(top + 0.08, 5.25),
+                    min(tops[i] + 0.08, 5.25),
                     "*",
                     ha="center",
                     va="bottom",
@@ -98,7 +114,7 @@ def figure3(
             [f"{k} {label}" for k, label in zip(range(1, 6), SCALE, strict=True)],
             fontsize=8.5,
         )
-        ax.set_ylabel("rating (mean ± SD)")
+        ax.set_ylabel("rating (mean ± SD)" if bars != "ci" else "rating (MOS, 95% CI)")
         ax.set_xlim(-0.6, n - 0.4)
         ax.spines[["top", "right"]].set_visible(False)
         ax.grid(axis="y", color="#dddddd", linewidth=0.6)

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 #: Corrections for multiple comparisons over pieces.
 CORRECTIONS = ("none", "holm", "bonferroni", "fdr_bh")
+#: The figure's error bars: the paper's SD, or each mean opinion score's 95% interval.
+BARS = ("sd", "ci")
 #: What the signed-rank test does with equal ratings (zero differences).
 ZERO_METHODS = ("wilcox", "pratt", "zsplit")
 
