@@ -201,6 +201,8 @@ def analyze_command(args: argparse.Namespace) -> int:
             bars=args.bars,
         )
         plots.answers_figure(whole["answers"], staging / "answers", description)
+        by_piece = answers_by_piece(frame)
+        plots.answers_figure(by_piece, staging / "answers_by_piece", description)
         if power is not None:
             curves = {f"planned difference {settings.power_difference:g}": power["planned_curve"]}
             for row in power["per_piece"].itertuples():
@@ -228,6 +230,7 @@ def analyze_command(args: argparse.Namespace) -> int:
             "per_piece": table[ordered],
             "overall": {k: v for k, v in whole.items() if k != "answers"},
             "answers": {c: whole["answers"].loc[c].tolist() for c in whole["answers"].index},
+            "answers_by_piece": {label: counts.tolist() for label, counts in by_piece.iterrows()},
             "flags": flags,
             "excluded": excluded,
             "input": facts,
@@ -257,7 +260,7 @@ def analyze_command(args: argparse.Namespace) -> int:
             f"{len(flags)} participant(s) flagged (kept; --exclude-failed-checks drops them): see {out / 'flags.csv'}"
         )
     print(
-        f"wrote {out}/: per_piece.csv, figure.png/.pdf, answers.png/.pdf, "
+        f"wrote {out}/: per_piece.csv, figure.png/.pdf, answers.png/.pdf, answers_by_piece.png/.pdf, "
         + ", ".join(
             f"report.{f}" if f != "json" else "results.json" for f in FORMATS if f in formats
         )
@@ -373,6 +376,22 @@ def _analyze_conditions(frame, facts, flags, excluded, settings, formats, args) 
     written += [f"report.{f}" if f != "json" else "results.json" for f in FORMATS if f in formats]
     print(f"wrote {out}/: {', '.join(written)}")
     return 0
+
+
+def answers_by_piece(frame: pd.DataFrame) -> pd.DataFrame:
+    """How often each answer 1 to 5 was given, one row a piece and condition ("piece human")."""
+    from m2p_eval.analysis.perception import natural_key
+
+    counts = (
+        frame.groupby(["piece", "condition"])["rating"]
+        .value_counts()
+        .unstack(fill_value=0)
+        .reindex(columns=[1, 2, 3, 4, 5], fill_value=0)
+    )
+    order = sorted(counts.index, key=lambda key: (natural_key(key[0]), key[1] != "human", key[1]))
+    counts = counts.loc[order]
+    counts.index = [f"{piece} {condition}" for piece, condition in counts.index]
+    return counts
 
 
 def _versions() -> dict[str, str]:
@@ -499,6 +518,13 @@ def _report_blocks(
         ),
         ("table", answers),
         ("img", (staging / "answers.png", "Answers per condition")),
+        ("h2", "Answers per piece"),
+        (
+            "p",
+            "The ratings are ordinal: the share of each of the five answers, per piece and "
+            "condition, is the honest picture of them (the means above summarise it).",
+        ),
+        ("img", (staging / "answers_by_piece.png", "Answers per piece and condition")),
     ]
     blocks += [
         ("h2", "Raters"),

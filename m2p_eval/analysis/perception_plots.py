@@ -144,11 +144,12 @@ def figure3(
 
 
 def answers_figure(counts: pd.DataFrame, stem: Path, description: str) -> list[Path]:
-    """Stacked bars: the share of each of the five answers, per condition."""
+    """Stacked bars: the share of each of the five answers, one bar a row of ``counts`` (a
+    condition, or a piece and condition)."""
     shares = counts.div(counts.sum(axis=1).replace(0, 1), axis=0) * 100
     palette = ["#b2182b", "#ef8a62", "#d9d9d9", "#67a9cf", "#2166ac"]
     with plt.rc_context({"font.size": 10.5, "pdf.fonttype": 42}):
-        figure, ax = plt.subplots(figsize=(6.5, 2.2))
+        figure, ax = plt.subplots(figsize=(6.5, max(2.2, 0.9 + 0.32 * len(shares))))
         left = np.zeros(len(shares))
         for k, colour in zip(range(1, 6), palette, strict=True):
             values = shares[k].to_numpy(float)
@@ -171,7 +172,11 @@ def answers_figure(counts: pd.DataFrame, stem: Path, description: str) -> list[P
         ax.invert_yaxis()
         ax.spines[["top", "right"]].set_visible(False)
         ax.legend(
-            frameon=False, ncols=5, fontsize=8, loc="upper center", bbox_to_anchor=(0.5, 1.35)
+            frameon=False,
+            ncols=5,
+            fontsize=8,
+            loc="lower center",
+            bbox_to_anchor=(0.5, 1.0),
         )
         return _save(figure, stem, description)
 

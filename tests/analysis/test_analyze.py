@@ -100,7 +100,8 @@ def test_paper_sized_study(tmp_path, capsys):
     )
     assert "equivalence margin of ±0.5" in report and "scipy" in report
     html = (out / "report.html").read_text()
-    assert html.count("data:image/png;base64,") == 2 and "<table>" in html
+    # the figure, the answers per condition and per piece
+    assert html.count("data:image/png;base64,") == 3 and "<table>" in html
     data = json.loads((out / "results.json").read_text())
     assert data["summary"] == sentence and len(data["per_piece"]) == 16
     png = (out / "figure.png").read_bytes()

@@ -51,6 +51,15 @@ def test_mos_intervals_and_votes_match_scipy(tmp_path):
     assert "sample standard deviation" in (sd_out / "report.md").read_text()
     assert (sd_out / "figure.png").read_bytes() != (ci_out / "figure.png").read_bytes()
     pd.testing.assert_frame_equal(table, pd.read_csv(sd_out / "per_piece.csv", comment="#"))
+    # the five answers per piece and condition: a chart in the report, the counts in the JSON
+    import json
+
+    counts = json.loads((ci_out / "results.json").read_text())["answers_by_piece"]
+    for (piece, condition), group in frame.groupby(["piece", "condition"]):
+        expected = [int((group.rating == k).sum()) for k in range(1, 6)]
+        assert counts[f"{piece} {condition}"] == expected
+    assert list(counts)[:2] == ["piece1 human", "piece1 generated"]
+    assert "## Answers per piece" in report and (ci_out / "answers_by_piece.png").exists()
 
 
 def test_bars_refuses_other_values(tmp_path, capsys):
