@@ -147,12 +147,24 @@ class Page:
         self.wait("return !!document.querySelector(arguments[0])", timeout_s, css)
 
     def wait_path(self, path: str, timeout_s: float = 20.0) -> None:
-        """Wait until the page at ``path`` (e.g. "/trial") has loaded."""
+        """Wait until the page at ``path`` (e.g. "/trial") is parsed (not for its videos: a
+        media element may hold the load event back while it buffers)."""
         self.wait(
-            "return location.pathname === arguments[0] && document.readyState === 'complete'",
+            "return location.pathname === arguments[0] && document.readyState !== 'loading'",
             timeout_s,
             path,
         )
+
+    def submit(self, css: str, path: str) -> None:
+        """Press the form button ``css`` and wait for the page at ``path``; pressed once more if
+        the browser let the first press go (the server takes a second submission as the first)."""
+        self.click(css)
+        try:
+            self.wait_path(path, 8.0)
+        except AssertionError:
+            if self.js("return !!document.querySelector(arguments[0])", css):
+                self.click(css)
+            self.wait_path(path)
 
     def text(self, css: str) -> str:
         return self.js("return document.querySelector(arguments[0]).textContent.trim()", css)

@@ -64,16 +64,13 @@ def test_a_participant_takes_the_survey(served, engine, tmp_path):
         page.click("#consent-continue")  # not agreed: said, as a problem
         page.wait_for(".error")
         page.click("#agree")
-        page.click("#consent-continue")
-        page.wait_path("/about")
+        page.submit("#consent-continue", "/about")
         for index, question in enumerate(
             ("age_group", "instrument_experience", "piano_experience")
         ):
             page.select(f"#q-{question}", index + 1)
-        page.click("#about-continue")
-        page.wait_path("/instructions")
-        page.click("#start")
-        page.wait_path("/trial")
+        page.submit("#about-continue", "/instructions")
+        page.submit("#start", "/trial")
         page.wait("return document.getElementById('clip').readyState >= 2")
         for size, (width, height) in SIZES.items():  # the first clip's page at every size
             page.resize(width, height)
@@ -102,8 +99,7 @@ def test_a_participant_takes_the_survey(served, engine, tmp_path):
             if path == "/break":
                 pauses += 1
                 assert "You have finished 2 of 5 videos" in page.text("#break-body")
-                page.click("#end-break")
-                page.wait_path("/trial")
+                page.submit("#end-break", "/trial")
                 continue
             if path != "/trial":
                 break
