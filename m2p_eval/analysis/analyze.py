@@ -169,18 +169,16 @@ def analyze_command(args: argparse.Namespace) -> int:
         f"alpha {settings.alpha:g}, correction {settings.correction}, zeros {settings.zero_method}, "
         f"continuity {'on' if settings.continuity else 'off'}"
     )
-    provenance = {
-        "made_by": f"m2p-eval {__version__} analyze",
-        "input": f"{facts['path']} (sha256 {facts['sha256']})",
-        "settings": (
+    provenance = _provenance(
+        facts,
+        args,
+        settings=(
             f"alpha={settings.alpha:g} correction={settings.correction} zero_method={settings.zero_method} "
             f"continuity={settings.continuity} equivalence_margin={settings.equivalence_margin} "
             f"exclude_flagged={settings.exclude_flagged} seed={settings.seed}"
         ),
-        "difference": "human - generated (1 = clearly generated ... 5 = clearly human)",
-    }
-    if args.note:
-        provenance["note"] = " ".join(args.note.split())
+        difference="human - generated (1 = clearly generated ... 5 = clearly human)",
+    )
     out.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=".analyze-", dir=out.parent) as staging_name:
         staging = Path(staging_name)
@@ -269,6 +267,19 @@ def analyze_command(args: argparse.Namespace) -> int:
     return 0
 
 
+def _provenance(facts: dict, args: argparse.Namespace, **entries: str) -> dict[str, str]:
+    """The header every output file of one analyze run shares: what made it, from which
+    input, ``entries`` (settings, the difference's direction, ...), and the --note line."""
+    provenance = {
+        "made_by": f"m2p-eval {__version__} analyze",
+        "input": f"{facts['path']} (sha256 {facts['sha256']})",
+        **entries,
+    }
+    if args.note:
+        provenance["note"] = " ".join(args.note.split())
+    return provenance
+
+
 def _analyze_conditions(frame, facts, flags, excluded, settings, formats, args) -> int:
     """Three or more conditions: Friedman per piece, every pair of conditions with Holm's
     correction, a figure of every condition, the report."""
@@ -279,19 +290,17 @@ def _analyze_conditions(frame, facts, flags, excluded, settings, formats, args) 
         f"m2p-eval {__version__} analyze {Path(args.results).name} (sha256 {facts['sha256'][:16]}); "
         f"{len(order)} conditions; alpha {settings.alpha:g}, correction {settings.correction}"
     )
-    provenance = {
-        "made_by": f"m2p-eval {__version__} analyze",
-        "input": f"{facts['path']} (sha256 {facts['sha256']})",
-        "conditions": ", ".join(order),
-        "settings": (
+    provenance = _provenance(
+        facts,
+        args,
+        conditions=", ".join(order),
+        settings=(
             f"alpha={settings.alpha:g} correction={settings.correction} (Friedman over pieces) "
             f"pairs=holm within each piece zero_method={settings.zero_method} "
             f"continuity={settings.continuity} exclude_flagged={settings.exclude_flagged}"
         ),
-        "difference": "first - second (1 = clearly generated ... 5 = clearly human)",
-    }
-    if args.note:
-        provenance["note"] = " ".join(args.note.split())
+        difference="first - second (1 = clearly generated ... 5 = clearly human)",
+    )
     differ = friedman.loc[friedman["significant"], "piece"].tolist()
     sentence = (
         f"the {len(order)} conditions ({', '.join(order)}) differ for {len(differ)} of "
