@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import shutil
 from pathlib import Path
 
@@ -124,6 +126,7 @@ def tiny_survey_study(
     practices: int = 2,
     checks: int = 0,
     sounds: int = 0,
+    conditions: tuple[str, ...] = ("human", "generated"),
 ) -> Path:
     """A study file with real H.264/AAC clips (a moving square, a tone) and their manifest, for
     survey tests that need no model or SoundFont; ``sounds`` sound-check versions (version k
@@ -141,7 +144,7 @@ def tiny_survey_study(
     clips = [
         (f"piece{index + 1:02d}", condition, "stimulus", index)
         for index in range(pieces)
-        for condition in ("human", "generated")
+        for condition in conditions
     ]
     # practice clips, as render makes them: other stretches, kind "practice"
     clips += [(f"piece{k % pieces + 1:02d}", "human", "practice", k) for k in range(practices)]
@@ -203,7 +206,8 @@ def tiny_survey_study(
     if "min_watch_fraction" not in survey:  # tests answer at once unless they ask otherwise
         survey = f"min_watch_fraction = 0.0\n{survey}"
     study.write_text(
-        f'[study]\nname = "{name}"\nseed = {seed}\nclip_s = {clip_s}\n\n[survey]\n{survey}\n',
+        f'[study]\nname = "{name}"\nseed = {seed}\nclip_s = {clip_s}\n'
+        f"conditions = {json.dumps(list(conditions))}\n\n[survey]\n{survey}\n",
         encoding="utf-8",
     )
     return study

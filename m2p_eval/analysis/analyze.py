@@ -16,10 +16,17 @@ import scipy
 
 from m2p_eval import __version__
 from m2p_eval.analysis import perception_plots as plots
-from m2p_eval.analysis.conditions import compare_conditions, condition_order
+from m2p_eval.analysis.conditions import (
+    compare_conditions,
+    compare_unpaired,
+    condition_order,
+    is_paired,
+)
 from m2p_eval.analysis.perception import (
     POWER_GRID,
     AnalysisSettings,
+    adjust,
+    natural_key,
     overall,
     per_piece,
     power_analysis,
@@ -155,7 +162,7 @@ def analyze_command(args: argparse.Namespace) -> int:
             raise InputError(
                 f"{args.results}: every participant was flagged; nothing is left to analyse."
             )
-    if set(frame["condition"]) != {"human", "generated"}:
+    if set(frame["condition"]) != {"human", "generated"} or not is_paired(frame):
         return _analyze_conditions(frame, facts, flags, excluded, settings, formats, args)
     table = per_piece(frame, settings)
     whole = overall(frame, settings)
@@ -281,75 +288,134 @@ def _provenance(facts: dict, args: argparse.Namespace, **entries: str) -> dict[s
 
 
 def _analyze_conditions(frame, facts, flags, excluded, settings, formats, args) -> int:
-    """Three or more conditions: Friedman per piece, every pair of conditions with Holm's
-    correction, a figure of every condition, the report."""
-    friedman, pairs = compare_conditions(frame, settings)
+    """Three or more conditions, or ratings that pair nothing (balanced subsets): per piece an
+    omnibus test (Friedman, or Kruskal-Wallis when unpaired) and every pair of conditions with
+    Holm's correction (signed-rank, or rank-sum when unpaired), a figure of every condition,
+    the counterbalancing (votes per piece and condition), the report."""
+    paired = is_paired(frame)
     order = condition_order(set(frame["condition"]))
+    if paired:
+        omnibus, pairs = compare_conditions(frame, settings)
+        test, pair_test, omnibus_name = "Friedman", "signed-rank", "friedman"
+        columns = ("n_blocks", "chi2", "kendall_w")
+    else:
+        omnibus, pairs = compare_unpaired(frame, settings)
+        test, pair_test, omnibus_name = "Kruskal-Wallis", "rank-sum", "kruskal"
+        columns = ("n_ratings", "h", "epsilon_squared")
+    several = len(order) >= 3
+    if not several:  # two conditions: the pair's p-value is corrected over the pieces
+        pairs["p_holm"] = adjust(pairs["p_value"].to_numpy(), settings.correction)
+        pairs["significant"] = pairs["p_holm"] < settings.alpha
+        pairs = pairs.rename(columns={"p_holm": "p_adjusted"})
+    # two conditions unpaired: the rank-sum test is the piece's test; no omnibus test
+    decisive = omnibus if several else pairs
+    votes = frame.pivot_table(
+        index="piece", columns="condition", values="rating", aggfunc="size", fill_value=0
+    )
+    votes = votes.reindex(
+        index=sorted(votes.index, key=natural_key), columns=order, fill_value=0
+    ).reset_index()
     out = Path(args.out)
     description = (
         f"m2p-eval {__version__} analyze {Path(args.results).name} (sha256 {facts['sha256'][:16]}); "
-        f"{len(order)} conditions; alpha {settings.alpha:g}, correction {settings.correction}"
+        f"{len(order)} conditions, {'paired' if paired else 'unpaired'}; alpha {settings.alpha:g}, "
+        f"correction {settings.correction}"
     )
     provenance = _provenance(
         facts,
         args,
         conditions=", ".join(order),
+        design="paired (participants rated several conditions of a piece)"
+        if paired
+        else "unpaired (each participant rated each piece in one condition)",
         settings=(
-            f"alpha={settings.alpha:g} correction={settings.correction} (Friedman over pieces) "
+            f"alpha={settings.alpha:g} correction={settings.correction} ({test} over pieces) "
             f"pairs=holm within each piece zero_method={settings.zero_method} "
             f"continuity={settings.continuity} exclude_flagged={settings.exclude_flagged}"
         ),
         difference="first - second (1 = clearly generated ... 5 = clearly human)",
     )
-    differ = friedman.loc[friedman["significant"], "piece"].tolist()
+    differ = decisive.loc[decisive["significant"], "piece"].nunique()
+    which = test if several else f"{pair_test}, Holm" if len(order) > 2 else pair_test
     sentence = (
-        f"the {len(order)} conditions ({', '.join(order)}) differ for {len(differ)} of "
-        f"{len(friedman)} pieces (Friedman, p < {settings.alpha:g}"
-        + (f", {settings.correction}" if settings.correction != "none" else "")
+        f"the {len(order)} conditions ({', '.join(order)}) differ for {differ} of "
+        f"{len(omnibus)} pieces ({which}, p < {settings.alpha:g}"
+        + (f", {settings.correction}" if settings.correction != "none" and several else "")
         + ")"
     )
     participants = int(frame["participant_id"].nunique())
-    methods = (
-        f"{participants} participants rated the clips of {len(friedman)} pieces in "
-        f"{len(order)} conditions ({', '.join(order)}) on five points (1 = clearly generated, "
-        "5 = clearly human). Per piece, a Friedman test compared the conditions over the "
-        "participants who rated every condition of that piece (Kendall's W as its effect size)"
-        + (
-            f", corrected over pieces ({settings.correction})"
-            if settings.correction != "none"
-            else ""
-        )
-        + "; every pair of conditions was compared with a Wilcoxon signed-rank test on the "
-        "participants who rated both, Holm-corrected over the pairs of the piece; the effect "
-        "size is the matched-pairs rank-biserial correlation."
+    correction = (
+        f", corrected over pieces ({settings.correction})" if settings.correction != "none" else ""
     )
+    if paired:
+        methods = (
+            f"{participants} participants rated the clips of {len(omnibus)} pieces in "
+            f"{len(order)} conditions ({', '.join(order)}) on five points (1 = clearly generated, "
+            "5 = clearly human). Per piece, a Friedman test compared the conditions over the "
+            "participants who rated every condition of that piece (Kendall's W as its effect size)"
+            + correction
+            + "; every pair of conditions was compared with a Wilcoxon signed-rank test on the "
+            "participants who rated both, Holm-corrected over the pairs of the piece; the effect "
+            "size is the matched-pairs rank-biserial correlation."
+        )
+    else:
+        methods = (
+            f"{participants} participants each rated a balanced subset of the clips of "
+            f"{len(omnibus)} pieces in {len(order)} conditions ({', '.join(order)}), each piece "
+            "in one condition only, on five points (1 = clearly generated, 5 = clearly human); "
+            "the votes per piece and condition are in the table below. Nothing is paired, so per "
+            "piece the conditions were compared between participants: "
+            + (
+                "a Kruskal-Wallis test across the conditions (epsilon squared as its effect "
+                f"size){correction}, and "
+                if several
+                else ""
+            )
+            + "a two-sided Wilcoxon rank-sum (Mann-Whitney U) test for every pair of conditions "
+            "(exact without ties when both groups are under 8, else the normal approximation "
+            "with tie and continuity corrections)"
+            + (", Holm-corrected over the pairs of the piece" if several else correction)
+            + "; the effect size is the rank-biserial correlation 2U / (n1 n2) - 1."
+        )
     out.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=".analyze-", dir=out.parent) as staging_name:
         staging = Path(staging_name)
-        (staging / "friedman.csv").write_text(_csv_with_provenance(friedman, provenance))
+        if several:
+            (staging / f"{omnibus_name}.csv").write_text(_csv_with_provenance(omnibus, provenance))
         (staging / "pairwise.csv").write_text(_csv_with_provenance(pairs, provenance))
+        (staging / "votes.csv").write_text(_csv_with_provenance(votes, provenance))
         (staging / "flags.csv").write_text(
             _csv_with_provenance(
                 flags.assign(excluded=flags["participant_id"].isin(excluded)), provenance
             )
         )
-        plots.conditions_figure(frame, order, friedman, staging / "figure", description)
+        marks = decisive.groupby("piece", sort=False)["significant"].any().reset_index()
+        marks = marks.set_index("piece").reindex(omnibus["piece"]).reset_index()
+        plots.conditions_figure(frame, order, marks, staging / "figure", description)
         blocks = [
             ("h1", "Perception study: analysis"),
             *([("p", "Note: " + provenance["note"])] if args.note else []),
             ("p", sentence[0].upper() + sentence[1:] + "."),
             ("h2", "For a paper"),
             ("p", methods),
-            ("h2", "Per piece: all conditions (Friedman)"),
-            ("table", friedman),
+        ]
+        if several:
+            blocks += [("h2", f"Per piece: all conditions ({test})"), ("table", omnibus)]
+        blocks += [
             ("img", (staging / "figure.png", "Figure: every condition's ratings per piece")),
             (
                 "p",
                 "Bars: mean rating of each condition; error bars: sample standard deviation "
                 "(n - 1); * marks pieces whose conditions differ at the chosen alpha.",
             ),
-            ("h2", "Per piece: each pair of conditions (signed-rank, Holm)"),
+            (
+                "h2",
+                f"Per piece: each pair of conditions ({pair_test}"
+                + (", Holm)" if several else f", {settings.correction})"),
+            ),
             ("table", pairs),
+            ("h2", "Counterbalancing: votes per piece and condition"),
+            ("table", votes),
             ("h2", "Raters"),
             (
                 "p",
@@ -363,8 +429,10 @@ def _analyze_conditions(frame, facts, flags, excluded, settings, formats, args) 
             "summary": sentence,
             "settings": provenance,
             "conditions": order,
-            "friedman": friedman,
+            "design": "paired" if paired else "unpaired",
+            **({omnibus_name: omnibus} if several else {}),
             "pairwise": pairs,
+            "votes": votes,
             "flags": flags,
             "excluded": excluded,
             "input": facts,
@@ -374,14 +442,25 @@ def _analyze_conditions(frame, facts, flags, excluded, settings, formats, args) 
         out.mkdir(parents=True, exist_ok=True)
         for path in sorted(staging.iterdir()):
             os.replace(path, out / path.name)
-    print(f"{'piece':<14}{'n':>4}{'chi2':>9}{'p':>9}{'W':>7}")
-    for row in friedman.itertuples():
-        print(
-            f"{str(row.piece)[:13]:<14}{row.n_blocks:>4}{format_value(row.chi2):>9}"
-            f"{format_value(row.p_adjusted):>9}{format_value(row.kendall_w):>7}"
-        )
+    if several:
+        n, statistic, effect = columns
+        print(f"{'piece':<14}{'n':>4}{statistic:>9}{'p':>9}{'effect':>8}")
+        for row in omnibus.to_dict("records"):
+            print(
+                f"{str(row['piece'])[:13]:<14}{row[n]:>4}{format_value(row[statistic]):>9}"
+                f"{format_value(row['p_adjusted']):>9}{format_value(row[effect]):>8}"
+            )
+    else:
+        print(f"{'piece':<14}{'n1':>4}{'n2':>4}{'U':>8}{'p adj':>9}{'r':>7}")
+        for row in pairs.itertuples():
+            print(
+                f"{str(row.piece)[:13]:<14}{row.n_first:>4}{row.n_second:>4}"
+                f"{format_value(row.statistic):>8}{format_value(row.p_adjusted):>9}"
+                f"{format_value(row.rank_biserial):>7}"
+            )
     print(sentence)
-    written = ["friedman.csv", "pairwise.csv", "flags.csv", "figure.png/.pdf"]
+    written = [f"{omnibus_name}.csv"] if several else []
+    written += ["pairwise.csv", "votes.csv", "flags.csv", "figure.png/.pdf"]
     written += [f"report.{f}" if f != "json" else "results.json" for f in FORMATS if f in formats]
     print(f"wrote {out}/: {', '.join(written)}")
     return 0

@@ -9,6 +9,15 @@ conditions (0: not at all, 1: all alike). Pairwise differences are ``first - sec
 (1 = clearly generated ... 5 = clearly human), so a positive difference means the first condition
 looked more human; the test is :func:`m2p_eval.analysis.signed_rank.signed_rank` with the
 study's zero method, as the paper's analysis uses.
+
+When no participant rated a piece in more than one condition (balanced subsets: ``[survey]
+clips_per_participant``), nothing is paired: :func:`compare_unpaired` compares the conditions of
+each piece between participants, with a Kruskal-Wallis test (SciPy's, tie-corrected; effect size
+epsilon squared = H / (n - 1)) and, for every pair of conditions, a two-sided Wilcoxon rank-sum
+(Mann-Whitney U) test (SciPy's: exact without ties when both samples are under 8, else the
+normal approximation with the tie and continuity corrections), Holm-corrected over the pairs of the piece. Its
+statistic is U of the first condition; the effect size the rank-biserial correlation
+2 U / (n1 n2) - 1 (positive: the first condition rated more human).
 """
 
 from __future__ import annotations
@@ -17,7 +26,7 @@ from itertools import combinations
 
 import numpy as np
 import pandas as pd
-from scipy.stats import friedmanchisquare
+from scipy.stats import friedmanchisquare, kruskal, mannwhitneyu
 
 from m2p_eval.analysis.perception import adjust, natural_key
 from m2p_eval.analysis.settings import AnalysisSettings
@@ -48,6 +57,39 @@ PAIR_COLUMNS = (
     "rank_biserial",
     "method",
 )
+
+
+KRUSKAL_COLUMNS = (
+    "piece",
+    "conditions",
+    "n_ratings",
+    "h",
+    "p_value",
+    "p_adjusted",
+    "epsilon_squared",
+    "significant",
+)
+RANK_SUM_COLUMNS = (
+    "piece",
+    "first",
+    "second",
+    "n_first",
+    "n_second",
+    "mean_first",
+    "mean_second",
+    "mean_difference",
+    "statistic",
+    "p_value",
+    "p_holm",
+    "significant",
+    "rank_biserial",
+    "method",
+)
+
+
+def is_paired(frame: pd.DataFrame) -> bool:
+    """Whether some participant rated some piece in more than one condition."""
+    return bool(frame.duplicated(["participant_id", "piece"]).any())
 
 
 def condition_order(conditions: set[str]) -> list[str]:
@@ -119,3 +161,82 @@ def compare_conditions(
     friedman["p_adjusted"] = adjust(friedman["p_value"].to_numpy(), settings.correction)
     friedman["significant"] = friedman["p_adjusted"] < settings.alpha
     return friedman[list(FRIEDMAN_COLUMNS)], pd.DataFrame(pairs)[list(PAIR_COLUMNS)]
+
+
+def compare_unpaired(
+    frame: pd.DataFrame, settings: AnalysisSettings
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(Kruskal-Wallis per piece, rank-sum per pair of conditions and piece) of ratings where
+    each participant rated each piece in one condition only."""
+    order = condition_order(set(frame["condition"]))
+    tests, pairs = [], []
+    for piece in sorted(frame["piece"].unique(), key=natural_key):
+        rows = frame[frame["piece"] == piece]
+        groups = {
+            c: rows.loc[rows["condition"] == c, "rating"].to_numpy(float)
+            for c in order
+            if (rows["condition"] == c).any()
+        }
+        values = np.concatenate(list(groups.values()))
+        n = len(values)
+        if len(groups) >= 2 and np.unique(values).size > 1:
+            h, p = kruskal(*groups.values())
+            epsilon = h / (n - 1)
+        else:
+            h, p, epsilon = np.nan, 1.0, np.nan
+        tests.append(
+            {
+                "piece": piece,
+                "conditions": len(groups),
+                "n_ratings": n,
+                "h": float(h),
+                "p_value": float(p),
+                "epsilon_squared": float(epsilon),
+            }
+        )
+        piece_pairs = []
+        for first, second in combinations(order, 2):
+            a, b = groups.get(first, np.array([])), groups.get(second, np.array([]))
+            if len(a) and len(b) and np.unique(np.concatenate([a, b])).size > 1:
+                method = "exact" if _exact(a, b) else "asymptotic"
+                result = mannwhitneyu(a, b, alternative="two-sided", method=method)
+                u, p_pair = float(result.statistic), float(result.pvalue)
+                effect = 2 * u / (len(a) * len(b)) - 1
+            elif len(a) and len(b):  # every rating the same: no difference to find
+                u, p_pair, effect, method = len(a) * len(b) / 2, 1.0, 0.0, "all ratings equal"
+            else:
+                u, p_pair, effect, method = np.nan, 1.0, np.nan, "no ratings"
+            piece_pairs.append(
+                {
+                    "piece": piece,
+                    "first": first,
+                    "second": second,
+                    "n_first": len(a),
+                    "n_second": len(b),
+                    "mean_first": float(a.mean()) if len(a) else np.nan,
+                    "mean_second": float(b.mean()) if len(b) else np.nan,
+                    "mean_difference": float(a.mean() - b.mean()) if len(a) and len(b) else np.nan,
+                    "statistic": u,
+                    "p_value": p_pair,
+                    "rank_biserial": float(effect),
+                    "method": method,
+                }
+            )
+        holm = adjust([row["p_value"] for row in piece_pairs], "holm")
+        for row, p_holm in zip(piece_pairs, holm, strict=True):
+            row["p_holm"] = float(p_holm)
+            row["significant"] = bool(p_holm < settings.alpha)
+        pairs += piece_pairs
+    omnibus = pd.DataFrame(tests)
+    omnibus["p_adjusted"] = adjust(omnibus["p_value"].to_numpy(), settings.correction)
+    omnibus["significant"] = omnibus["p_adjusted"] < settings.alpha
+    return omnibus[list(KRUSKAL_COLUMNS)], pd.DataFrame(pairs)[list(RANK_SUM_COLUMNS)]
+
+
+#: SciPy's own rule for an exact rank-sum p-value: both samples under 8 (and no ties).
+EXACT_BELOW = 8
+
+
+def _exact(a: np.ndarray, b: np.ndarray) -> bool:
+    values = np.concatenate([a, b])
+    return len(a) < EXACT_BELOW and len(b) < EXACT_BELOW and np.unique(values).size == len(values)

@@ -37,6 +37,7 @@ from m2p_eval.stimuli.drawing import SkeletonStyle, default_background, load_bac
 from m2p_eval.stimuli.excerpt import Excerpt, choose_excerpt
 from m2p_eval.stimuli.gallery import write_gallery
 from m2p_eval.study import (
+    RECORDED,
     ManifestRow,
     Study,
     StudyPiece,
@@ -157,7 +158,7 @@ def _hash_files(paths: list[Path | None]) -> list[str]:
 def _piece_jobs(
     study: Study,
     piece: StudyPiece,
-    checkpoint: Checkpoint | None,
+    checkpoints: dict[str, Checkpoint],
     out_dir: Path,
     background: np.ndarray,
     style: SkeletonStyle,
@@ -195,23 +196,26 @@ def _piece_jobs(
 
     excerpt = cut()
     settings = study.render_settings()
-    files = _hash_files(
-        [
-            piece.midi,
-            piece.pose,
-            piece.beats,
-            study.model,
-            study.background,
-            study.soundfont or default_soundfont(),
-        ]
-    )
+    hashed: dict[Path | None, str] = {}
+
+    def files(condition: str) -> list[str]:
+        """The hashes of the files a condition's clip is made from (its own checkpoint)."""
+        model = study.checkpoint(condition) if condition != RECORDED else study.model
+        paths = [piece.midi, piece.pose, piece.beats, model, study.background]
+        paths.append(study.soundfont or default_soundfont())
+        for path in paths:
+            if path not in hashed:
+                hashed[path] = _hash_files([path])[0]
+        return [hashed[p] for p in paths]
+
     motion: dict[str, np.ndarray] = {}  # each condition's whole-take motion, pixels
 
     def whole_take(condition: str) -> np.ndarray:
         if condition not in motion:
-            if condition == "human":
+            if condition == RECORDED:
                 motion[condition] = recorded.xy
             else:
+                checkpoint = checkpoints[condition]
                 beats = (
                     read_beat_annotations(piece.beats)
                     if piece.beats
@@ -253,7 +257,14 @@ def _piece_jobs(
         sid = stimulus_id(study.name, study.seed, piece.piece_id, condition)
         inputs = hashlib.sha256(
             json.dumps(
-                [__version__, settings, files, piece.piece_id, condition, excerpt.start_frame]
+                [
+                    __version__,
+                    settings,
+                    files(condition),
+                    piece.piece_id,
+                    condition,
+                    excerpt.start_frame,
+                ]
             ).encode()
         ).hexdigest()
         row = ManifestRow(
@@ -300,7 +311,14 @@ def _piece_jobs(
         )
         inputs = hashlib.sha256(
             json.dumps(
-                [__version__, settings, files, piece.piece_id, vars(extra), other.start_frame]
+                [
+                    __version__,
+                    settings,
+                    files(extra.condition),
+                    piece.piece_id,
+                    vars(extra),
+                    other.start_frame,
+                ]
             ).encode()
         ).hexdigest()
         row = ManifestRow(
@@ -355,14 +373,15 @@ def render_study(
     workspace = Workspace.of(study.path)
     out = workspace.stimuli_dir(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    checkpoint = None
-    if "generated" in study.conditions:
-        checkpoint = Checkpoint.load(study.model)
+    checkpoints = {}
+    for system in study.systems:
+        path = study.checkpoint(system)
+        checkpoints[system] = checkpoint = Checkpoint.load(path)
         if abs(checkpoint.config.fps - study.fps) > 1e-9:
             raise InputError(
-                f"{study.model} runs at {checkpoint.config.fps:g} fps but the study at "
+                f"{path} ({system}) runs at {checkpoint.config.fps:g} fps but the study at "
                 f"{study.fps:g}; expected the same frame rate.",
-                study.model,
+                path,
             )
     if study.background:
         background = load_background(study.background, study.width, study.height)
@@ -381,7 +400,7 @@ def render_study(
         study.pieces, desc="preparing", unit="piece", disable=not progress, leave=False
     ):
         made, rest = _piece_jobs(
-            study, piece, checkpoint, out, background, style, extras.get(piece.piece_id, [])
+            study, piece, checkpoints, out, background, style, extras.get(piece.piece_id, [])
         )
         all_jobs += made
         unplaced += [(piece.piece_id, extra) for extra in rest]
@@ -390,7 +409,7 @@ def render_study(
             if piece.piece_id == tried:
                 continue
             made, rest = _piece_jobs(
-                study, piece, checkpoint, out, background, style, [extra], with_stimuli=False
+                study, piece, checkpoints, out, background, style, [extra], with_stimuli=False
             )
             if not rest:
                 all_jobs += made

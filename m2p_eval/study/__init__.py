@@ -5,7 +5,7 @@ Every stage after the model reads a study through this package and nothing else:
 ``docs/formats.md``.
 """
 
-from m2p_eval.study.ids import CONDITIONS, derived_id, stimulus_id
+from m2p_eval.study.ids import CONDITION_NAME, CONDITIONS, RECORDED, derived_id, stimulus_id
 from m2p_eval.study.manifest import (
     ManifestRow,
     check_clips,
@@ -26,7 +26,9 @@ from m2p_eval.study.workspace import Workspace
 from m2p_eval.study.writer import study_text, write_study
 
 __all__ = [
+    "CONDITION_NAME",
     "CONDITIONS",
+    "RECORDED",
     "RATING_LABELS",
     "AttentionCheck",
     "ManifestRow",

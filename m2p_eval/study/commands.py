@@ -29,7 +29,8 @@ def add_study(sub: argparse._SubParsersAction) -> None:
         "write a study file (study.toml) for a data set: every piece, sensible defaults, comments",
         "m2p-eval study init data/ --model model.pt -o study.toml\n"
         "m2p-eval study init data/ --model model.pt -o study.toml --performer A --pieces P01,P02 --take 2\n"
-        "m2p-eval study init performances/ --model authors.pt -o study.toml   # MIDI only: generated",
+        "m2p-eval study init performances/ --model authors.pt -o study.toml   # MIDI only: generated\n"
+        "m2p-eval study init data/ --model beats=a.pt --model nobeats=b.pt -o study.toml   # 3 conditions",
         study_init_command,
         description=(
             "Write a study file: one piece a performer and piece of a data set (takes.csv), or "
@@ -43,7 +44,13 @@ def add_study(sub: argparse._SubParsersAction) -> None:
         "data",
         help="data set folder (with takes.csv), or a folder of MIDI performances (generated only)",
     )
-    p.add_argument("--model", help="checkpoint for the generated condition")
+    p.add_argument(
+        "--model",
+        action="append",
+        metavar="[NAME=]CKPT",
+        help="checkpoint of a generated condition: CKPT alone is the condition 'generated'; "
+        "NAME=CKPT names a system (repeat for several systems in one study)",
+    )
     p.add_argument("-o", "--output", required=True, help="study file to write (study.toml)")
     p.add_argument("--pieces", help="only these pieces, comma-separated")
     p.add_argument("--performer", help="only this performer's takes")
@@ -190,8 +197,26 @@ def _frame_size(args: argparse.Namespace, data: Path, performances_only: bool) -
     return size[0] - size[0] % 2, size[1] - size[1] % 2  # H.264 (yuv420p) needs even sizes
 
 
+def parse_models(values: list[str]) -> dict[str, str]:
+    """``--model`` values -> checkpoint path by condition name (a bare path: ``generated``)."""
+    from m2p_eval.study.ids import CONDITION_NAME, RECORDED
+
+    models: dict[str, str] = {}
+    for value in values:
+        name, sep, path = value.partition("=")
+        if not sep or not CONDITION_NAME.fullmatch(name):
+            name, path = "generated", value
+        if name == RECORDED or name in models or not path:
+            raise InputError(
+                f"--model {value}: expected CKPT or NAME=CKPT, each name once and not "
+                f"{RECORDED!r} (the recorded motion)."
+            )
+        models[name] = path
+    return models
+
+
 def study_init_command(args: argparse.Namespace) -> int:
-    from m2p_eval.study.ids import CONDITIONS
+    from m2p_eval.study.ids import CONDITIONS, RECORDED
     from m2p_eval.study.writer import study_text, write_study
 
     output = Path(args.output)
@@ -201,11 +226,13 @@ def study_init_command(args: argparse.Namespace) -> int:
         raise InputError(f"--background {args.background} does not exist; expected a PNG or JPEG.")
     if not (math.isfinite(args.clip_s) and args.clip_s > 0):
         raise InputError(f"--clip-s must be a positive number of seconds, not {args.clip_s}.")
-    checkpoint = None
-    if args.model:
+    models = parse_models(args.model or [])
+    checkpoints = {}
+    if models:
         from m2p_eval.model.checkpoint import Checkpoint
 
-        checkpoint = Checkpoint.load(args.model)
+        checkpoints = {name: Checkpoint.load(path) for name, path in models.items()}
+    checkpoint = next(iter(checkpoints.values()), None)
     if args.unseen and checkpoint is None:
         raise InputError("--unseen needs --model: the checkpoint whose training takes to avoid.")
     performances_only = data.is_dir() and not (data / "takes.csv").exists()
@@ -221,32 +248,47 @@ def study_init_command(args: argparse.Namespace) -> int:
                 "made, so --model is needed."
             )
         fps = checkpoint.config.fps
+        if len({each.config.fps for each in checkpoints.values()}) > 1:
+            raise InputError(
+                "the --model checkpoints run at different frame rates ("
+                + ", ".join(f"{n}: {c.config.fps:g} fps" for n, c in checkpoints.items())
+                + "); expected one frame rate for every system of a study."
+            )
     else:
         from m2p_eval.data.takes import read_takes
 
         takes = read_takes(data)
         trained: set[str] = set()
-        if args.unseen:
-            trained = set(checkpoint.training_data.get("train_takes", "").split(","))
+        if args.unseen:  # no system was trained on a take of the study
+            for each in checkpoints.values():
+                trained |= set(each.training_data.get("train_takes", "").split(","))
         pieces = _take_pieces(args, takes, trained, root)
         fps = takes[0].fps
-        if checkpoint is not None and abs(checkpoint.config.fps - fps) > 1e-9:
-            raise InputError(
-                f"{args.model} runs at {checkpoint.config.fps:g} fps but the takes of {data} at "
-                f"{fps:g} fps; expected a model trained at the data set's frame rate."
-            )
+        for name, each in checkpoints.items():
+            if abs(each.config.fps - fps) > 1e-9:
+                raise InputError(
+                    f"{models[name]} runs at {each.config.fps:g} fps but the takes of {data} at "
+                    f"{fps:g} fps; expected a model trained at the data set's frame rate."
+                )
     width, height = _frame_size(args, data, performances_only)
+    if list(models) in ([], ["generated"]):  # the paper's two conditions
+        systems, model, named = ("generated",), models.get("generated", ""), {}
+    else:
+        systems, model = tuple(models), ""
+        named = {name: _relative(Path(path), root) for name, path in models.items()}
+    conditions = systems if performances_only else (RECORDED, *systems)
     text = study_text(
         args.name or data.resolve().name,
         args.seed,
-        _relative(Path(args.model), root) if args.model else "",
+        _relative(Path(model), root) if model else "",
         pieces,
         args.clip_s,
-        ("generated",) if performances_only else CONDITIONS,
+        conditions if named else (("generated",) if performances_only else CONDITIONS),
         _relative(Path(args.background), root) if args.background else "",
         fps=fps,
         width=width,
         height=height,
+        models=named,
     )
     write_study(output, text)
     frame = f"{width}x{height} px at {fps:g} fps"
@@ -257,7 +299,7 @@ def study_init_command(args: argparse.Namespace) -> int:
         )
     else:
         print(
-            f"wrote {output}: {len(pieces)} pieces x 2 conditions, {frame}; edit it, then "
-            f"'m2p-eval render {output}'"
+            f"wrote {output}: {len(pieces)} pieces x {len(conditions)} conditions "
+            f"({', '.join(conditions)}), {frame}; edit it, then 'm2p-eval render {output}'"
         )
     return 0

@@ -9,9 +9,15 @@ from __future__ import annotations
 
 import hashlib
 import hmac
+import re
 
-#: The two conditions of a study, in the order the study file and the reports list them.
+#: The paper's two conditions, in the order the study file and the reports list them: a study
+#: file may name others (several generated systems, each with its checkpoint).
 CONDITIONS = ("human", "generated")
+#: The recorded motion's condition; every other condition is a generated system.
+RECORDED = "human"
+#: A condition's name: a letter, then letters, digits, ``_`` or ``-`` (at most 32 characters).
+CONDITION_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_-]{0,31}")
 
 
 def derived_id(study_name: str, seed: int, *parts: str) -> str:

@@ -21,7 +21,7 @@ from pathlib import Path
 from m2p_eval.errors import InputError
 from m2p_eval.files import write_atomically
 from m2p_eval.provenance import file_sha256, header_text, strip_header
-from m2p_eval.study.ids import CONDITIONS
+from m2p_eval.study.ids import CONDITION_NAME
 
 
 @dataclass(frozen=True)
@@ -99,9 +99,13 @@ def read_manifest(path: str | PathLike[str]) -> list[ManifestRow]:
         kind = record.get("kind") or "stimulus"
         if kind not in KINDS:
             raise InputError(f"{where}: kind {kind!r}; expected one of {', '.join(KINDS)}.", path)
-        if record["condition"] not in CONDITIONS and (kind == "stimulus" or record["condition"]):
+        if not CONDITION_NAME.fullmatch(record["condition"] or "") and (
+            kind == "stimulus" or record["condition"]
+        ):
             raise InputError(
-                f"{where}: condition {record['condition']!r}; expected human or generated.", path
+                f"{where}: condition {record['condition']!r}; expected a condition's name "
+                "(human, generated or a system's).",
+                path,
             )
         try:
             start_s, duration_s = float(record["start_s"]), float(record["duration_s"])

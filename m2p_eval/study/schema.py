@@ -25,7 +25,7 @@ from typing import Any
 import tomllib
 
 from m2p_eval.errors import InputError
-from m2p_eval.study.ids import CONDITIONS
+from m2p_eval.study.ids import CONDITION_NAME, CONDITIONS, RECORDED
 
 #: The languages the survey speaks, and its texts in each (part of the contract: render draws
 #: the attention checks' instructions with them).
@@ -113,6 +113,8 @@ class SurveySettings:
     #: The admin view counts a participant silent this long as dropped (0: twice the study's
     #: expected length).
     dropped_after_min: float = 0.0
+    #: Stimuli a participant rates (0: every one): a balanced subset, each piece at most once.
+    clips_per_participant: int = 0
     languages: tuple[str, ...] = LANGUAGES
     #: Every text a participant reads, by language: the defaults with ``[survey.text.en]`` etc.
     texts: dict[str, dict[str, str]] = field(default_factory=dict)
@@ -136,6 +138,8 @@ RENDER_SETTINGS = (
     "hand_marks",
     "max_silence_s",
 )
+#: ``[study.models]``: a checkpoint for each generated system (hashed by render where present).
+STUDY_KEYS = (*RENDER_SETTINGS, "models")
 
 PIECE_KEYS = ("id", "performer", "take", "midi", "pose", "beats")
 SURVEY_KEYS = (
@@ -158,6 +162,7 @@ SURVEY_KEYS = (
     "max_video_reports",
     "target_participants",
     "dropped_after_min",
+    "clips_per_participant",
     "languages",
     "text",
     "questions",
@@ -184,28 +189,53 @@ class Study:
     max_silence_s: float
     pieces: tuple[StudyPiece, ...] = field(default_factory=tuple)
     survey: SurveySettings = field(default_factory=SurveySettings)
+    #: ``[study.models]``: each generated system's checkpoint, by condition name.
+    models: dict[str, Path] = field(default_factory=dict)
 
     @property
     def clip_frames(self) -> int:
         return round(self.clip_s * self.fps)
 
+    @property
+    def systems(self) -> tuple[str, ...]:
+        """The generated conditions (every condition but the recorded motion), in study order."""
+        return tuple(c for c in self.conditions if c != RECORDED)
+
+    def checkpoint(self, condition: str) -> Path | None:
+        """The checkpoint that generates ``condition``: ``[study.models]``'s, else (for the
+        condition named ``generated``) ``model``; None for the recorded motion."""
+        if condition == RECORDED:
+            return None
+        return self.models.get(condition, self.model if condition == "generated" else None)
+
     def render_settings(self) -> dict[str, str]:
         """The settings that decide a clip's pixels and sound, as text (hashed by render)."""
-        return {key: str(getattr(self, key)) for key in RENDER_SETTINGS}
+        settings = {key: str(getattr(self, key)) for key in RENDER_SETTINGS}
+        if self.models:  # absent from a two-condition study, whose hashes stay as they were
+            settings["models"] = str(sorted((k, str(v)) for k, v in self.models.items()))
+        return settings
 
     def check_render_inputs(self) -> None:
         """Check what ``render`` needs: pieces, the model, and every file they name."""
         where = f"{self.path} [study]"
         if not self.pieces:
             raise InputError(f"{self.path} lists no [[pieces]].", self.path)
-        if "generated" in self.conditions:
-            _existing(self.model, f"{where} model", required=True)
+        for system in self.systems:
+            if system in self.models:
+                _existing(self.models[system], f"{where} models.{system}", required=True)
+            elif system == "generated":
+                _existing(self.model, f"{where} model", required=True)
+            else:
+                raise InputError(
+                    f"{self.path} [study.models] has no checkpoint for the condition {system!r}; "
+                    f'expected a line {system} = "model.pt".'
+                )
         _existing(self.background, f"{where} background")
         _existing(self.soundfont, f"{where} soundfont")
         for index, piece in enumerate(self.pieces, start=1):
             at = f"{self.path} [[pieces]] #{index} ({piece.piece_id})"
             _existing(piece.midi, f"{at} midi", required=True)
-            _existing(piece.pose, f"{at} pose", required="human" in self.conditions)
+            _existing(piece.pose, f"{at} pose", required=RECORDED in self.conditions)
             _existing(piece.beats, f"{at} beats")
 
 
@@ -312,8 +342,9 @@ def read_study(path: str | PathLike[str]) -> Study:
         )
     root = path.parent
     study = _Table(data.get("study", {}), f"{path} [study]", root)
-    study.refuse_unknown(RENDER_SETTINGS)
-    conditions = study.choices("conditions", CONDITIONS, CONDITIONS)
+    study.refuse_unknown(STUDY_KEYS)
+    conditions = _conditions(study)
+    models = _models(study, conditions)
     width, height = study.whole("width", 720, 16, 4096), study.whole("height", 480, 16, 4096)
     if width % 2 or height % 2:
         raise InputError(
@@ -336,7 +367,40 @@ def read_study(path: str | PathLike[str]) -> Study:
         max_silence_s=study.number("max_silence_s", 2.0, 0.0, 600.0),
         pieces=_pieces(data.get("pieces", []), path),
         survey=_survey(data.get("survey", {}), f"{path} [survey]", root),
+        models=models,
     )
+
+
+def _conditions(study: _Table) -> tuple[str, ...]:
+    """``conditions``: unique names, ``human`` (the recorded motion) and any generated systems."""
+    value = study.values.get("conditions", list(CONDITIONS))
+    if (
+        not isinstance(value, list)
+        or not value
+        or not all(isinstance(v, str) and CONDITION_NAME.fullmatch(v) for v in value)
+        or len(set(value)) != len(value)
+    ):
+        raise InputError(
+            f"{study.where} conditions = {value!r}; expected a list of unique names (a letter, "
+            'then letters, digits, _ or -), such as ["human", "generated"].'
+        )
+    return tuple(value)
+
+
+def _models(study: _Table, conditions: tuple[str, ...]) -> dict[str, Path]:
+    """``[study.models]``: a checkpoint path for each generated condition it names."""
+    table = _Table(study.values.get("models", {}), f"{study.where[:-1]}.models]", study.root)
+    models = {}
+    for name in table.values:
+        if name not in conditions or name == RECORDED:
+            raise InputError(
+                f"{table.where} names {name!r}, which is not one of the generated conditions "
+                f"{list(c for c in conditions if c != RECORDED)}."
+            )
+        models[name] = table.path(name)
+        if models[name] is None:
+            raise table.fail(name, "the system's checkpoint (a .pt file)")
+    return models
 
 
 def _pieces(items: object, path: Path) -> tuple[StudyPiece, ...]:
@@ -396,6 +460,7 @@ def _survey(values: object, where: str, root: Path) -> SurveySettings:
         max_video_reports=survey.whole("max_video_reports", 2, 0, 100),
         target_participants=survey.whole("target_participants", 0, 0, 1_000_000),
         dropped_after_min=survey.number("dropped_after_min", 0.0, 0.0, 10_080.0),
+        clips_per_participant=survey.whole("clips_per_participant", 0, 0, 100_000),
         languages=survey.choices("languages", LANGUAGES, LANGUAGES),
         texts=_texts(survey.values.get("text", {}), where),
         questions=parse_questions(survey.values["questions"], where)

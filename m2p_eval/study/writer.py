@@ -39,8 +39,10 @@ def study_text(
     fps: float = 30.0,
     width: int = 720,
     height: int = 480,
+    models: dict[str, str] | None = None,
 ) -> str:
-    """A complete study file (``fps`` frames a second, ``width`` x ``height`` pixels)."""
+    """A complete study file (``fps`` frames a second, ``width`` x ``height`` pixels);
+    ``models``: a checkpoint for each generated system, by condition name."""
     conditions_line = "conditions = [" + ", ".join(_quote(c) for c in conditions) + "]"
     if "human" not in conditions:
         conditions_line += "   # no recorded poses: generated only"
@@ -63,6 +65,12 @@ def study_text(
         "hand_marks = false             # the authors' translucent hand ellipses",
         "max_silence_s = 2.0            # no excerpt holds a longer stretch without a sounding note",
         "",
+    ]
+    if models:
+        lines += ["[study.models]                 # each generated system's checkpoint"]
+        lines += [f"{name} = {_quote(path)}" for name, path in models.items()]
+        lines += [""]
+    lines += [
         "# What 'm2p-eval serve' shows participants.",
         "[survey]",
         "replays = 0                    # extra plays allowed after the first (the paper: none)",

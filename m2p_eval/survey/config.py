@@ -100,6 +100,8 @@ class SurveyConfig:
     max_video_reports: int = 2
     target_participants: int = 0
     dropped_after_min: float = 0.0
+    #: Stimuli each participant rates (0: every one): a balanced subset (:mod:`.order`).
+    clips_per_participant: int = 0
 
     @cached_property
     def clip_s(self) -> float:
@@ -165,9 +167,14 @@ class SurveyConfig:
         return min(self.practice_trials, len(self.of_kind("practice")))
 
     @property
+    def n_stimuli(self) -> int:
+        """Stimuli one participant rates: every one, or ``clips_per_participant``."""
+        return self.clips_per_participant or len(self.of_kind("trial"))
+
+    @property
     def n_trials(self) -> int:
-        """Clips one participant sees: practice, every stimulus once, every attention check."""
-        return self.n_practice + len(self.of_kind("trial")) + len(self.of_kind("check"))
+        """Clips one participant sees: practice, the stimuli, every attention check."""
+        return self.n_practice + self.n_stimuli + len(self.of_kind("check"))
 
 
 def read_manifest_clips(path: Path, verify: bool = True) -> tuple[list[Clip], dict[str, Clip]]:
@@ -263,13 +270,16 @@ def read_survey_config(
         max_video_reports=survey.max_video_reports,
         target_participants=survey.target_participants,
         dropped_after_min=survey.dropped_after_min,
+        clips_per_participant=survey.clips_per_participant,
     )
     if config.sound_check and not config.sounds:
         raise InputError(
             f"{where} sound_check = true, but {manifest} has no sound-check clips; render the "
             "study again ('m2p-eval render'), or set it to false."
         )
-    if config.separate_pieces:
+    if config.clips_per_participant:
+        _check_subsets(config, trials, where)
+    elif config.separate_pieces:
         pieces = [c.piece for c in trials]
         most = max(pieces.count(p) for p in set(pieces))
         if most > math.ceil(len(pieces) / 2):
@@ -278,3 +288,23 @@ def read_survey_config(
                 "one piece cannot all be kept apart; set it to false."
             )
     return config
+
+
+def _check_subsets(config: SurveyConfig, trials: list[Clip], where: str) -> None:
+    """Balanced subsets need every piece in every condition, and no more clips than pieces."""
+    pieces = sorted({c.piece for c in trials})
+    conditions = sorted({c.condition for c in trials})
+    if config.clips_per_participant > len(pieces):
+        raise InputError(
+            f"{where} clips_per_participant = {config.clips_per_participant}, but the study has "
+            f"{len(pieces)} piece(s) and a participant sees each piece at most once; expected "
+            f"at most {len(pieces)} (or 0: every clip)."
+        )
+    cells = {(c.piece, c.condition) for c in trials}
+    missing = [(p, c) for p in pieces for c in conditions if (p, c) not in cells]
+    if missing or len(cells) != len(trials):
+        shown = ", ".join(f"{p} {c}" for p, c in missing[:4]) or "a piece with two clips"
+        raise InputError(
+            f"{where} clips_per_participant needs one clip of every piece in every condition; "
+            f"{config.manifest_path} lacks {shown}."
+        )

@@ -142,7 +142,8 @@ def overview(store: Store, config: SurveyConfig, show_means: bool = False) -> di
         "funnel": _funnel(people, config),
         "positions": _positions(people),
         "durations": _durations(people),
-        "pairs": _pairs(tables["trials"], config),
+        "pairs": _pairs(tables["trials"], config) if not config.clips_per_participant else [],
+        "votes": votes(tables["trials"], config),
         "clips": _clips(tables["trials"], tables["reports"], show_means),
         "show_means": show_means,
         "condition_means": _condition_means(tables["trials"]) if show_means else {},
@@ -255,6 +256,36 @@ def _pairs(rows: list, config: SurveyConfig) -> list[dict]:
             }
         )
     return out
+
+
+def votes(rows: list, config: SurveyConfig) -> dict:
+    """The counterbalancing: per piece and condition, the participants given its clip and the
+    ratings it has (``spread``: most minus fewest given, 0 or 1 for balanced subsets)."""
+    conditions = sorted({c.condition for c in config.of_kind("trial")}, key=_condition_order)
+    pieces = sorted({c.piece for c in config.of_kind("trial")})
+    given, rated = Counter(), Counter()
+    for row in rows:
+        if row.kind == "trial":
+            given[(row.piece, row.condition)] += 1
+            rated[(row.piece, row.condition)] += row.rating is not None
+    table = [
+        {
+            "piece": piece,
+            "cells": [{"given": given[(piece, c)], "rated": rated[(piece, c)]} for c in conditions],
+        }
+        for piece in pieces
+    ]
+    counts = [given[(p, c)] for p in pieces for c in conditions]
+    return {
+        "conditions": conditions,
+        "rows": table,
+        "spread": max(counts) - min(counts) if counts else 0,
+        "per_participant": config.n_stimuli,
+    }
+
+
+def _condition_order(condition: str) -> tuple[bool, str]:
+    return (condition != "human", condition)
 
 
 def _clips(rows: list, reports: list, show_means: bool) -> list[dict]:

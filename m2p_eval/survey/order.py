@@ -2,11 +2,20 @@
 
 The order is reproducible: the generator is seeded by the study's name and seed and the
 participant's id, so the same participant of the same study always gets the same order.
+
+With ``[survey] clips_per_participant = N`` a participant rates a balanced subset of the stimuli
+instead of every one: the study's cells (piece, condition) are laid out as a Latin square, row
+``r`` pairing the ``i``-th piece with condition ``(i + r) mod C``, rows one after the other; the
+participant in assignment slot ``k`` (given at enrolment, :meth:`~.storage.Store.enrol`) takes
+the ``N`` cells from position ``k * N`` on, cyclically. ``N`` consecutive cells never repeat a
+piece (``N`` is at most the number of pieces), every participant gets each condition about
+``N / C`` times, and every ``P * C / gcd(N, P * C)`` slots cover every cell equally often.
 """
 
 from __future__ import annotations
 
 import hashlib
+import math
 
 import numpy as np
 
@@ -28,13 +37,52 @@ def _apart(order: list[Clip], before: str) -> bool:
     return all(a != b for a, b in zip(pieces, pieces[1:], strict=False))
 
 
-def draw_sequence(config: SurveyConfig, participant_id: str) -> list[Clip]:
-    """Practice clip(s) first, then every stimulus once in random order, with the attention
-    checks at random places among them (never first, never two in a row)."""
+def study_rng(config: SurveyConfig, purpose: str) -> np.random.Generator:
+    digest = hashlib.sha256(
+        f"{config.study_name}\x00{config.study_seed}\x00{purpose}".encode()
+    ).digest()
+    return np.random.default_rng(int.from_bytes(digest[:8], "little"))
+
+
+def latin_cells(config: SurveyConfig) -> list[Clip]:
+    """The study's stimuli in Latin-square order: row ``r`` pairs the ``i``-th piece (in an order
+    drawn with the study's seed) with the ``(i + r) mod C``-th condition."""
+    grid = {(c.piece, c.condition): c for c in config.of_kind("trial")}
+    pieces = sorted({piece for piece, _ in grid})
+    pieces = [pieces[i] for i in study_rng(config, "pieces").permutation(len(pieces))]
+    conditions = sorted({condition for _, condition in grid})
+    n_conditions = len(conditions)
+    return [
+        grid[(piece, conditions[(i + row) % n_conditions])]
+        for row in range(n_conditions)
+        for i, piece in enumerate(pieces)
+    ]
+
+
+def balanced_subset(config: SurveyConfig, slot: int) -> list[Clip]:
+    """The stimuli of assignment slot ``slot`` (0, 1, ...): ``clips_per_participant`` cells."""
+    cells = latin_cells(config)
+    n = config.clips_per_participant
+    return [cells[(slot * n + k) % len(cells)] for k in range(n)]
+
+
+def slots_per_cycle(config: SurveyConfig) -> int:
+    """Slots after which every cell has been given equally often."""
+    cells = len(config.of_kind("trial"))
+    return cells // math.gcd(config.clips_per_participant, cells)
+
+
+def draw_sequence(config: SurveyConfig, participant_id: str, slot: int = 0) -> list[Clip]:
+    """Practice clip(s) first, then the stimuli (every one, or slot ``slot``'s balanced subset)
+    once in random order, with the attention checks at random places among them (never first,
+    never two in a row)."""
     rng = participant_rng(config, participant_id)
     pool = config.of_kind("practice")
     practice = [pool[i] for i in rng.choice(len(pool), config.n_practice, replace=False)]
-    trials = config.of_kind("trial")
+    if config.clips_per_participant:
+        trials = balanced_subset(config, slot)
+    else:
+        trials = config.of_kind("trial")
     last_piece = practice[-1].piece if practice else ""
     for _ in range(MAX_DRAWS):
         order = [trials[i] for i in rng.permutation(len(trials))]

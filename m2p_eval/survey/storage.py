@@ -14,7 +14,7 @@ import hmac
 import json
 import secrets
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from datetime import datetime, timedelta, timezone
 from pathlib import Path
@@ -106,6 +106,17 @@ ratings = sa.Table(
 )
 
 
+assignments = sa.Table(  # balanced subsets: the Latin-square slot each participant was given
+    "assignments",
+    metadata,
+    sa.Column(
+        "participant_id",
+        sa.String(32),
+        sa.ForeignKey("participants.participant_id"),
+        primary_key=True,
+    ),
+    sa.Column("slot", sa.Integer, nullable=False, index=True),
+)
 breaks = sa.Table(  # a pause screen before the trial at position: shown, and ended
     "breaks",
     metadata,
@@ -342,20 +353,28 @@ class Store:
     def enrol(
         self,
         config: SurveyConfig,
-        sequence: list[Clip],
+        draw: Callable[[int], list[Clip]],
         participant_id: str,
         language: str,
         prolific: dict[str, str],
         user_agent: str,
     ) -> str:
-        """Store a new participant and their order; returns the id (an existing one for a known
-        Prolific id, so a double submission does not enrol twice)."""
+        """Store a new participant and their order, ``draw(slot)``; returns the id (an existing
+        one for a known Prolific id, so a double submission does not enrol twice).
+
+        With balanced subsets the slot is the lowest one no counted participant holds (those who
+        rated something or were seen lately: :meth:`counted_participants`), so that a dropped
+        participant's subset goes to the next one; else 0."""
         stamp = now()
         code = config.completion_code or f"M2P-{secrets.token_hex(4).upper()}"
         try:
             with self.engine.begin() as conn:
+                if config.max_participants or config.clips_per_participant:
+                    self._serialise(conn)
                 if config.max_participants:
                     self._check_capacity(conn, config)
+                slot = self._free_slot(conn, config) if config.clips_per_participant else 0
+                sequence = draw(slot)
                 conn.execute(
                     sa.insert(participants).values(
                         participant_id=participant_id,
@@ -380,6 +399,10 @@ class Store:
                         for i, c in enumerate(sequence)
                     ],
                 )
+                if config.clips_per_participant:
+                    conn.execute(
+                        sa.insert(assignments).values(participant_id=participant_id, slot=slot)
+                    )
         except sa.exc.IntegrityError:
             existing = self.find_prolific(prolific.get("PROLIFIC_PID", ""))
             if existing is None:
@@ -387,28 +410,46 @@ class Store:
             return existing
         return participant_id
 
+    def _serialise(self, conn: Connection) -> None:
+        """One enrolment at a time decides: Postgres locks the study's row; SQLite's write
+        transactions queue anyway (BEGIN IMMEDIATE)."""
+        if self.postgres:
+            conn.execute(sa.select(meta).where(meta.c.key == "study").with_for_update())
+
     def _check_capacity(self, conn: Connection, config: SurveyConfig) -> None:
         """Raise EnrolmentClosed when ``max_participants`` count: those who rated something or
-        were seen within ``release_unrated_after_min`` (one enrolment at a time decides)."""
-        if self.postgres:  # serialise enrolments on the study's row; SQLite's writes queue anyway
-            conn.execute(sa.select(meta).where(meta.c.key == "study").with_for_update())
+        were seen within ``release_unrated_after_min``."""
         if self.counted_participants(conn, config) >= config.max_participants:
             raise EnrolmentClosed()
 
-    def counted_participants(self, conn: Connection, config: SurveyConfig) -> int:
+    @staticmethod
+    def _counted(config: SurveyConfig) -> sa.ColumnElement[bool]:
+        """Who counts: rated something, or was seen within ``release_unrated_after_min``."""
         rated = sa.select(ratings.c.participant_id).distinct()
         cutoff = stamp_before(60 * config.release_unrated_after_min)
-        query = (
-            sa.select(sa.func.count())
-            .select_from(participants)
-            .where(
-                sa.or_(
-                    participants.c.participant_id.in_(rated),
-                    participants.c.last_seen_at >= cutoff,
-                )
-            )
+        return sa.or_(
+            participants.c.participant_id.in_(rated), participants.c.last_seen_at >= cutoff
         )
+
+    def counted_participants(self, conn: Connection, config: SurveyConfig) -> int:
+        query = sa.select(sa.func.count()).select_from(participants).where(self._counted(config))
         return int(conn.execute(query).scalar())
+
+    def _free_slot(self, conn: Connection, config: SurveyConfig) -> int:
+        """The lowest balanced-subset slot that no counted participant holds."""
+        query = (
+            sa.select(assignments.c.slot)
+            .join(participants, participants.c.participant_id == assignments.c.participant_id)
+            .where(self._counted(config))
+        )
+        held = {row.slot for row in conn.execute(query)}
+        return next(slot for slot in range(len(held) + 1) if slot not in held)
+
+    def assignment_counts(self) -> dict[int, int]:
+        """Participants per balanced-subset slot (every one ever enrolled)."""
+        query = sa.select(assignments.c.slot, sa.func.count()).group_by(assignments.c.slot)
+        with self.engine.begin() as conn:
+            return {int(slot): int(n) for slot, n in conn.execute(query)}
 
     def enrolment_open(self, config: SurveyConfig) -> bool:
         """Whether the study has room for a new participant (``max_participants``; whether the

@@ -227,11 +227,10 @@ def register(app: Flask) -> None:
             return _page("consent.html", 400, error=g.t["must_agree"])
         config = _config()
         participant_id = secrets.token_hex(8)
-        sequence = draw_sequence(config, participant_id)
         try:
             participant_id = _store().enrol(
                 config,
-                sequence,
+                lambda slot: draw_sequence(config, participant_id, slot),
                 participant_id,
                 g.lang,
                 session.get("prolific", {}),

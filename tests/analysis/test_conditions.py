@@ -104,3 +104,92 @@ def test_a_correction_over_pieces_applies_to_friedman(tmp_path):
     assert main(["analyze", str(results), "-o", str(out), "--correction", "holm"]) == 0
     friedman = pd.read_csv(out / "friedman.csv", comment="#")
     assert friedman["p_adjusted"].tolist() == pytest.approx(_holm(friedman["p_value"].tolist()))
+
+
+def _unpaired(path, conditions=CONDITIONS, people: int = 36, seed: int = 5) -> pd.DataFrame:
+    """Balanced subsets as the survey gives them: each participant rates each of 4 pieces once,
+    in the condition of a Latin-square rotation; the recorded motion looks most human."""
+    rng = np.random.default_rng(seed)
+    shifts = dict(zip(conditions, (1.2, 0.2, -0.8), strict=False))
+    rows = []
+    for p in range(people):
+        for piece in range(4):
+            condition = conditions[(piece + p) % len(conditions)]
+            rating = int(np.clip(round(3 + shifts[condition] + rng.normal(0, 1)), 1, 5))
+            rows.append((f"p{p:02d}", f"piece{piece + 1}", condition, rating))
+    frame = pd.DataFrame(rows, columns=["participant_id", "piece", "condition", "rating"])
+    path.write_text("# made_by: tests.analysis.test_conditions\n" + frame.to_csv(index=False))
+    return frame
+
+
+def test_unpaired_ratings_get_kruskal_wallis_and_rank_sum_tests_as_scipy_computes_them(tmp_path):
+    from scipy.stats import kruskal, mannwhitneyu
+
+    results = tmp_path / "results.csv"
+    frame = _unpaired(results)
+    out = tmp_path / "analysis"
+    assert main(["analyze", str(results), "-o", str(out)]) == 0
+    assert not (out / "friedman.csv").exists()
+    omnibus = pd.read_csv(out / "kruskal.csv", comment="#")
+    pairs = pd.read_csv(out / "pairwise.csv", comment="#")
+    votes = pd.read_csv(out / "votes.csv", comment="#")
+    assert votes.set_index("piece")[list(CONDITIONS)].eq(12).all().all()  # 36 people / 3
+
+    def group(piece, condition):
+        return frame.loc[(frame.piece == piece) & (frame.condition == condition), "rating"]
+
+    for row in omnibus.itertuples():
+        groups = [group(row.piece, c).to_numpy() for c in CONDITIONS]
+        h, p = kruskal(*groups)
+        assert row.h == pytest.approx(h, rel=1e-8) and row.p_value == pytest.approx(p, rel=1e-8)
+        assert row.epsilon_squared == pytest.approx(h / (36 - 1), rel=1e-8)
+        assert row.n_ratings == 36
+        piece = pairs[pairs["piece"] == row.piece]
+        expected = []
+        for first, second in combinations(CONDITIONS, 2):
+            a, b = (group(row.piece, c) for c in (first, second))
+            test = mannwhitneyu(a, b, alternative="two-sided", method="asymptotic")
+            got = piece[(piece["first"] == first) & (piece["second"] == second)].iloc[0]
+            assert got["statistic"] == test.statistic and got["p_value"] == pytest.approx(
+                test.pvalue
+            )
+            assert got["rank_biserial"] == pytest.approx(2 * test.statistic / (12 * 12) - 1)
+            assert got["method"] == "asymptotic"
+            expected.append(test.pvalue)
+        assert piece["p_holm"].tolist() == pytest.approx(_holm(expected))
+    report = json.loads((out / "results.json").read_text())
+    assert report["design"] == "unpaired" and "kruskal" in report
+    text = (out / "report.md").read_text()
+    assert "Kruskal-Wallis" in text and "rank-sum" in text and "votes per piece" in text
+    # the recorded motion was built to look most human: found with 12 ratings a cell
+    assert omnibus["significant"].sum() >= 3
+
+
+def test_exact_rank_sum_agrees_with_a_full_enumeration():
+    """Small groups without ties: the p-value is the share of all ways to split the pooled
+    ratings that give a U at least as far from its mean, enumerated here."""
+    from m2p_eval.analysis.conditions import compare_unpaired
+    from m2p_eval.analysis.settings import AnalysisSettings
+
+    a, b = [1.0, 2.5, 3.5, 6.0], [4.0, 5.0, 7.0, 8.0, 9.0]  # ratings need not be whole here
+    frame = pd.DataFrame(
+        {
+            "participant_id": [f"p{i}" for i in range(9)],
+            "piece": "x",
+            "condition": ["human"] * 4 + ["generated"] * 5,
+            "rating": a + b,
+        }
+    )
+    _, pairs = compare_unpaired(frame, AnalysisSettings())
+    row = pairs.iloc[0]
+    pooled = a + b
+
+    def u_of(group):
+        return sum((x > y) + 0.5 * (x == y) for x in group for y in pooled if y not in group)
+
+    observed = u_of(a)
+    mean = len(a) * len(b) / 2
+    splits = list(combinations(pooled, len(a)))
+    extreme = sum(abs(u_of(s) - mean) >= abs(observed - mean) - 1e-12 for s in splits)
+    assert row["method"] == "exact" and row["statistic"] == observed == 2
+    assert row["p_value"] == pytest.approx(extreme / len(splits), rel=1e-12)

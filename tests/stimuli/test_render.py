@@ -208,3 +208,61 @@ def test_study_init_from_a_folder_of_performances_is_servable(
     app.extensions["m2p_survey"]["store"].engine.dispose()
     assert main(["study", "init", str(tmp_path / "asap"), "-o", str(tmp_path / "x.toml")]) == 2
     assert "neither a takes.csv" in capsys.readouterr().err
+
+
+def test_several_systems_render_each_with_its_own_checkpoint(study, tmp_path, capsys):
+    """``study init --model beats=A --model nobeats=B``: three conditions, each system's clips from
+    its checkpoint; the system that uses the paper's checkpoint shows exactly the frames that the
+    two-condition study's generated clip shows, and every condition of a piece one audio track."""
+    import dataclasses
+
+    import torch
+
+    from m2p_eval.model.checkpoint import Checkpoint
+    from m2p_eval.model.network import MIDI2Pose
+    from m2p_eval.study import read_study, stimulus_id
+
+    data = study.parents[1]
+    trained = Checkpoint.load(data / "model.pt")
+    torch.manual_seed(3)
+    without = MIDI2Pose(dataclasses.replace(trained.config, use_beats=False)).eval()
+    Checkpoint(without, trained.normalization).save(tmp_path / "nobeats.pt")
+    three = tmp_path / "three" / "study.toml"
+    init = ["study", "init", str(data), "-o", str(three), "--clip-s", "3"]
+    models = [
+        "--model",
+        f"beats={data / 'model.pt'}",
+        "--model",
+        f"nobeats={tmp_path / 'nobeats.pt'}",
+    ]
+    assert main([*init, *models, "--name", read_study(study).name]) == 0
+    assert "2 pieces x 3 conditions (human, beats, nobeats)" in capsys.readouterr().out
+    text = three.read_text()
+    assert 'conditions = ["human", "beats", "nobeats"]' in text and "[study.models]" in text
+    parsed = read_study(three)
+    assert parsed.systems == ("beats", "nobeats")
+    assert (
+        parsed.checkpoint("nobeats") == (tmp_path / "nobeats.pt").resolve()
+        or parsed.checkpoint("nobeats").resolve() == (tmp_path / "nobeats.pt").resolve()
+    )
+    assert main(["render", str(three)]) == 0
+    out = three.parent / "stimuli"
+    rows = [r for r in read_manifest(out / "manifest.csv") if r.kind == "stimulus"]
+    assert len(rows) == 6 and {r.condition for r in rows} == {"human", "beats", "nobeats"}
+    for row in rows:
+        assert row.stimulus_id == stimulus_id(parsed.name, parsed.seed, row.piece, row.condition)
+    classic_out = study.parent / "stimuli"
+    main(["render", str(study), "--out", str(classic_out)])
+    classic = {
+        (r.piece, r.condition): r
+        for r in read_manifest(classic_out / "manifest.csv")
+        if r.kind == "stimulus"
+    }
+    for piece in {r.piece for r in rows}:
+        clips = {r.condition: out / r.file for r in rows if r.piece == piece}
+        frames = {c: decode_frames(path.read_bytes()) for c, path in clips.items()}
+        reference = decode_frames((classic_out / classic[(piece, "generated")].file).read_bytes())
+        assert np.array_equal(frames["beats"], reference)  # the same checkpoint, the same frames
+        assert np.abs(frames["beats"].astype(int) - frames["nobeats"]).mean() > 0.1
+        sounds = [decode_audio(path) for path in clips.values()]
+        assert all(np.array_equal(sounds[0], s) for s in sounds[1:])

@@ -56,6 +56,8 @@ def test_bad_manifests(tmp_path):
     with pytest.raises(InputError, match="lacks the column"):
         read_manifest(path)
     write_manifest(path, rows(), {})
-    path.write_text(path.read_text().replace("generated", "fake"))
-    with pytest.raises(InputError, match="row 3: condition 'fake'|row 2: condition 'fake'"):
+    path.write_text(path.read_text().replace(",generated,", ",no beats!,"))
+    with pytest.raises(InputError, match="row [23]: condition 'no beats!'; expected a condition"):
         read_manifest(path)
+    path.write_text(path.read_text().replace(",no beats!,", ",nobeats,"))
+    assert {row.condition for row in read_manifest(path)} == {"human", "nobeats"}  # any system

@@ -54,7 +54,13 @@ def test_the_written_text_reads_back_with_every_value(tmp_path):
         ("[study]\nwidth = 721\n", "width and height must be even"),
         ("[study]\nclip = 3\n", "[study] has the unknown key(s) clip"),
         ("[studdy]\n", "unknown table(s) studdy"),
-        ('[study]\nconditions = ["human", "robot"]\n', "expected some of ['human', 'generated']"),
+        ('[study]\nconditions = ["human", "no beats"]\n', "expected a list of unique names"),
+        ('[study]\nconditions = ["human", "human"]\n', "expected a list of unique names"),
+        (
+            '[study]\nconditions = ["human", "beats"]\n[study.models]\nrobot = "r.pt"\n',
+            "[study.models] names 'robot', which is not one of the generated conditions ['beats']",
+        ),
+        ('[study.models]\nhuman = "r.pt"\n', "names 'human', which is not one of the generated"),
         ("[survey]\nreplay = 1\n", "[survey] has the unknown key(s) replay"),
         ('[[pieces]]\nid = "a"\n[[pieces]]\nid = "a"\n', "piece id(s) a appear twice"),
         ("[study\n", "is not valid TOML"),
@@ -81,7 +87,9 @@ def test_a_float_seed_is_refused_by_render_and_by_the_survey_alike(tmp_path, cap
 def test_render_checks_the_files_the_survey_does_not_need(tmp_path):
     """A survey runs where the performances are not; render needs every one of them."""
     study = tiny_survey_study(tmp_path, pieces=2)
-    text = study.read_text().replace("clip_s = 1.0", 'clip_s = 1.0\nconditions = ["human"]')
+    text = study.read_text().replace(
+        'conditions = ["human", "generated"]', 'conditions = ["human"]'
+    )
     write(study, text + '\n[[pieces]]\nid = "P1"\nmidi = "gone.mid"\npose = "gone.csv"\n')
     assert len(read_survey_config(study).of_kind("trial")) == 4
     with pytest.raises(InputError, match=r"\(P1\) midi: .*gone.mid does not exist"):

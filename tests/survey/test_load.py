@@ -1,7 +1,9 @@
 """200 simulated participants at once against the production server command (gunicorn, four
 workers), some resubmitting answers, some reloading pages, and one worker killed mid-run:
 afterwards exactly one row per participant and stimulus, none lost, none duplicated, none
-changed. On SQLite (the default) and on a real PostgreSQL server."""
+changed, and the balanced subsets (three conditions, four of twelve clips each) still balanced:
+every slot given once, every cell as often as the Latin square says. On SQLite (the default) and
+on a real PostgreSQL server."""
 
 from __future__ import annotations
 
@@ -10,12 +12,14 @@ import signal
 import subprocess
 import threading
 import time
+from collections import Counter
 from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 import sqlalchemy as sa
 
 from m2p_eval.survey.config import read_survey_config
+from m2p_eval.survey.order import balanced_subset
 from m2p_eval.survey.export import results_csv
 from m2p_eval.survey.server import production_server
 from m2p_eval.survey.simulate import SimulatedParticipant
@@ -38,7 +42,12 @@ def _rater(seed: int):
 
 @pytest.mark.parametrize("backend", ["sqlite", "postgresql"])
 def test_many_participants_a_killed_worker_and_nothing_lost(backend, tmp_path, request):
-    study = tiny_survey_study(tmp_path, pieces=4)
+    study = tiny_survey_study(
+        tmp_path,
+        pieces=4,
+        conditions=("human", "beats", "nobeats"),
+        survey="clips_per_participant = 4\n",
+    )
     if backend == "sqlite":
         db = f"sqlite:///{tmp_path / 'survey.sqlite'}"
     else:
@@ -117,6 +126,7 @@ def test_many_participants_a_killed_worker_and_nothing_lost(backend, tmp_path, r
                 .where(participants.c.step == "done")
             ).scalar()
         text, counts = results_csv(store)
+        store_slots = store.assignment_counts()
     finally:
         store.engine.dispose()
     assert done == PARTICIPANTS and counts["completed"] == PARTICIPANTS
@@ -130,4 +140,18 @@ def test_many_participants_a_killed_worker_and_nothing_lost(backend, tmp_path, r
         pid = f"load-{k:03d}"
         assert by_person[pid] == answers  # exactly what each participant answered
         assert sorted(positions[pid]) == list(range(config.n_trials))
-    assert counts["rows"] == PARTICIPANTS * len(config.of_kind("trial"))
+    assert counts["rows"] == PARTICIPANTS * config.n_stimuli
+    # balanced under load and faults: slots 0..199 once each, so each cell as in the square
+    assert store_slots == dict.fromkeys(range(PARTICIPANTS), 1)
+    expected = Counter(
+        (c.piece, c.condition)
+        for slot in range(PARTICIPANTS)
+        for c in balanced_subset(config, slot)
+    )
+    given = Counter(
+        (config.clips[clip].piece, config.clips[clip].condition)
+        for answers in results
+        for clip in answers
+        if config.clips[clip].kind == "trial"
+    )
+    assert given == expected and max(given.values()) - min(given.values()) <= 1

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections import Counter
+from dataclasses import replace
 
 import pytest
 
@@ -79,3 +80,65 @@ def test_attention_checks_are_never_first_nor_together(tmp_path):
         assert all(not (a == b == "check") for a, b in zip(kinds, kinds[1:], strict=False))
         places.update(i for i, kind in enumerate(kinds) if kind == "check")
     assert len(places) >= 5  # spread over the study, not at fixed places
+
+
+@pytest.fixture(scope="module")
+def three_systems(tmp_path_factory):
+    """4 pieces x 3 conditions (12 stimuli), 3 clips a participant."""
+    root = tmp_path_factory.mktemp("subsets")
+    study = tiny_survey_study(
+        root,
+        pieces=4,
+        conditions=("human", "beats", "nobeats"),
+        survey="clips_per_participant = 3\n",
+    )
+    return read_survey_config(study)
+
+
+def test_balanced_subsets_cover_every_cell_equally_and_each_piece_once(three_systems):
+    from math import gcd
+
+    from m2p_eval.survey.order import slots_per_cycle
+
+    config = three_systems
+    cells = {(c.piece, c.condition) for c in config.of_kind("trial")}
+    assert len(cells) == 12 and config.n_stimuli == 3
+    assert slots_per_cycle(config) == 12 // gcd(3, 12) == 4
+    counts = Counter()
+    for slot in range(40):  # ten whole cycles
+        sequence = draw_sequence(config, f"p{slot}", slot)
+        stimuli = [c for c in sequence if c.kind == "trial"]
+        assert len(stimuli) == 3
+        assert len({c.piece for c in stimuli}) == 3  # each piece at most once
+        assert len({c.condition for c in stimuli}) == 3  # 3 clips, 3 conditions: one of each
+        counts.update((c.piece, c.condition) for c in stimuli)
+        if slot % 4 == 3:  # a whole cycle: every cell equally often
+            assert set(counts) == cells and len(set(counts.values())) == 1
+        else:  # in between: no cell more than one ahead of another
+            assert max(counts.values()) - min(counts.get(c, 0) for c in cells) <= 1
+    assert set(counts.values()) == {10}
+
+
+def test_balanced_subsets_of_every_size_stay_balanced(tmp_path):
+    """An exact enumeration over sizes 1-5 of 5 pieces x 2 conditions: after every whole cycle
+    each cell has been given exactly slots * N / cells times."""
+    from m2p_eval.survey.order import balanced_subset, slots_per_cycle
+
+    base = read_survey_config(tiny_survey_study(tmp_path, pieces=5, practices=0))
+    for n in range(1, 6):
+        config = replace(base, clips_per_participant=n)
+        cycle = slots_per_cycle(config)
+        counts = Counter(
+            (c.piece, c.condition) for slot in range(cycle) for c in balanced_subset(config, slot)
+        )
+        assert len(counts) == 10 and set(counts.values()) == {cycle * n // 10}
+        for slot in range(cycle):
+            assert len({c.piece for c in balanced_subset(config, slot)}) == n
+
+
+def test_subsets_refused_when_they_cannot_be_balanced(tmp_path):
+    from m2p_eval.errors import InputError
+
+    too_many = tiny_survey_study(tmp_path / "a", pieces=2, survey="clips_per_participant = 3\n")
+    with pytest.raises(InputError, match=r"clips_per_participant = 3.*2 piece\(s\).*at most 2"):
+        read_survey_config(too_many)
