@@ -241,10 +241,7 @@ def test_several_systems_render_each_with_its_own_checkpoint(study, tmp_path, ca
     assert 'conditions = ["human", "beats", "nobeats"]' in text and "[study.models]" in text
     parsed = read_study(three)
     assert parsed.systems == ("beats", "nobeats")
-    assert (
-        parsed.checkpoint("nobeats") == (tmp_path / "nobeats.pt").resolve()
-        or parsed.checkpoint("nobeats").resolve() == (tmp_path / "nobeats.pt").resolve()
-    )
+    assert parsed.checkpoint("nobeats").resolve() == (tmp_path / "nobeats.pt").resolve()
     assert main(["render", str(three)]) == 0
     out = three.parent / "stimuli"
     rows = [r for r in read_manifest(out / "manifest.csv") if r.kind == "stimulus"]

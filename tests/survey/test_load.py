@@ -19,8 +19,8 @@ import pytest
 import sqlalchemy as sa
 
 from m2p_eval.survey.config import read_survey_config
-from m2p_eval.survey.order import balanced_subset
 from m2p_eval.survey.export import results_csv
+from m2p_eval.survey.order import balanced_subset
 from m2p_eval.survey.server import production_server
 from m2p_eval.survey.simulate import SimulatedParticipant
 from m2p_eval.survey.storage import Store, make_engine, participants, ratings
