@@ -162,6 +162,8 @@ def analyze_command(args: argparse.Namespace) -> int:
             raise InputError(
                 f"{args.results}: every participant was flagged; nothing is left to analyse."
             )
+    if "left_condition" in frame.columns:
+        return _analyze_sides(frame, facts, flags, excluded, settings, formats, args)
     if set(frame["condition"]) != {"human", "generated"} or not is_paired(frame):
         return _analyze_conditions(frame, facts, flags, excluded, settings, formats, args)
     table = per_piece(frame, settings)
@@ -461,6 +463,166 @@ def _analyze_conditions(frame, facts, flags, excluded, settings, formats, args) 
     print(sentence)
     written = [f"{omnibus_name}.csv"] if several else []
     written += ["pairwise.csv", "votes.csv", "flags.csv", "figure.png/.pdf"]
+    written += [f"report.{f}" if f != "json" else "results.json" for f in FORMATS if f in formats]
+    print(f"wrote {out}/: {', '.join(written)}")
+    return 0
+
+
+def _write_outputs(out: Path, tables: dict[str, pd.DataFrame], provenance, make) -> None:
+    """Write ``tables`` (name -> CSV) and whatever ``make(staging)`` writes into ``out`` as one
+    step: into a staging folder beside it first, then moved, so no half-written output stays."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix=".analyze-", dir=out.parent) as staging_name:
+        staging = Path(staging_name)
+        for name, table in tables.items():
+            (staging / name).write_text(_csv_with_provenance(table, provenance))
+        make(staging)
+        out.mkdir(parents=True, exist_ok=True)
+        for path in sorted(staging.iterdir()):
+            os.replace(path, out / path.name)
+
+
+def _analyze_sides(frame, facts, flags, excluded, settings, formats, args) -> int:
+    """A side-by-side design: ``preference`` (which of two conditions looks more human) or,
+    with ``matched_side``, ``appropriateness`` (which motion fits the music that plays)."""
+    from m2p_eval.analysis.comparisons import BOOTSTRAP, mas_table, pair_table, strengths
+
+    appropriateness = "matched_side" in frame.columns
+    design = "appropriateness" if appropriateness else "preference"
+    order = condition_order(set(frame["left_condition"]) | set(frame["right_condition"]))
+    participants = int(frame["participant_id"].nunique())
+    out = Path(args.out)
+    description = (
+        f"m2p-eval {__version__} analyze {Path(args.results).name} (sha256 {facts['sha256'][:16]}); "
+        f"{design}, {len(order)} conditions; alpha {settings.alpha:g}, seed {settings.seed}"
+    )
+    provenance = _provenance(
+        facts,
+        args,
+        design=design,
+        conditions=", ".join(order),
+        settings=(
+            f"alpha={settings.alpha:g} correction={settings.correction} seed={settings.seed} "
+            f"exclude_flagged={settings.exclude_flagged}"
+        ),
+        answers="1 = left clearly, 2 = left probably, 3 = no preference, 4 = right probably, "
+        "5 = right clearly",
+    )
+    votes = frame.assign(
+        pair=[
+            " vs ".join(sorted((a, b), key=order.index))
+            for a, b in zip(frame["left_condition"], frame["right_condition"], strict=True)
+        ]
+    ).pivot_table(index="piece", columns="pair", values="rating", aggfunc="size", fill_value=0)
+    votes = votes.reindex(index=sorted(votes.index, key=natural_key)).reset_index()
+    if appropriateness:
+        table = mas_table(frame, order, settings.alpha, settings.correction, settings.seed)
+        good = table.loc[table["significant"] & (table["mas"] > 0), "condition"].tolist()
+        sentence = (
+            f"the matched motion was preferred for {len(good)} of {len(table)} conditions"
+            + (f" ({', '.join(good)})" if good else "")
+            + f" (sign test, p < {settings.alpha:g}"
+            + (f", {settings.correction}" if settings.correction != "none" else "")
+            + ")"
+        )
+        methods = (
+            f"{participants} participants saw, side by side with one audio track, the motion a "
+            "condition made for the excerpt that plays and the same condition's motion made for "
+            "another excerpt (left and right at random), and said which fits the music better "
+            "on five points. Each answer was scored towards the matched motion (+2 clearly, +1 "
+            "probably, 0 no preference, -1, -2); the mean appropriateness score (MAS, 0 = "
+            f"chance) has a 95% interval from {BOOTSTRAP} bootstrap resamples of the participants; "
+            "a two-sided sign test compared the answers preferring the matched motion with "
+            "those preferring the mismatched one (no preference left out)"
+            + (
+                f", corrected over conditions ({settings.correction})."
+                if settings.correction != "none"
+                else "."
+            )
+        )
+        tables = {"appropriateness.csv": table, "votes.csv": votes}
+        heading = [("h2", "Mean appropriateness score per condition"), ("table", table)]
+        figure_text = (
+            "Bars: MAS with bootstrap 95% intervals; * marks conditions whose matched motion "
+            "the sign test finds preferred."
+        )
+        data = {"appropriateness": table}
+    else:
+        pairs = pair_table(frame, order, settings.alpha)
+        fitted = strengths(frame, order, settings.seed)
+        best = fitted.sort_values("strength", ascending=False)["condition"].tolist()
+        differ = int(pairs["significant"].sum())
+        sentence = (
+            f"{differ} of {len(pairs)} pairs of conditions differ (sign test, Holm, p < "
+            f"{settings.alpha:g}); Bradley-Terry ranks them {' > '.join(best)}"
+        )
+        methods = (
+            f"{participants} participants saw two conditions' motion of the same excerpt side by "
+            "side with one audio track (left and right at random) and said which looks more "
+            "human on five points (ties allowed). Per pair of conditions, the preference share "
+            "counts a tie as half a win for each; a two-sided sign test compared the wins of "
+            "each side (ties left out), Holm-corrected over the pairs. Bradley-Terry strengths "
+            "(log-odds, centred on 0) are the maximum-likelihood fit to every answer (choix), "
+            f"with 95% percentile intervals from {BOOTSTRAP} bootstrap resamples of the participants "
+            f"(seed {settings.seed})."
+        )
+        tables = {"preference.csv": pairs, "strengths.csv": fitted, "votes.csv": votes}
+        heading = [
+            ("h2", "Bradley-Terry strengths"),
+            ("table", fitted),
+            ("h2", "Each pair of conditions"),
+            ("table", pairs),
+        ]
+        figure_text = (
+            "Left: how often the row's condition was preferred to the column's (ties split); "
+            "green: the row's significantly preferred, red: the column's, grey: neither (sign "
+            "test, Holm). Right: Bradley-Terry strengths with bootstrap 95% intervals."
+        )
+        data = {"preference": pairs, "strengths": fitted}
+    tables["flags.csv"] = flags.assign(excluded=flags["participant_id"].isin(excluded))
+
+    def make(staging: Path) -> None:
+        if appropriateness:
+            plots.appropriateness_figure(table, staging / "figure", description)
+        else:
+            plots.preference_matrix(pairs, fitted, staging / "figure", description)
+        blocks = [
+            ("h1", f"Perception study ({design}): analysis"),
+            *([("p", "Note: " + provenance["note"])] if args.note else []),
+            ("p", sentence[0].upper() + sentence[1:] + "."),
+            ("h2", "For a paper"),
+            ("p", methods),
+            *heading,
+            ("img", (staging / "figure.png", f"Figure: the {design} study")),
+            ("p", figure_text),
+            ("h2", "Counterbalancing: answers per piece and pair"),
+            ("table", votes),
+            ("h2", "Raters"),
+            (
+                "p",
+                f"{len(flags)} participant(s) flagged"
+                + (f", {len(excluded)} excluded." if excluded else " (kept)."),
+            ),
+        ]
+        if len(flags):
+            blocks.append(("table", flags))
+        report = {
+            "summary": sentence,
+            "design": design,
+            "settings": provenance,
+            "conditions": order,
+            **data,
+            "votes": votes,
+            "flags": flags,
+            "excluded": excluded,
+            "input": facts,
+            "software": _versions(),
+        }
+        write_report(staging, blocks, f"Perception study ({design}): analysis", formats, report)
+
+    _write_outputs(out, tables, provenance, make)
+    print(sentence)
+    written = [*tables, "figure.png/.pdf"]
     written += [f"report.{f}" if f != "json" else "results.json" for f in FORMATS if f in formats]
     print(f"wrote {out}/: {', '.join(written)}")
     return 0

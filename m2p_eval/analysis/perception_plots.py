@@ -239,3 +239,81 @@ def conditions_figure(
     )
     axis.spines[["top", "right"]].set_visible(False)
     return _save(figure, stem, description)
+
+
+def preference_matrix(
+    pairs: pd.DataFrame, strengths: pd.DataFrame, stem: Path, description: str
+) -> list[Path]:
+    """A GENEA-style significance matrix: the cell in row ``a``, column ``b`` gives how often
+    ``a`` was preferred to ``b`` (ties split), green where ``a`` is significantly preferred, red
+    where ``b`` is, grey where neither; rows and columns ordered by Bradley-Terry strength; beside
+    it the strengths with their bootstrap 95 % intervals."""
+    order = list(strengths.sort_values("strength", ascending=False)["condition"])
+    k = len(order)
+    share = np.full((k, k), np.nan)
+    verdict = np.zeros((k, k))
+    for row in pairs.itertuples():
+        i, j = order.index(row.first), order.index(row.second)
+        share[i, j], share[j, i] = row.first_share, 1 - row.first_share
+        if row.significant:
+            sign = 1 if row.first_share > 0.5 else -1
+            verdict[i, j], verdict[j, i] = sign, -sign
+    colours = {1: "#5aa469", -1: "#d35d6e", 0: "#d9d9d9"}
+    figure, (grid, bars) = plt.subplots(
+        1, 2, figsize=(4.2 + 0.6 * k, 0.6 * k + 1.6), gridspec_kw={"width_ratios": [k, 3]}
+    )
+    for i in range(k):
+        for j in range(k):
+            if i == j:
+                face, text = "white", ""
+            elif np.isnan(share[i, j]):
+                face, text = "white", "–"
+            else:
+                face, text = colours[int(verdict[i, j])], f"{100 * share[i, j]:.0f}%"
+            grid.add_patch(plt.Rectangle((j, i), 1, 1, facecolor=face, edgecolor="white", lw=2))
+            grid.text(j + 0.5, i + 0.5, text, ha="center", va="center", fontsize=9)
+    grid.set_xlim(0, k)
+    grid.set_ylim(k, 0)
+    grid.set_xticks(np.arange(k) + 0.5, order, rotation=45, ha="right", fontsize=9)
+    grid.set_yticks(np.arange(k) + 0.5, order, fontsize=9)
+    grid.set_xlabel("... over this condition", fontsize=9)
+    grid.set_ylabel("this condition preferred ...", fontsize=9)
+    grid.tick_params(length=0)
+    for side in grid.spines.values():
+        side.set_visible(False)
+    ranked = strengths.set_index("condition").loc[order]
+    y = np.arange(k) + 0.5
+    error = [
+        ranked["strength"] - ranked["strength_low"],
+        ranked["strength_high"] - ranked["strength"],
+    ]
+    bars.errorbar(ranked["strength"], y, xerr=error, fmt="o", color="#333333", capsize=3)
+    bars.axvline(0, color="#999999", lw=0.8)
+    bars.set_ylim(k, 0)
+    bars.set_yticks([])
+    bars.set_xlabel("Bradley-Terry strength\n(log-odds, 95% CI)", fontsize=9)
+    bars.spines[["top", "right", "left"]].set_visible(False)
+    figure.tight_layout()
+    return _save(figure, stem, description)
+
+
+def appropriateness_figure(table: pd.DataFrame, stem: Path, description: str) -> list[Path]:
+    """Each condition's mean appropriateness score with its bootstrap 95 % interval (0: chance,
+    +2: the matched motion always clearly preferred); * where the sign test finds a preference."""
+    k = len(table)
+    figure, axis = plt.subplots(figsize=(max(3.6, 1.0 * k + 1.6), 3.2))
+    x = np.arange(k)
+    error = [table["mas"] - table["mas_low"], table["mas_high"] - table["mas"]]
+    palette = plt.get_cmap("tab10")
+    colours = [COLOURS.get(c, palette(i % 10)) for i, c in enumerate(table["condition"])]
+    axis.bar(x, table["mas"], 0.6, yerr=error, capsize=3, color=colours)
+    for i, row in enumerate(table.itertuples()):
+        if row.significant:
+            axis.text(i, max(row.mas_high, 0) + 0.08, "*", ha="center", fontsize=13)
+    axis.axhline(0, color="#666666", lw=0.8)
+    axis.set_xticks(x, table["condition"], rotation=30, ha="right", fontsize=9)
+    axis.set_ylim(-2, 2)
+    axis.set_ylabel("mean appropriateness score\n(+2 matched clearly preferred)", fontsize=9)
+    axis.spines[["top", "right"]].set_visible(False)
+    figure.tight_layout()
+    return _save(figure, stem, description)

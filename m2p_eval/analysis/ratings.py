@@ -20,6 +20,8 @@ from m2p_eval.provenance import strip_header
 from m2p_eval.study.ids import CONDITIONS
 
 REQUIRED = ("participant_id", "piece", "condition", "rating")
+#: A side-by-side design's answers: rating 1 = left clearly ... 5 = right clearly.
+PAIR_REQUIRED = ("participant_id", "piece", "left_condition", "right_condition", "rating")
 
 
 def _rows(numbers: list[int], limit: int = 8) -> str:
@@ -69,6 +71,16 @@ def read_results(
         raise InputError(
             f"{path} is not a readable CSV ({' '.join(str(error).split())}).", path
         ) from None
+    sides = "left_condition" in frame.columns  # a side-by-side design (preference, appropriateness)
+    if sides:
+        frame = frame.assign(condition=frame.get("condition", frame["left_condition"]))
+        missing = [c for c in PAIR_REQUIRED if c not in frame.columns]
+        if missing:
+            raise InputError(
+                f"{path} has left_condition (a side-by-side design) but lacks the column(s) "
+                f"{', '.join(missing)}; required are {', '.join(PAIR_REQUIRED)}.",
+                path,
+            )
     missing = [c for c in REQUIRED if c not in frame.columns]
     if missing:
         raise InputError(
@@ -99,6 +111,8 @@ def read_results(
     frame["rating"] = ratings.astype(int)
     mapping = dict(condition_map or {})
     frame["condition"] = frame["condition"].str.strip().map(lambda c: mapping.get(c, c))
+    if sides:
+        return _pair_results(frame, path, raw, header, keep)
     unknown = sorted(set(frame["condition"]) - set(CONDITIONS))
     several = frame["condition"].nunique() >= 3  # recorded motion and several systems
     if unknown and not several:
@@ -129,6 +143,61 @@ def read_results(
                 f"participant {groups.index[0][0]}, piece {groups.index[0][1]}, "
                 f"{groups.index[0][2]}, lines {_rows(first)}); say which to keep with "
                 "--keep first or --keep last.",
+                path,
+            )
+        before = len(frame)
+        frame = frame.drop_duplicates(key, keep=keep)
+        dropped = before - len(frame)
+    for column in ("response_ms", "watched_s", "checks_failed", "checks_total", "trial_index"):
+        if column in frame.columns:
+            frame[column] = pd.to_numeric(frame[column], errors="coerce")
+    facts = {
+        "path": str(path),
+        "sha256": hashlib.sha256(raw).hexdigest(),
+        "rows": int(len(frame) + dropped),
+        "duplicates_dropped": dropped,
+        "provenance": [line.strip()[1:].strip() for line in header],
+    }
+    return frame.reset_index(drop=True), facts
+
+
+def _pair_results(
+    frame: pd.DataFrame, path: Path, raw: bytes, header: list[str], keep: str | None
+) -> tuple[pd.DataFrame, dict[str, object]]:
+    """The checks of a side-by-side design's answers: both sides named; for appropriateness
+    (a ``matched_side`` column with values) which side was matched, left or right."""
+    for column in ("left_condition", "right_condition"):
+        frame[column] = frame[column].str.strip()
+        blank = frame.loc[frame[column] == "", "line"].tolist()
+        if blank:
+            raise InputError(f"{path}: {column} is empty on line(s) {_rows(blank)}.", path)
+    if "matched_side" in frame.columns and (frame["matched_side"].str.strip() != "").any():
+        frame["matched_side"] = frame["matched_side"].str.strip()
+        bad = frame.loc[~frame["matched_side"].isin(["left", "right"]), "line"].tolist()
+        if bad:
+            raise InputError(
+                f"{path}: matched_side must be left or right; line(s) {_rows(bad)}.", path
+            )
+    else:
+        frame = frame.drop(columns=["matched_side"], errors="ignore")
+        same = frame.loc[frame["left_condition"] == frame["right_condition"], "line"].tolist()
+        if same:
+            raise InputError(
+                f"{path}: line(s) {_rows(same)} compare a condition with itself; expected two "
+                "conditions side by side (or a matched_side column: an appropriateness study).",
+                path,
+            )
+    key = ["participant_id", "piece", "left_condition", "right_condition"]
+    if "matched_side" in frame.columns:
+        key.append("matched_side")
+    duplicated = frame.duplicated(key, keep=False)
+    dropped = 0
+    if duplicated.any():
+        if keep not in ("first", "last"):
+            lines = frame.loc[duplicated, "line"].tolist()
+            raise InputError(
+                f"{path}: a participant answered one pair more than once (lines {_rows(lines)}); "
+                "say which to keep with --keep first or --keep last.",
                 path,
             )
         before = len(frame)

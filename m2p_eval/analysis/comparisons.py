@@ -1,0 +1,217 @@
+"""Side-by-side designs: which of two clips a participant preferred, and how strongly.
+
+Every answer is one of five, 1 = "left clearly" ... 3 = "no preference" ... 5 = "right clearly".
+
+``preference`` (two systems, or a system and the recorded motion, on the same excerpt and audio):
+per pair of conditions the *preference share* of the first (its wins plus half the ties, over
+all answers), a two-sided sign (binomial) test of its wins against its losses (ties left out),
+Holm-corrected over the pairs; and Bradley-Terry strengths of every condition, fitted by maximum
+likelihood with :func:`choix.ilsr_pairwise_dense` (a tie counts as half a win for each side), with
+95 % percentile intervals from a bootstrap over participants (a participant's answers resampled
+together). Strengths are log-odds, centred on their mean: the chance that ``a`` is preferred to
+``b`` is ``1 / (1 + exp(s_b - s_a))``.
+
+``appropriateness`` (one system at a time: the motion made for the excerpt that plays, against
+the same system's motion made for another excerpt): each answer scored towards the matched
+motion, +2 (clearly matched) ... 0 ... -2 (clearly mismatched); the *mean appropriateness score*
+(MAS, 0 = chance) per condition with a participant bootstrap 95 % interval and a two-sided sign
+test of matched against mismatched preferences, and the matched clip's preference share.
+"""
+
+from __future__ import annotations
+
+from itertools import combinations
+
+import numpy as np
+import pandas as pd
+from scipy.stats import binomtest
+
+from m2p_eval.analysis.perception import adjust
+
+#: Bootstrap resamples of the participants, for the strengths' and MAS intervals.
+BOOTSTRAP = 2000
+
+PAIR_COLUMNS = (
+    "first",
+    "second",
+    "n",
+    "first_wins",
+    "ties",
+    "second_wins",
+    "first_share",
+    "p_value",
+    "p_holm",
+    "significant",
+)
+STRENGTH_COLUMNS = ("condition", "strength", "strength_low", "strength_high", "answers")
+MAS_COLUMNS = (
+    "condition",
+    "n",
+    "mas",
+    "mas_low",
+    "mas_high",
+    "matched_wins",
+    "ties",
+    "mismatched_wins",
+    "matched_share",
+    "p_value",
+    "p_adjusted",
+    "significant",
+)
+
+
+def outcomes(frame: pd.DataFrame) -> pd.DataFrame:
+    """Per answer: ``winner``, ``loser`` (the conditions; for a tie, left and right) and
+    ``tie``, from ``left_condition``, ``right_condition`` and ``rating`` (1-5)."""
+    left_wins = frame["rating"] < 3
+    tie = frame["rating"] == 3
+    winner = np.where(left_wins | tie, frame["left_condition"], frame["right_condition"])
+    loser = np.where(left_wins | tie, frame["right_condition"], frame["left_condition"])
+    return frame.assign(winner=winner, loser=loser, tie=tie.to_numpy())
+
+
+def pair_table(frame: pd.DataFrame, order: list[str], alpha: float) -> pd.DataFrame:
+    """Every pair of conditions (in ``order``) that was compared: shares and sign tests."""
+    done = outcomes(frame)
+    rows = []
+    for first, second in combinations(order, 2):
+        these = done[
+            ((done["winner"] == first) & (done["loser"] == second))
+            | ((done["winner"] == second) & (done["loser"] == first))
+        ]
+        if these.empty:
+            continue
+        ties = int(these["tie"].sum())
+        first_wins = int(((these["winner"] == first) & ~these["tie"]).sum())
+        second_wins = len(these) - ties - first_wins
+        decisive = first_wins + second_wins
+        p = binomtest(first_wins, decisive, 0.5).pvalue if decisive else 1.0
+        rows.append(
+            {
+                "first": first,
+                "second": second,
+                "n": len(these),
+                "first_wins": first_wins,
+                "ties": ties,
+                "second_wins": second_wins,
+                "first_share": (first_wins + ties / 2) / len(these),
+                "p_value": float(p),
+            }
+        )
+    table = pd.DataFrame(
+        rows, columns=[c for c in PAIR_COLUMNS if c not in ("p_holm", "significant")]
+    )
+    table["p_holm"] = adjust(table["p_value"].to_numpy(), "holm") if len(table) else []
+    table["significant"] = table["p_holm"] < alpha
+    return table[list(PAIR_COLUMNS)]
+
+
+def win_matrix(done: pd.DataFrame, order: list[str]) -> np.ndarray:
+    """``W[i, j]``: how often condition ``i`` was preferred to ``j`` (a tie: half each way)."""
+    index = {c: i for i, c in enumerate(order)}
+    wins = np.zeros((len(order), len(order)))
+    for winner, loser, tie in done[["winner", "loser", "tie"]].itertuples(index=False):
+        w, lose = index[winner], index[loser]
+        if tie:
+            wins[w, lose] += 0.5
+            wins[lose, w] += 0.5
+        else:
+            wins[w, lose] += 1.0
+    return wins
+
+
+def bradley_terry(wins: np.ndarray) -> np.ndarray:
+    """Maximum-likelihood Bradley-Terry log-strengths (mean 0) of a win matrix."""
+    import choix
+
+    params = choix.ilsr_pairwise_dense(wins, alpha=1e-9, max_iter=1000, tol=1e-10)
+    return params - params.mean()
+
+
+def strengths(frame: pd.DataFrame, order: list[str], seed: int) -> pd.DataFrame:
+    """Bradley-Terry strengths with participant-bootstrap 95 % intervals (``seed``)."""
+    done = outcomes(frame)
+    estimate = bradley_terry(win_matrix(done, order))
+    per_person = np.array(
+        [win_matrix(group, order) for _, group in done.groupby("participant_id", sort=True)]
+    )
+    rng = np.random.default_rng(seed)
+    draws = []
+    for _ in range(BOOTSTRAP):
+        wins = per_person[rng.integers(0, len(per_person), len(per_person))].sum(axis=0)
+        compared = wins + wins.T > 0
+        if _connected(compared):  # a resample that leaves a condition out has no estimate
+            draws.append(bradley_terry(wins))
+    low, high = np.percentile(np.array(draws), [2.5, 97.5], axis=0)
+    answers = [int(((done["winner"] == c) | (done["loser"] == c)).sum()) for c in order]
+    return pd.DataFrame(
+        {
+            "condition": order,
+            "strength": estimate,
+            "strength_low": low,
+            "strength_high": high,
+            "answers": answers,
+        }
+    )[list(STRENGTH_COLUMNS)]
+
+
+def _connected(compared: np.ndarray) -> bool:
+    """Whether every condition is linked to every other by comparisons."""
+    reached, frontier = {0}, [0]
+    while frontier:
+        i = frontier.pop()
+        for j in np.flatnonzero(compared[i]):
+            if int(j) not in reached:
+                reached.add(int(j))
+                frontier.append(int(j))
+    return len(reached) == len(compared)
+
+
+def appropriateness_scores(frame: pd.DataFrame) -> pd.Series:
+    """Each answer's score towards the matched motion: +2 clearly matched ... -2 (``matched_side``
+    says which side showed the motion made for the excerpt that plays)."""
+    towards_right = frame["rating"] - 3
+    return pd.Series(
+        np.where(frame["matched_side"] == "right", towards_right, -towards_right),
+        index=frame.index,
+    )
+
+
+def mas_table(
+    frame: pd.DataFrame, order: list[str], alpha: float, correction: str, seed: int
+) -> pd.DataFrame:
+    """Per condition (system): MAS with a participant bootstrap 95 % interval, the matched
+    clip's share, a sign test of matched against mismatched preferences."""
+    scored = frame.assign(score=appropriateness_scores(frame))
+    rng = np.random.default_rng(seed)
+    rows = []
+    for condition in order:
+        these = scored[scored["condition"] == condition]
+        if these.empty:
+            continue
+        totals = these.groupby("participant_id")["score"].agg(["sum", "count"])
+        sums, counts = totals["sum"].to_numpy(float), totals["count"].to_numpy(float)
+        picks = rng.integers(0, len(sums), (BOOTSTRAP, len(sums)))
+        boot = sums[picks].sum(axis=1) / counts[picks].sum(axis=1)
+        matched = int((these["score"] > 0).sum())
+        mismatched = int((these["score"] < 0).sum())
+        ties = len(these) - matched - mismatched
+        decisive = matched + mismatched
+        rows.append(
+            {
+                "condition": condition,
+                "n": len(these),
+                "mas": float(these["score"].mean()),
+                "mas_low": float(np.percentile(boot, 2.5)),
+                "mas_high": float(np.percentile(boot, 97.5)),
+                "matched_wins": matched,
+                "ties": ties,
+                "mismatched_wins": mismatched,
+                "matched_share": (matched + ties / 2) / len(these),
+                "p_value": float(binomtest(matched, decisive, 0.5).pvalue) if decisive else 1.0,
+            }
+        )
+    table = pd.DataFrame(rows)
+    table["p_adjusted"] = adjust(table["p_value"].to_numpy(), correction)
+    table["significant"] = table["p_adjusted"] < alpha
+    return table[list(MAS_COLUMNS)]
