@@ -126,10 +126,13 @@ def tiny_survey_study(
     checks: int = 0,
     sounds: int = 0,
     conditions: tuple[str, ...] = ("human", "generated"),
+    design: str = "rating",
 ) -> Path:
     """A study file with real H.264/AAC clips (a moving square, a tone) and their manifest, for
     survey tests that need no model or SoundFont; ``sounds`` sound-check versions (version k
-    plays k + 2 tones, its answer); returns the study file."""
+    plays k + 2 tones, its answer); ``design`` preference or appropriateness: the stimuli as
+    render lays side-by-side clips out (each pair in both arrangements; appropriateness pairs
+    each piece with the next); returns the study file."""
     from m2p_eval.provenance import file_sha256
     from m2p_eval.stimuli.encode import encode_mp4
     from m2p_eval.study import ManifestRow, derived_id, stimulus_id, write_manifest
@@ -200,13 +203,57 @@ def tiny_survey_study(
                 language=language,
             )
         )
+    if design != "rating":
+        rows = _side_by_side_rows(rows, stimuli, name, seed, design, conditions)
     write_manifest(stimuli / "manifest.csv", rows, {"made_by": "tests.helpers.tiny_survey_study"})
     study = root / "study.toml"
     if "min_watch_fraction" not in survey:  # tests answer at once unless they ask otherwise
         survey = f"min_watch_fraction = 0.0\n{survey}"
     study.write_text(
         f'[study]\nname = "{name}"\nseed = {seed}\nclip_s = {clip_s}\n'
-        f"conditions = {json.dumps(list(conditions))}\n\n[survey]\n{survey}\n",
+        f'conditions = {json.dumps(list(conditions))}\ndesign = "{design}"\n\n'
+        f"[survey]\n{survey}\n",
         encoding="utf-8",
     )
     return study
+
+
+def _side_by_side_rows(rows, stimuli: Path, name, seed, design, conditions) -> list:
+    """``rows`` with the stimuli replaced by side-by-side ones (a copy of the left half's clip)."""
+    from dataclasses import replace
+    from itertools import combinations
+
+    from m2p_eval.provenance import file_sha256
+    from m2p_eval.study import derived_id
+
+    singles = {(r.piece, r.condition): r for r in rows if r.kind == "stimulus"}
+    pieces = sorted({piece for piece, _ in singles})
+    halves = []
+    for k, piece in enumerate(pieces):
+        if design == "preference":
+            for a, b in combinations(conditions, 2):
+                halves += [(piece, (piece, a), (piece, b)), (piece, (piece, b), (piece, a))]
+        else:
+            partner = pieces[(k + 1) % len(pieces)]
+            for c in conditions:
+                halves += [(piece, (piece, c), (partner, c)), (piece, (partner, c), (piece, c))]
+    made = []
+    for piece, left, right in halves:
+        sources = (left[0], right[0]) if design == "appropriateness" else ("", "")
+        sid = derived_id(name, seed, piece, design, left[1], sources[0], right[1], sources[1])
+        file = stimuli / f"{sid}.mp4"
+        shutil.copyfile(stimuli / singles[left].file, file)
+        base = singles[(piece, left[1])]
+        made.append(
+            replace(
+                base,
+                stimulus_id=sid,
+                file=file.name,
+                sha256=file_sha256(file),
+                condition=left[1],
+                right_condition=right[1],
+                left_source=sources[0],
+                right_source=sources[1],
+            )
+        )
+    return [r for r in rows if r.kind != "stimulus"] + made

@@ -13,7 +13,7 @@ from m2p_eval.pose.joints import POSE_COLUMNS
 from m2p_eval.pose.pose_file import read_pose_csv, write_pose_csv
 from m2p_eval.provenance import file_sha256, header_text, parse_header, read_header, strip_header
 from m2p_eval.study import ManifestRow, write_manifest
-from m2p_eval.study.manifest import COLUMNS
+from m2p_eval.study.manifest import COLUMNS, SIDE_COLUMNS
 from tests.analysis.test_analyze import paper_sized
 
 
@@ -50,7 +50,8 @@ def test_pose_csv_manifest_and_per_piece_read_as_tables(tmp_path):
     row = ManifestRow("abc123", "P1", "human", "A", "t", 1.5, 15.0, "abc123.mp4", "0" * 64, "")
     manifest = write_manifest(tmp_path / "manifest.csv", [row], {"made_by": "m2p-eval render"})
     table = pd.read_csv(manifest, comment="#", dtype=str, keep_default_na=False)
-    assert list(table.columns) == list(COLUMNS) and table.stimulus_id.tolist() == ["abc123"]
+    assert list(table.columns) == list(COLUMNS[: -len(SIDE_COLUMNS)])  # a rating study: no sides
+    assert table.stimulus_id.tolist() == ["abc123"]
     assert read_header(manifest) == {"made_by": "m2p-eval render"}
 
     paper_sized(tmp_path / "results.csv")

@@ -14,6 +14,17 @@ from m2p_eval.stimuli.banner import Banner, draw_banner
 from m2p_eval.stimuli.drawing import SkeletonStyle, draw_frames
 from m2p_eval.stimuli.encode import encode_mp4
 
+#: Side-by-side clips: the two halves are this many pixels apart (a dark bar; even, for H.264).
+DIVIDER_PX = 8
+DIVIDER_RGB = (40, 40, 40)
+
+
+def side_by_side(left: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """One frame of two (each height x width x 3) with the divider between them."""
+    bar = np.empty((left.shape[0], DIVIDER_PX, 3), np.uint8)
+    bar[:] = DIVIDER_RGB
+    return np.concatenate([left, bar, right], axis=1)
+
 
 def render_clip(
     path: str | Path,
@@ -24,14 +35,25 @@ def render_clip(
     sample_rate: int = 44100,
     style: SkeletonStyle | None = None,
     banner: Banner | None = None,
+    right_poses_px: np.ndarray | None = None,
 ) -> Path:
     """Draw ``poses_px`` (frames, 8, 2; None: no skeleton) over ``background`` and encode with
-    ``audio`` (n, 2);
-    an attention check's ``banner`` is drawn over the frames it names."""
+    ``audio`` (n, 2); with ``right_poses_px`` two skeletons side by side, each over its own copy
+    of the background (the clip 2 x width + DIVIDER_PX wide); an attention check's ``banner`` is
+    drawn over the frames it names."""
     style = style or SkeletonStyle()
     if poses_px is None:  # sound only: the still background for as long as the audio
         n_frames = round(len(audio) / sample_rate * fps)
         frames = (background for _ in range(n_frames))
+    elif right_poses_px is not None:
+        frames = (
+            side_by_side(left, right)
+            for left, right in zip(
+                draw_frames(background, poses_px, style),
+                draw_frames(background, right_poses_px, style),
+                strict=True,
+            )
+        )
     else:
         frames = draw_frames(background, poses_px, style)
     if banner is not None:

@@ -36,6 +36,7 @@ from m2p_eval.stimuli.clip import render_clip
 from m2p_eval.stimuli.drawing import SkeletonStyle, default_background, load_background
 from m2p_eval.stimuli.excerpt import Excerpt, choose_excerpt
 from m2p_eval.stimuli.gallery import write_gallery
+from m2p_eval.stimuli.pairs import excerpt_tempo_bpm, plan_pairs, tempo_partners
 from m2p_eval.study import (
     RECORDED,
     ManifestRow,
@@ -65,6 +66,7 @@ class ClipJob:
     fps: float
     style: SkeletonStyle
     banner: Banner | None = None
+    right_poses: np.ndarray | None = None  # side-by-side designs: the right half's skeleton
 
 
 @dataclass(frozen=True)
@@ -78,6 +80,9 @@ class Extra:
     answer: int = 0  # a check's right answer (1-5)
     language: str = ""
     text: str = ""  # a check's instruction, drawn over it
+    #: Side-by-side designs: the right half's condition (appropriateness: the same condition,
+    #: its motion played backwards: a motion that does not fit the music).
+    right_condition: str = ""
 
 
 def plan_extras(study: Study) -> dict[str, list[Extra]]:
@@ -92,13 +97,21 @@ def plan_extras(study: Study) -> dict[str, list[Extra]]:
     rng = np.random.default_rng(int.from_bytes(digest[:8], "little"))
     order = [study.pieces[i].piece_id for i in rng.permutation(len(study.pieces))]
     plan: dict[str, list[Extra]] = {}
+
+    def right_of(condition: str) -> str:
+        if study.design == "preference":
+            return str(rng.choice([c for c in study.conditions if c != condition]))
+        return condition if study.side_by_side else ""
+
     for k in range(n_practice):
         item = derived_id(study.name, study.seed, "practice", str(k))
         condition = str(rng.choice(study.conditions))
-        plan.setdefault(order[k % len(order)], []).append(Extra("practice", k, item, condition))
+        extra = Extra("practice", k, item, condition, right_condition=right_of(condition))
+        plan.setdefault(order[k % len(order)], []).append(extra)
     for j in range(settings.generated_checks):
         item = derived_id(study.name, study.seed, "check", str(j))
         condition = str(rng.choice(study.conditions))
+        right = right_of(condition)
         answer = int(rng.integers(1, 6))
         piece = order[(n_practice + j) % len(order)]
         for language in settings.languages:
@@ -106,7 +119,7 @@ def plan_extras(study: Study) -> dict[str, list[Extra]]:
             label = texts[f"rating_{answer}"].replace("\u200b", "")  # a page's break hints
             text = texts["check_instruction"].format(answer=label)
             plan.setdefault(piece, []).append(
-                Extra("check", j, item, condition, answer, language, text)
+                Extra("check", j, item, condition, answer, language, text, right)
             )
     return plan
 
@@ -336,10 +349,49 @@ def _piece_jobs(
             item=extra.item,
             answers=str(extra.answer) if extra.answer else "",
             language=extra.language,
+            right_condition=extra.right_condition,
         )
         poses = whole_take(extra.condition)[span]
-        jobs.append(ClipJob(row, out_dir / row.file, poses, sound, study.fps, style, banner))
+        right = None
+        if study.design == "preference":
+            right = whole_take(extra.right_condition)[span]
+        elif study.design == "appropriateness":
+            right = poses[::-1].copy()
+        job = ClipJob(row, out_dir / row.file, poses, sound, study.fps, style, banner, right)
+        jobs.append(job)
     return jobs, unplaced
+
+
+def side_by_side_jobs(study: Study, jobs: list[ClipJob], out_dir: Path) -> list[ClipJob]:
+    """``jobs`` with the one-motion stimuli replaced by the design's side-by-side ones
+    (:mod:`m2p_eval.stimuli.pairs`); practice clips and checks already show two halves."""
+    singles = {(j.row.piece, j.row.condition): j for j in jobs if j.row.kind == "stimulus"}
+    partners = {}
+    if study.design == "appropriateness":
+        tempos = {}
+        for piece in study.pieces:
+            beats = (
+                read_beat_annotations(piece.beats)
+                if piece.beats
+                else beats_from_midi(read_midi(piece.midi))
+            )
+            row = singles[(piece.piece_id, study.conditions[0])].row
+            tempos[piece.piece_id] = excerpt_tempo_bpm(beats, row.start_s, row.duration_s)
+        partners = tempo_partners(tempos)
+    rows = {key: job.row for key, job in singles.items()}
+    paired = [
+        ClipJob(
+            row,
+            out_dir / row.file,
+            singles[left].poses_px,
+            singles[(row.piece, study.conditions[0])].audio,
+            study.fps,
+            singles[left].style,
+            right_poses=singles[right].poses_px,
+        )
+        for row, left, right in plan_pairs(study, rows, partners)
+    ]
+    return [j for j in jobs if j.row.kind != "stimulus"] + paired
 
 
 def _render(job: ClipJob) -> ManifestRow:
@@ -353,6 +405,7 @@ def _render(job: ClipJob) -> ManifestRow:
         SAMPLE_RATE,
         job.style,
         job.banner,
+        job.right_poses,
     )
     return ManifestRow(**{**vars(job.row), "sha256": file_sha256(job.path)})
 
@@ -421,6 +474,8 @@ def render_study(
                 "[survey] practice_trials and generated_checks set to 0.",
                 study.path,
             )
+    if study.side_by_side:
+        all_jobs = side_by_side_jobs(study, all_jobs, out)
     all_jobs += sound_jobs(study, out, background)
     rows, todo = [], []
     for job in all_jobs:

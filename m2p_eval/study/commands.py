@@ -17,7 +17,7 @@ from pathlib import Path
 
 from m2p_eval.command import add_command, add_seed
 from m2p_eval.errors import InputError
-from m2p_eval.study.schema import DEFAULT_CLIP_S
+from m2p_eval.study.schema import DEFAULT_CLIP_S, DESIGNS
 
 DEFAULT_FRAME = (720, 480)
 
@@ -67,6 +67,13 @@ def add_study(sub: argparse._SubParsersAction) -> None:
         help="for each performer and piece, the first take the --model was not trained on",
     )
     p.add_argument("--name", help="study name (default: the data folder's name)")
+    p.add_argument(
+        "--design",
+        choices=DESIGNS,
+        default="rating",
+        help="what participants judge: rating (one clip at a time, the paper's), preference or "
+        "appropriateness (two motions side by side; default %(default)s)",
+    )
     add_seed(p, "study seed: excerpts and stimulus ids")
     p.add_argument(
         "--clip-s",
@@ -289,6 +296,7 @@ def study_init_command(args: argparse.Namespace) -> int:
         width=width,
         height=height,
         models=named,
+        design=args.design,
     )
     write_study(output, text)
     frame = f"{width}x{height} px at {fps:g} fps"

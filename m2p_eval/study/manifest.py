@@ -2,8 +2,9 @@
 
 Columns: ``stimulus_id, piece, condition, performer, take, start_s, duration_s, file, sha256``
 and, after them, ``inputs_sha256`` (a hash of everything the clip was made from, so rendering
-again can skip clips whose inputs have not changed) and ``kind, item, answers, language``
-(practice clips and attention checks, which render makes from excerpts that are not stimuli). Leading ``# key: value`` lines say what made
+again can skip clips whose inputs have not changed), ``kind, item, answers, language``
+(practice clips and attention checks, which render makes from excerpts that are not stimuli)
+and, in side-by-side studies only, ``right_condition, left_source, right_source``. Leading ``# key: value`` lines say what made
 the file (:mod:`m2p_eval.provenance`). Rows are sorted by stimulus id, an order that says nothing;
 ``file`` is the clip's name beside the manifest, ``<stimulus_id>.mp4``. ``render`` writes it, the
 survey and the demo read it.
@@ -47,9 +48,28 @@ class ManifestRow:
     answers: str = ""
     #: The language of a check's drawn instruction; empty otherwise.
     language: str = ""
+    #: Side-by-side designs: the right half's condition (``condition`` is the left half's) ...
+    right_condition: str = ""
+    #: ... and, for appropriateness, the piece whose excerpt each half's motion was made for
+    #: (the clip's own piece: the matched half; another: the mismatched one). Empty otherwise.
+    left_source: str = ""
+    right_source: str = ""
+
+    @property
+    def side_by_side(self) -> bool:
+        return bool(self.right_condition)
+
+    @property
+    def matched_side(self) -> str:
+        """Appropriateness: ``left`` or ``right``, the half whose motion was made for the audio."""
+        if not self.left_source:
+            return ""
+        return "left" if self.left_source == self.piece else "right"
 
 
 COLUMNS = tuple(f.name for f in fields(ManifestRow))
+#: Written only by side-by-side studies (a rating study's manifest is as it always was).
+SIDE_COLUMNS = ("right_condition", "left_source", "right_source")
 #: The first nine columns are required; render's own bookkeeping and the kinds are optional
 #: (a manifest without ``kind`` lists stimuli only).
 REQUIRED = COLUMNS[:9]
@@ -62,10 +82,12 @@ def write_manifest(
     """Write atomically, rows sorted by stimulus id."""
     buffer = io.StringIO()
     buffer.write(header_text(provenance))
-    writer = csv.DictWriter(buffer, fieldnames=COLUMNS, lineterminator="\n")
+    rows = sorted(rows, key=lambda r: r.stimulus_id)
+    columns = COLUMNS if any(r.side_by_side for r in rows) else COLUMNS[: -len(SIDE_COLUMNS)]
+    writer = csv.DictWriter(buffer, fieldnames=columns, lineterminator="\n")
     writer.writeheader()
-    for row in sorted(rows, key=lambda r: r.stimulus_id):
-        record = asdict(row)
+    for row in rows:
+        record = {key: value for key, value in asdict(row).items() if key in columns}
         record["start_s"] = f"{row.start_s:.6f}"
         record["duration_s"] = f"{row.duration_s:.6f}"
         writer.writerow(record)
@@ -129,11 +151,19 @@ def read_manifest(path: str | PathLike[str]) -> list[ManifestRow]:
                 record.get("item", "") or "",
                 record.get("answers", "") or "",
                 record.get("language", "") or "",
+                *(_side(record, key, where, path) for key in SIDE_COLUMNS),
             )
         )
     if not rows:
         raise InputError(f"{path} lists no clips.", path)
     return rows
+
+
+def _side(record: dict, key: str, where: str, path: Path) -> str:
+    value = (record.get(key) or "").strip()
+    if key == "right_condition" and value and not CONDITION_NAME.fullmatch(value):
+        raise InputError(f"{where}: right_condition {value!r}; expected a condition's name.", path)
+    return value
 
 
 def clip_path(manifest_path: str | PathLike[str], row: ManifestRow) -> Path:

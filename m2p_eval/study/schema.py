@@ -16,6 +16,7 @@ files a study names: a stage checks the files it needs (:meth:`Study.check_rende
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from os import PathLike
@@ -38,6 +39,14 @@ RATING_LABELS = {
     3: "can't tell",
     4: "probably human",
     5: "clearly human",
+}
+#: The side-by-side designs' five answers, likewise.
+SIDE_LABELS = {
+    1: "left clearly",
+    2: "left probably",
+    3: "no preference",
+    4: "right probably",
+    5: "right clearly",
 }
 #: Clip length in seconds when a study file does not say (the paper's 15 s).
 DEFAULT_CLIP_S = 15.0
@@ -122,6 +131,12 @@ class SurveySettings:
     questions: tuple[Question, ...] = ()
 
 
+#: What participants judge: ``rating`` (one clip at a time, five points from clearly generated
+#: to clearly human: the paper's), ``preference`` (two conditions' motion of one excerpt side by
+#: side: which looks more human?) or ``appropriateness`` (one condition's motion made for the
+#: excerpt that plays beside its motion made for another excerpt: which fits the music?).
+DESIGNS = ("rating", "preference", "appropriateness")
+
 #: The ``[study]`` keys: every one decides how a clip looks or sounds (render hashes them).
 RENDER_SETTINGS = (
     "name",
@@ -138,8 +153,9 @@ RENDER_SETTINGS = (
     "hand_marks",
     "max_silence_s",
 )
-#: ``[study.models]``: a checkpoint for each generated system (hashed by render where present).
-STUDY_KEYS = (*RENDER_SETTINGS, "models")
+#: ``[study.models]``: a checkpoint for each generated system, and the design (each hashed by
+#: render where present, so that a rating study's clips hash as they did before either existed).
+STUDY_KEYS = (*RENDER_SETTINGS, "models", "design")
 
 PIECE_KEYS = ("id", "performer", "take", "midi", "pose", "beats")
 SURVEY_KEYS = (
@@ -191,6 +207,13 @@ class Study:
     survey: SurveySettings = field(default_factory=SurveySettings)
     #: ``[study.models]``: each generated system's checkpoint, by condition name.
     models: dict[str, Path] = field(default_factory=dict)
+    #: One of DESIGNS.
+    design: str = "rating"
+
+    @property
+    def side_by_side(self) -> bool:
+        """Whether each stimulus shows two motions side by side (preference, appropriateness)."""
+        return self.design != "rating"
 
     @property
     def clip_frames(self) -> int:
@@ -213,6 +236,8 @@ class Study:
         settings = {key: str(getattr(self, key)) for key in RENDER_SETTINGS}
         if self.models:  # absent from a two-condition study, whose hashes stay as they were
             settings["models"] = str(sorted((k, str(v)) for k, v in self.models.items()))
+        if self.side_by_side:
+            settings["design"] = self.design
         return settings
 
     def check_render_inputs(self) -> None:
@@ -220,6 +245,12 @@ class Study:
         where = f"{self.path} [study]"
         if not self.pieces:
             raise InputError(f"{self.path} lists no [[pieces]].", self.path)
+        if self.design == "appropriateness" and len(self.pieces) < 2:
+            raise InputError(
+                f'{where} design = "appropriateness" pairs each piece\'s motion with another '
+                f"piece's; expected at least two [[pieces]], not {len(self.pieces)}.",
+                self.path,
+            )
         for system in self.systems:
             if system in self.models:
                 _existing(self.models[system], f"{where} models.{system}", required=True)
@@ -350,6 +381,10 @@ def read_study(path: str | PathLike[str]) -> Study:
         raise InputError(
             f"{study.where} width and height must be even (H.264 yuv420p); got {width}x{height}."
         )
+    design = _design(study, conditions)
+    survey = _survey(data.get("survey", {}), f"{path} [survey]", root)
+    if design != "rating":
+        survey = dataclasses.replace(survey, texts=design_texts(survey.texts, design))
     return Study(
         path=path,
         name=study.text("name", path.stem),
@@ -366,9 +401,36 @@ def read_study(path: str | PathLike[str]) -> Study:
         hand_marks=study.flag("hand_marks", False),
         max_silence_s=study.number("max_silence_s", 2.0, 0.0, 600.0),
         pieces=_pieces(data.get("pieces", []), path),
-        survey=_survey(data.get("survey", {}), f"{path} [survey]", root),
+        survey=survey,
         models=models,
+        design=design,
     )
+
+
+def design_texts(texts: dict[str, dict[str, str]], design: str) -> dict[str, dict[str, str]]:
+    """A side-by-side design's texts: its ``<design>_question`` and ``_instructions_body`` as
+    ``question`` and ``instructions_body``, and ``side_1..5`` as the five ``rating_`` answers."""
+    changed = {}
+    for language, table in texts.items():
+        table = dict(table)
+        table["question"] = table[f"{design}_question"]
+        table["instructions_body"] = table[f"{design}_instructions_body"]
+        for value in RATING_LABELS:
+            table[f"rating_{value}"] = table[f"side_{value}"]
+        changed[language] = table
+    return changed
+
+
+def _design(study: _Table, conditions: tuple[str, ...]) -> str:
+    design = study.text("design", "rating")
+    if design not in DESIGNS:
+        raise study.fail("design", f"one of {', '.join(DESIGNS)}")
+    if design == "preference" and len(conditions) < 2:
+        raise InputError(
+            f'{study.where} design = "preference" compares conditions side by side; expected at '
+            f"least two conditions, not {list(conditions)}."
+        )
+    return design
 
 
 def _conditions(study: _Table) -> tuple[str, ...]:

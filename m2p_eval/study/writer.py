@@ -40,6 +40,7 @@ def study_text(
     width: int = 720,
     height: int = 480,
     models: dict[str, str] | None = None,
+    design: str = "rating",
 ) -> str:
     """A complete study file (``fps`` frames a second, ``width`` x ``height`` pixels);
     ``models``: a checkpoint for each generated system, by condition name."""
@@ -62,6 +63,10 @@ def study_text(
         "velocity = 64                  # every note-on at this velocity (the paper: one fixed velocity)",
         'soundfont = ""                 # a General MIDI .sf2; empty: TimGM6mb, shipped with pretty_midi',
         conditions_line,
+        _setting(
+            f"design = {_quote(design)}",
+            "rating (one clip, 5 points) | preference | appropriateness (side by side)",
+        ),
         "hand_marks = false             # the authors' translucent hand ellipses",
         "max_silence_s = 2.0            # no excerpt holds a longer stretch without a sounding note",
         "",
@@ -91,6 +96,8 @@ def study_text(
         "max_video_reports = 2          # 'the video does not play' reports (each skips a clip)",
         "target_participants = 0        # the admin view's target (0: max_participants)",
         "dropped_after_min = 0          # silent this long: dropped (0: twice the expected time)",
+        "clips_per_participant = 0      # stimuli each participant sees (0: all); else a balanced",
+        "#                              # subset, each piece at most once (a Latin square)",
         'languages = ["en", "ja"]       # chosen by the browser, switchable on every page',
         "# [[survey.attention_checks]]  # a clip whose answer is known, for screening raters",
         '# file = "checks/answer-1.mp4"',

@@ -59,6 +59,27 @@ class Clip:
     #: A check version's language (of its drawn instruction) and check id, else empty.
     language: str = ""
     item: str = ""
+    #: Side-by-side designs: the right half's condition (``condition`` is the left's) and, for
+    #: appropriateness, the piece each half's motion was made for (manifest.csv's columns).
+    right_condition: str = ""
+    left_source: str = ""
+    right_source: str = ""
+
+    @property
+    def cell(self) -> str:
+        """What the clip compares, whichever side shows what: its condition; a preference
+        pair's two conditions (``a vs b`` in sorted order); an appropriateness pair's one
+        condition. A participant sees each (piece, cell) once, in one arrangement."""
+        if self.right_condition and self.right_condition != self.condition:
+            return " vs ".join(sorted((self.condition, self.right_condition)))
+        return self.condition
+
+    @property
+    def matched_side(self) -> str:
+        """Appropriateness: the half showing the motion made for the music that plays."""
+        if not self.left_source:
+            return ""
+        return "left" if self.left_source == self.piece else "right"
 
 
 #: Seconds a participant typically spends on a clip besides watching it (answering, loading).
@@ -102,6 +123,8 @@ class SurveyConfig:
     dropped_after_min: float = 0.0
     #: Stimuli each participant rates (0: every one): a balanced subset (:mod:`.order`).
     clips_per_participant: int = 0
+    #: The study's design (``rating``, ``preference``, ``appropriateness``).
+    design: str = "rating"
 
     @cached_property
     def clip_s(self) -> float:
@@ -166,10 +189,18 @@ class SurveyConfig:
         """Practice trials a participant gets (no more than there are practice clips)."""
         return min(self.practice_trials, len(self.of_kind("practice")))
 
+    @cached_property
+    def cells(self) -> dict[tuple[str, str], list[Clip]]:
+        """Each (piece, cell)'s stimuli: one clip, or a side-by-side pair's two arrangements."""
+        grouped: dict[tuple[str, str], list[Clip]] = {}
+        for clip in self.of_kind("trial"):
+            grouped.setdefault((clip.piece, clip.cell), []).append(clip)
+        return grouped
+
     @property
     def n_stimuli(self) -> int:
-        """Stimuli one participant rates: every one, or ``clips_per_participant``."""
-        return self.clips_per_participant or len(self.of_kind("trial"))
+        """Stimuli one participant rates: one of every cell, or ``clips_per_participant``."""
+        return self.clips_per_participant or len(self.cells)
 
     @property
     def n_trials(self) -> int:
@@ -200,6 +231,9 @@ def read_manifest_clips(path: Path, verify: bool = True) -> tuple[list[Clip], di
             duration_s=row.duration_s,
             language=row.language,
             item=row.item,
+            right_condition=row.right_condition,
+            left_source=row.left_source,
+            right_source=row.right_source,
         )
         if row.kind in ("check", "sound"):  # served by their own ids, not held in a sequence
             versions[row.stimulus_id] = clip
@@ -271,6 +305,7 @@ def read_survey_config(
         target_participants=survey.target_participants,
         dropped_after_min=survey.dropped_after_min,
         clips_per_participant=survey.clips_per_participant,
+        design=study.design,
     )
     if config.sound_check and not config.sounds:
         raise InputError(
@@ -293,16 +328,18 @@ def read_survey_config(
 def _check_subsets(config: SurveyConfig, trials: list[Clip], where: str) -> None:
     """Balanced subsets need every piece in every condition, and no more clips than pieces."""
     pieces = sorted({c.piece for c in trials})
-    conditions = sorted({c.condition for c in trials})
+    conditions = sorted({c.cell for c in trials})
     if config.clips_per_participant > len(pieces):
         raise InputError(
             f"{where} clips_per_participant = {config.clips_per_participant}, but the study has "
             f"{len(pieces)} piece(s) and a participant sees each piece at most once; expected "
             f"at most {len(pieces)} (or 0: every clip)."
         )
-    cells = {(c.piece, c.condition) for c in trials}
+    cells = config.cells
     missing = [(p, c) for p in pieces for c in conditions if (p, c) not in cells]
-    if missing or len(cells) != len(trials):
+    if missing or any(
+        len(clips) != (2 if config.design != "rating" else 1) for clips in cells.values()
+    ):
         shown = ", ".join(f"{p} {c}" for p, c in missing[:4]) or "a piece with two clips"
         raise InputError(
             f"{where} clips_per_participant needs one clip of every piece in every condition; "

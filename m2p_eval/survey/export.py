@@ -16,8 +16,11 @@ from pathlib import Path
 from m2p_eval.files import write_atomically
 from m2p_eval.provenance import header_text, made_by
 from m2p_eval.study import RATING_LABELS
+from m2p_eval.study.schema import SIDE_LABELS
 from m2p_eval.survey.storage import Store, check_passed, seconds_between
 
+#: Side-by-side designs: after ``condition`` (there the left half's), what each half showed.
+SIDES = ("left_condition", "right_condition", "left_source", "right_source", "matched_side")
 #: The documented columns first (``docs/formats.md``), then the rest; answers to other questions follow ``language``.
 FIRST = (
     "participant_id",
@@ -107,6 +110,11 @@ def results_csv(
                 if key not in FIRST and key not in LAST and key not in questions:
                     questions.append(key)
     columns = list(FIRST) + questions + list(LAST)
+    side_by_side = any(row.right_condition for row in rows if row.kind == "trial")
+    if side_by_side:
+        at = columns.index("condition") + 1
+        columns[at:at] = SIDES
+    labels = SIDE_LABELS if side_by_side else RATING_LABELS
     buffer = io.StringIO()
     study = store.read_setting("study") or ""
     written, people, completed = 0, set(), set()
@@ -127,7 +135,7 @@ def results_csv(
             "piece": row.piece,
             "condition": row.condition,
             "rating": row.rating,
-            "rating_label": RATING_LABELS[row.rating],
+            "rating_label": labels[row.rating],
             "trial_index": trial_index[row.participant_id],
             "presented_at": row.presented_at or "",
             "rated_at": row.rated_at,
@@ -164,6 +172,17 @@ def results_csv(
             "session_id": row.session_id,
             "user_agent": row.user_agent,
         }
+        if side_by_side:
+            matched = (
+                "" if not row.left_source else ("left" if row.left_source == row.piece else "right")
+            )
+            record.update(
+                left_condition=row.condition,
+                right_condition=row.right_condition or "",
+                left_source=row.left_source or "",
+                right_source=row.right_source or "",
+                matched_side=matched,
+            )
         for key in ("age_group", "instrument_experience", "piano_experience", *questions):
             record[key] = answers.get(key, "")
         writer.writerow({key: _cell(value) for key, value in record.items()})
@@ -180,7 +199,16 @@ def results_csv(
         f"last rating at {last_rated or '-'}; practice trials left out"
         + ("; only completed participants" if completed_only else "")
     )
-    provenance["rating"] = "; ".join(f"{k} = {v}" for k, v in RATING_LABELS.items())
+    provenance["rating"] = "; ".join(f"{k} = {v}" for k, v in labels.items())
+    if side_by_side:
+        design = store.read_setting("design") or ""
+        provenance["design"] = f"{design}: each clip showed left_condition's motion on the left"
+        provenance["design"] += ", right_condition's on the right"
+        if design == "appropriateness":
+            provenance["design"] += (
+                "; left_source / right_source: the piece each half's motion was made for "
+                "(matched_side: the half made for the clip's own piece, whose music played)"
+            )
     buffer.write(header_text(provenance))
     buffer.write(body.getvalue())
     counts = {"rows": written, "participants": len(people), "completed": len(completed)}

@@ -47,28 +47,32 @@ def study_rng(config: SurveyConfig, purpose: str) -> np.random.Generator:
 def latin_cells(config: SurveyConfig) -> list[Clip]:
     """The study's stimuli in Latin-square order: row ``r`` pairs the ``i``-th piece (in an order
     drawn with the study's seed) with the ``(i + r) mod C``-th condition."""
-    grid = {(c.piece, c.condition): c for c in config.of_kind("trial")}
+    grid = config.cells
     pieces = sorted({piece for piece, _ in grid})
     pieces = [pieces[i] for i in study_rng(config, "pieces").permutation(len(pieces))]
-    conditions = sorted({condition for _, condition in grid})
+    conditions = sorted({cell for _, cell in grid})
     n_conditions = len(conditions)
     return [
-        grid[(piece, conditions[(i + row) % n_conditions])]
+        (piece, conditions[(i + row) % n_conditions])
         for row in range(n_conditions)
         for i, piece in enumerate(pieces)
     ]
 
 
-def balanced_subset(config: SurveyConfig, slot: int) -> list[Clip]:
-    """The stimuli of assignment slot ``slot`` (0, 1, ...): ``clips_per_participant`` cells."""
+def balanced_subset(config: SurveyConfig, slot: int) -> list[tuple[str, str]]:
+    """The (piece, cell)s of assignment slot ``slot`` (0, 1, ...): ``clips_per_participant``."""
     cells = latin_cells(config)
     n = config.clips_per_participant
     return [cells[(slot * n + k) % len(cells)] for k in range(n)]
 
 
+def _one_of(clips: list[Clip], rng: np.random.Generator) -> Clip:
+    return clips[0] if len(clips) == 1 else clips[int(rng.integers(len(clips)))]
+
+
 def slots_per_cycle(config: SurveyConfig) -> int:
     """Slots after which every cell has been given equally often."""
-    cells = len(config.of_kind("trial"))
+    cells = len(config.cells)
     return cells // math.gcd(config.clips_per_participant, cells)
 
 
@@ -79,10 +83,11 @@ def draw_sequence(config: SurveyConfig, participant_id: str, slot: int = 0) -> l
     rng = participant_rng(config, participant_id)
     pool = config.of_kind("practice")
     practice = [pool[i] for i in rng.choice(len(pool), config.n_practice, replace=False)]
-    if config.clips_per_participant:
-        trials = balanced_subset(config, slot)
-    else:
-        trials = config.of_kind("trial")
+    if config.design == "rating" and not config.clips_per_participant:
+        trials = config.of_kind("trial")  # every clip (drawn as it always was)
+    else:  # one clip a cell; a side-by-side pair in either arrangement, at random
+        chosen = balanced_subset(config, slot) if config.clips_per_participant else config.cells
+        trials = [_one_of(config.cells[cell], rng) for cell in chosen]
     last_piece = practice[-1].piece if practice else ""
     for _ in range(MAX_DRAWS):
         order = [trials[i] for i in rng.permutation(len(trials))]

@@ -77,7 +77,8 @@ def wait_for_http(url: str, process: subprocess.Popen | None = None, timeout_s: 
     while True:
         if process is not None and process.poll() is not None:
             raise RuntimeError(f"the server exited with status {process.returncode}")
-        with contextlib.suppress(requests.ConnectionError):
+        # a server still starting may accept the connection and answer late: try again
+        with contextlib.suppress(requests.ConnectionError, requests.Timeout):
             if requests.get(url, timeout=2).status_code == 200:
                 return
         if time.monotonic() > deadline:

@@ -48,6 +48,14 @@ clips = sa.Table(
     sa.Column("answers", sa.String(32), nullable=False),
     sa.Column("duration_s", sa.Float, nullable=False, default=0.0),  # 0: not known
 )
+clip_sides = sa.Table(  # side-by-side designs: what each half of a clip shows (manifest.csv's)
+    "clip_sides",
+    metadata,
+    sa.Column("clip_id", sa.String(32), sa.ForeignKey("clips.clip_id"), primary_key=True),
+    sa.Column("right_condition", sa.String(32), nullable=False),
+    sa.Column("left_source", sa.String(200), nullable=False, default=""),
+    sa.Column("right_source", sa.String(200), nullable=False, default=""),
+)
 participants = sa.Table(
     "participants",
     metadata,
@@ -291,6 +299,7 @@ class Store:
             )
         _retried(lambda: self._record_clips(config), sa.exc.IntegrityError)
         self.put_setting("replays", str(config.replays))  # for export: what the study allowed
+        self.put_setting("design", config.design)
 
     def _record_clips(self, config: SurveyConfig) -> None:
         with self.engine.begin() as conn:
@@ -310,6 +319,16 @@ class Store:
                     conn.execute(
                         sa.update(clips).where(clips.c.clip_id == clip.clip_id).values(**record)
                     )
+            sides = {row.clip_id: dict(row._mapping) for row in conn.execute(sa.select(clip_sides))}
+            for clip in config.clips.values():
+                record = _side_record(clip)
+                if not clip.right_condition or sides.get(clip.clip_id) == record:
+                    continue
+                if clip.clip_id in sides:
+                    where = clip_sides.c.clip_id == clip.clip_id
+                    conn.execute(sa.update(clip_sides).where(where).values(**record))
+                else:
+                    conn.execute(sa.insert(clip_sides).values(**record))
             gone = set(known) - set(config.clips)
             started = conn.execute(sa.select(sa.func.count()).select_from(participants)).scalar()
             if gone and started:
@@ -881,6 +900,9 @@ class Store:
                 clips.c.take,
                 clips.c.answers.label("check_answers"),
                 clips.c.duration_s.label("clip_s"),
+                clip_sides.c.right_condition,
+                clip_sides.c.left_source,
+                clip_sides.c.right_source,
                 participants.c.prolific_pid,
                 participants.c.study_id,
                 participants.c.session_id,
@@ -899,6 +921,7 @@ class Store:
                     ),
                 )
                 .join(clips, clips.c.clip_id == ratings.c.clip_id)
+                .outerjoin(clip_sides, clip_sides.c.clip_id == ratings.c.clip_id)
                 .join(participants, participants.c.participant_id == ratings.c.participant_id)
             )
             .order_by(participants.c.started_at, ratings.c.participant_id, ratings.c.position)
@@ -964,4 +987,13 @@ def _clip_record(clip: Clip) -> dict[str, str]:
         "sha256": clip.sha256,
         "answers": ",".join(str(a) for a in clip.answers),
         "duration_s": clip.duration_s,
+    }
+
+
+def _side_record(clip: Clip) -> dict[str, str]:
+    return {
+        "clip_id": clip.clip_id,
+        "right_condition": clip.right_condition,
+        "left_source": clip.left_source,
+        "right_source": clip.right_source,
     }

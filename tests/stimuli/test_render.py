@@ -239,8 +239,11 @@ def test_several_systems_render_each_with_its_own_checkpoint(study, tmp_path, ca
     assert "2 pieces x 3 conditions (human, beats, nobeats)" in capsys.readouterr().out
     text = three.read_text()
     assert 'conditions = ["human", "beats", "nobeats"]' in text and "[study.models]" in text
+    for key in ("practice_trials = 1", "generated_checks = 2", "sound_check = true"):
+        text = text.replace(key, key.split("=")[0] + ("= false" if "sound" in key else "= 0"))
+    three.write_text(text)  # the stimuli only: practice and checks are tested above
     parsed = read_study(three)
-    assert parsed.systems == ("beats", "nobeats")
+    assert parsed.systems == ("beats", "nobeats") and parsed.survey.generated_checks == 0
     assert parsed.checkpoint("nobeats").resolve() == (tmp_path / "nobeats.pt").resolve()
     assert main(["render", str(three)]) == 0
     out = three.parent / "stimuli"

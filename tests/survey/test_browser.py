@@ -12,6 +12,7 @@ Firefox and WebKit, at five window sizes, is ``test_engines.py``.
 
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
 
@@ -72,11 +73,13 @@ class Shots:
         self.page, self.folder, self.size, self.language = page, folder, size, language
         self.names: list[str] = []
         self.count = 0
+        # the switch is tried in the first run; for docs/screenshots/ every run shoots both
+        self.switch = language == RUNS[0][1] or os.environ.get("M2P_UPDATE_SCREENSHOTS") == "1"
 
     def __call__(self, name: str, both: bool = False) -> None:
         self.count += 1
         self._shoot(self.language, name)
-        if both:
+        if both and self.switch:
             other = "ja" if self.language == "en" else "en"
             path = self.page.js("return location.pathname")
             for language in (other, self.language):

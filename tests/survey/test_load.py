@@ -144,9 +144,7 @@ def test_many_participants_a_killed_worker_and_nothing_lost(backend, tmp_path, r
     # balanced under load and faults: slots 0..199 once each, so each cell as in the square
     assert store_slots == dict.fromkeys(range(PARTICIPANTS), 1)
     expected = Counter(
-        (c.piece, c.condition)
-        for slot in range(PARTICIPANTS)
-        for c in balanced_subset(config, slot)
+        cell for slot in range(PARTICIPANTS) for cell in balanced_subset(config, slot)
     )
     given = Counter(
         (config.clips[clip].piece, config.clips[clip].condition)

@@ -128,12 +128,10 @@ def test_balanced_subsets_of_every_size_stay_balanced(tmp_path):
     for n in range(1, 6):
         config = replace(base, clips_per_participant=n)
         cycle = slots_per_cycle(config)
-        counts = Counter(
-            (c.piece, c.condition) for slot in range(cycle) for c in balanced_subset(config, slot)
-        )
+        counts = Counter(cell for slot in range(cycle) for cell in balanced_subset(config, slot))
         assert len(counts) == 10 and set(counts.values()) == {cycle * n // 10}
         for slot in range(cycle):
-            assert len({c.piece for c in balanced_subset(config, slot)}) == n
+            assert len({piece for piece, _ in balanced_subset(config, slot)}) == n
 
 
 def test_subsets_refused_when_they_cannot_be_balanced(tmp_path):

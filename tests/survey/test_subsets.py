@@ -68,7 +68,9 @@ def test_each_participant_gets_the_next_free_slot_and_a_dropped_slot_is_handed_o
     assert sorted(slot for slot, _ in stored.values()) == [0, 1, 2, 3]
     for slot, clips in stored.values():
         stimuli = [c for c in clips if config.clips[c].kind == "trial"]
-        assert sorted(stimuli) == sorted(c.clip_id for c in balanced_subset(config, slot))
+        assert sorted(stimuli) == sorted(
+            config.cells[cell][0].clip_id for cell in balanced_subset(config, slot)
+        )
     # the fourth rated nothing and went silent: after release_unrated_after_min its slot is free
     dropped = _pid(people[3])
     long_ago = (datetime.now(timezone.utc) - timedelta(hours=2)).isoformat()
