@@ -562,7 +562,8 @@ def _analyze_sides(frame, facts, flags, excluded, settings, formats, args) -> in
             "human on five points (ties allowed). Per pair of conditions, the preference share "
             "counts a tie as half a win for each; a two-sided sign test compared the wins of "
             "each side (ties left out), Holm-corrected over the pairs. Bradley-Terry strengths "
-            "(log-odds, centred on 0) are the maximum-likelihood fit to every answer (choix), "
+            "(log-odds, centred on 0) are a logistic regression fitted by maximum likelihood to every "
+            "answer, with a weak Gaussian prior (0.01 times the sum of squared strengths), "
             f"with 95% percentile intervals from {BOOTSTRAP} bootstrap resamples of the participants "
             f"(seed {settings.seed})."
         )

@@ -5,10 +5,10 @@ Every answer is one of five, 1 = "left clearly" ... 3 = "no preference" ... 5 = 
 ``preference`` (two systems, or a system and the recorded motion, on the same excerpt and audio):
 per pair of conditions the *preference share* of the first (its wins plus half the ties, over
 all answers), a two-sided sign (binomial) test of its wins against its losses (ties left out),
-Holm-corrected over the pairs; and Bradley-Terry strengths of every condition, fitted by maximum
-likelihood with :func:`choix.ilsr_pairwise_dense` (a tie counts as half a win for each side), with
-95 % percentile intervals from a bootstrap over participants (a participant's answers resampled
-together). Strengths are log-odds, centred on their mean: the chance that ``a`` is preferred to
+Holm-corrected over the pairs; and Bradley-Terry strengths of every condition, a logistic
+regression fitted by maximum likelihood with a weak prior (:data:`PRIOR`; a tie counts as half
+a win for each side; the tests check it against ``choix``), with 95 % percentile intervals from
+a bootstrap over participants (a participant's answers resampled together). Strengths are log-odds, centred on their mean: the chance that ``a`` is preferred to
 ``b`` is ``1 / (1 + exp(s_b - s_a))``.
 
 ``appropriateness`` (one system at a time: the motion made for the excerpt that plays, against
@@ -120,12 +120,28 @@ def win_matrix(done: pd.DataFrame, order: list[str]) -> np.ndarray:
     return wins
 
 
-def bradley_terry(wins: np.ndarray) -> np.ndarray:
-    """Maximum-likelihood Bradley-Terry log-strengths (mean 0) of a win matrix."""
-    import choix
+#: The strengths' weak Gaussian prior: ``PRIOR * sum(s ** 2)`` is added to the negative
+#: log-likelihood, so that a condition that never lost (or never won) still gets a finite
+#: strength; with tens of answers per condition it moves an estimate by well under 0.01.
+PRIOR = 0.01
 
-    params = choix.ilsr_pairwise_dense(wins, alpha=1e-9, max_iter=1000, tol=1e-10)
-    return params - params.mean()
+
+def bradley_terry(wins: np.ndarray) -> np.ndarray:
+    """Bradley-Terry log-strengths (mean 0) of a win matrix: the minimum of
+    ``sum_ij W_ij log(1 + exp(s_j - s_i)) + PRIOR * sum_i s_i ** 2`` (a logistic regression)."""
+    from scipy.optimize import minimize
+
+    def objective(s: np.ndarray) -> tuple[float, np.ndarray]:
+        margin = s[:, None] - s[None, :]  # s_i - s_j
+        loss = float(np.sum(wins * np.logaddexp(0.0, -margin))) + PRIOR * float(s @ s)
+        pull = wins * (1.0 / (1.0 + np.exp(margin)))  # W_ij * P(j beats i)
+        gradient = -pull.sum(axis=1) + pull.sum(axis=0) + 2 * PRIOR * s
+        return loss, gradient
+
+    fit = minimize(
+        objective, np.zeros(len(wins)), jac=True, method="L-BFGS-B", options={"gtol": 1e-10}
+    )
+    return fit.x - fit.x.mean()
 
 
 def strengths(frame: pd.DataFrame, order: list[str], seed: int) -> pd.DataFrame:
@@ -139,8 +155,7 @@ def strengths(frame: pd.DataFrame, order: list[str], seed: int) -> pd.DataFrame:
     draws = []
     for _ in range(BOOTSTRAP):
         wins = per_person[rng.integers(0, len(per_person), len(per_person))].sum(axis=0)
-        compared = wins + wins.T > 0
-        if _connected(compared):  # a resample that leaves a condition out has no estimate
+        if _connected(wins + wins.T > 0):  # a resample may leave a condition out
             draws.append(bradley_terry(wins))
     low, high = np.percentile(np.array(draws), [2.5, 97.5], axis=0)
     answers = [int(((done["winner"] == c) | (done["loser"] == c)).sum()) for c in order]

@@ -70,11 +70,31 @@ def _brute_force_strengths(frame: pd.DataFrame) -> np.ndarray:
     return s - s.mean()
 
 
+def _choix_strengths(frame: pd.DataFrame, alpha: float) -> np.ndarray:
+    """choix's penalised maximum-likelihood fit: a tie as one win each way, a decided answer as
+    two wins (the same likelihood as half a win each, doubled; so its alpha is twice PRIOR)."""
+    import choix
+
+    index = {c: i for i, c in enumerate(ORDER)}
+    data = []
+    for row in outcomes(frame).itertuples():
+        w, lose = index[row.winner], index[row.loser]
+        data += [(w, lose), (lose, w)] if row.tie else [(w, lose), (w, lose)]
+    params = choix.opt_pairwise(len(ORDER), data, alpha=alpha, tol=1e-10)
+    return params - params.mean()
+
+
 def test_bradley_terry_strengths_are_the_maximum_likelihood_fit():
+    from m2p_eval.analysis.comparisons import PRIOR
+
     frame = _preference_study()
     table = strengths(frame, ORDER, seed=0)
     assert table["condition"].tolist() == ORDER
-    assert table["strength"].to_numpy() == pytest.approx(_brute_force_strengths(frame), abs=1e-5)
+    assert table["strength"].to_numpy() == pytest.approx(
+        _choix_strengths(frame, 2 * PRIOR), abs=1e-5
+    )
+    # the prior barely moves it from the plain maximum-likelihood fit
+    assert table["strength"].to_numpy() == pytest.approx(_brute_force_strengths(frame), abs=0.01)
     assert table["strength"].sum() == pytest.approx(0.0, abs=1e-9)
     # the intervals hold the estimate and keep the conditions apart, as the model was built
     assert (table["strength_low"] < table["strength"]).all()
@@ -146,7 +166,7 @@ def test_analyze_a_preference_study_end_to_end(tmp_path, capsys):
     said = capsys.readouterr().out
     assert "Bradley-Terry ranks them human > beats > nobeats" in said
     fitted = pd.read_csv(out / "strengths.csv", comment="#")
-    assert fitted["strength"].to_numpy() == pytest.approx(_brute_force_strengths(frame), abs=1e-5)
+    assert fitted["strength"].to_numpy() == pytest.approx(_brute_force_strengths(frame), abs=0.01)
     pairs = pd.read_csv(out / "preference.csv", comment="#")
     assert pairs.set_index(["first", "second"]).loc[("human", "nobeats"), "significant"]
     assert (out / "figure.png").stat().st_size > 10_000 and (out / "figure.pdf").exists()
@@ -198,3 +218,19 @@ def test_analyze_an_appropriateness_study_end_to_end(tmp_path, capsys):
     error = capsys.readouterr().err
     assert "matched_side must be left or right; line(s) 3" in error and "Traceback" not in error
     assert not (tmp_path / "bad").exists()
+
+
+def test_a_condition_that_never_loses_still_gets_a_finite_strength():
+    """Complete separation (the recorded motion preferred every time): no maximum-likelihood
+    estimate exists; the prior gives choix's finite answer, in the right order."""
+    from m2p_eval.analysis.comparisons import PRIOR
+
+    rows = [(f"p{p}", "human", other, 1) for p in range(6) for other in ("beats", "nobeats")]
+    rows += [(f"p{p}", "beats", "nobeats", 2 if p % 3 else 4) for p in range(6)]
+    frame = _answers(rows)
+    table = strengths(frame, ORDER, seed=1)
+    assert np.isfinite(table[["strength", "strength_low", "strength_high"]].to_numpy()).all()
+    assert table["strength"].to_numpy() == pytest.approx(
+        _choix_strengths(frame, 2 * PRIOR), abs=1e-4
+    )
+    assert table["strength"][0] > table["strength"][1] > table["strength"][2]
