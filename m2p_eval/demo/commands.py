@@ -13,7 +13,9 @@ def add_demo(sub: argparse._SubParsersAction) -> None:
         sub,
         "demo",
         "the whole study on the built-in synthetic data, rated by simulated raters",
-        "m2p-eval demo\nm2p-eval demo --out demo/ --participants 18 --quick",
+        "m2p-eval demo\nm2p-eval demo --out demo/ --participants 18 --quick\n"
+        "m2p-eval demo --design preference --out demo-preference/\n"
+        "m2p-eval demo --conditions 3 --out demo-three/   # and the model without beats",
         demo_command,
         description=(
             "Make the virtual-pianist data set, train MIDI2Pose, write a study, render its clips, "
@@ -36,12 +38,35 @@ def add_demo(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--jobs", type=int, default=2, help="clips rendered in parallel (default %(default)s)"
     )
+    p.add_argument(
+        "--design",
+        choices=("rating", "preference", "appropriateness"),
+        default="rating",
+        help="what the raters judge: rating (one clip at a time, the paper's), preference "
+        "(which of two looks more human) or appropriateness (which fits the music); default "
+        "%(default)s",
+    )
+    p.add_argument(
+        "--conditions",
+        type=int,
+        choices=(2, 3),
+        help="2: the recorded motion and the model; 3: and the model trained without its beat "
+        "branch (default: 2 for rating, 3 for the side-by-side designs)",
+    )
 
 
 def demo_command(args: argparse.Namespace) -> int:
     from m2p_eval.demo.run import run_demo
 
-    return run_demo(Path(args.out), args.participants, args.quick, args.seed, args.jobs)
+    return run_demo(
+        Path(args.out),
+        args.participants,
+        args.quick,
+        args.seed,
+        args.jobs,
+        args.design,
+        args.conditions,
+    )
 
 
 COMMANDS = {"demo": add_demo}

@@ -32,10 +32,18 @@ class DemoSize:
     pieces: int
     takes: str
     epochs: int
+    clip_s: float = 15.0  # seconds
 
 
 FULL = DemoSize(performers=2, pieces=8, takes="3-5", epochs=15)
 QUICK = DemoSize(performers=2, pieces=2, takes="2", epochs=2)
+#: Side-by-side designs render a clip for each pair, both ways: the quick demo's are shorter.
+QUICK_SIDES = DemoSize(performers=2, pieces=2, takes="2", epochs=2, clip_s=6.0)
+DESIGN_STEPS = {
+    "rating": "per-piece tests, the paper's figure, a report",
+    "preference": "preference shares, sign tests, Bradley-Terry strengths, a significance matrix",
+    "appropriateness": "mean appropriateness scores with bootstrap intervals, sign tests",
+}
 
 
 def _step(number: int, total: int, text: str) -> None:
@@ -55,11 +63,28 @@ def _run(commands: ModuleType, argv: list[str]) -> None:
 
 
 def run_demo(
-    out: Path, participants: int = 18, quick: bool = False, seed: int = 0, jobs: int = 2
+    out: Path,
+    participants: int = 18,
+    quick: bool = False,
+    seed: int = 0,
+    jobs: int = 2,
+    design: str = "rating",
+    conditions: int | None = None,
 ) -> int:
+    """The whole study; ``design`` rating (the paper's), preference or appropriateness;
+    ``conditions`` 2 (recorded, the model) or 3 (and the model trained without the beat branch;
+    the side-by-side designs' default)."""
     from m2p_eval.analysis import commands as analysis_commands
     from m2p_eval.data import commands as data_commands
-    from m2p_eval.demo.raters import EnergyCache, MotionRater, reference_energy
+    from m2p_eval.demo.raters import (
+        EnergyCache,
+        FitRater,
+        MotionRater,
+        PreferenceRater,
+        alignment_of_halves,
+        energy_of_halves,
+        reference_energy,
+    )
     from m2p_eval.model import commands as model_commands
     from m2p_eval.stimuli import commands as stimuli_commands
     from m2p_eval.study import Workspace, clip_path, read_manifest
@@ -71,10 +96,15 @@ def run_demo(
 
     if participants < 2:
         raise InputError(f"--participants {participants}: a paired analysis needs at least 2.")
-    size = QUICK if quick else FULL
+    conditions = conditions or (2 if design == "rating" else 3)
+    if conditions not in (2, 3):
+        raise InputError(f"--conditions {conditions}: expected 2 or 3.")
+    side_by_side = design != "rating"
+    size = (QUICK_SIDES if side_by_side else QUICK) if quick else FULL
     started = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
     data, model, study = out / "data", out / "model.pt", out / "study.toml"
+    no_beats = out / "model_no_beats.pt"
     total = 7
 
     _step(1, total, "the virtual pianist: a synthetic data set of MIDI, beats and poses")
@@ -94,11 +124,12 @@ def run_demo(
         ],
     )
 
-    _step(2, total, f"training MIDI2Pose ({size.epochs} epochs on 2 CPU cores)")
-    _run(
-        model_commands,
-        ["train", str(data), "-o", str(model), "--epochs", str(size.epochs), "--seed", str(seed)],
-    )
+    models = "MIDI2Pose" if conditions == 2 else "MIDI2Pose with and without its beat branch"
+    _step(2, total, f"training {models} ({size.epochs} epochs on 2 CPU cores)")
+    train = ["train", str(data), "--epochs", str(size.epochs), "--seed", str(seed)]
+    _run(model_commands, [*train, "-o", str(model)])
+    if conditions == 3:
+        _run(model_commands, [*train, "-o", str(no_beats), "--no-beat"])
 
     _step(
         3, total, "the study file: one take a performer and piece that the model never trained on"
@@ -109,8 +140,15 @@ def run_demo(
             "study",
             "init",
             str(data),
-            "--model",
-            str(model),
+            *(
+                ["--model", str(model)]
+                if conditions == 2
+                else ["--model", f"beats={model}", "--model", f"no-beats={no_beats}"]
+            ),
+            "--design",
+            design,
+            "--clip-s",
+            f"{size.clip_s:g}",
             "--unseen",
             "-o",
             str(study),
@@ -137,16 +175,28 @@ def run_demo(
             'title = "ピアノ演奏動作の調査（デモ：合成データ）"\n'
         )
 
-    _step(
-        4, total, "rendering the clips (15 s, H.264/AAC, one excerpt a piece for both conditions)"
+    shown = (
+        "two motions side by side" if side_by_side else "one excerpt a piece for every condition"
     )
+    _step(4, total, f"rendering the clips ({size.clip_s:g} s, H.264/AAC, {shown})")
     _run(stimuli_commands, ["render", str(study), "--jobs", str(jobs)])
     workspace = Workspace.of(study)
     rows = [r for r in read_manifest(workspace.manifest()) if r.kind == "stimulus"]
 
     _step(5, total, f"the survey on localhost, taken by {participants} simulated raters over HTTP")
-    cache = EnergyCache()
-    reference = reference_energy([clip_path(workspace.manifest(), r) for r in rows], cache)
+    if design == "rating":
+        cache = EnergyCache()
+        reference = reference_energy([clip_path(workspace.manifest(), r) for r in rows], cache)
+
+        def rater(k: int):
+            return MotionRater(k, reference, cache, seed=seed)
+    else:
+        measured = energy_of_halves() if design == "preference" else alignment_of_halves()
+        kind = PreferenceRater if design == "preference" else FitRater
+
+        def rater(k: int):
+            return kind(k, measured, seed=seed)
+
     database = workspace.database.with_name("simulated.sqlite")
     for stale in database.parent.glob("simulated.sqlite*"):
         stale.unlink()
@@ -155,7 +205,7 @@ def run_demo(
         people = [
             SimulatedParticipant(
                 base,
-                MotionRater(k, reference, cache, seed=seed),
+                rater(k),
                 prolific_pid=f"simulated-rater-{k + 1:02d}",
                 fetch_clips=True,
                 seed=seed * 1000 + k,
@@ -179,24 +229,12 @@ def run_demo(
         f"wrote {out / 'results.csv'}: {counts['rows']} ratings from {counts['participants']} simulated raters"
     )
 
-    _step(
-        7, total, "the analysis: per-piece Wilcoxon signed-rank tests, the paper's figure, a report"
-    )
-    _run(
-        analysis_commands,
-        [
-            "analyze",
-            str(out / "results.csv"),
-            "-o",
-            str(out / "analysis"),
-            "--equivalence-margin",
-            "0.5",
-            "--note",
-            NOTE,
-        ],
-    )
+    _step(7, total, f"the analysis: {DESIGN_STEPS[design]}")
+    margin = ["--equivalence-margin", "0.5"] if design == "rating" and conditions == 2 else []
+    analyze = ["analyze", str(out / "results.csv"), "-o", str(out / "analysis"), *margin]
+    _run(analysis_commands, [*analyze, "--note", NOTE])
 
-    _write_readme(out, participants, size, seed)
+    _write_readme(out, participants, size, seed, design, conditions)
     minutes = (time.perf_counter() - started) / 60
     print(
         f"\ndemo finished in {minutes:.1f} min; all of it is {NOTE}.\n"
@@ -211,8 +249,22 @@ def run_demo(
     return 0
 
 
-def _write_readme(out: Path, participants: int, size: DemoSize, seed: int) -> None:
+def _write_readme(
+    out: Path, participants: int, size: DemoSize, seed: int, design: str, conditions: int
+) -> None:
     from m2p_eval.files import write_atomically
+
+    judged = {
+        "rating": "answered from the clip's motion energy",
+        "preference": "preferred the livelier of the two halves (their motion energy)",
+        "appropriateness": "preferred the half whose motion follows the note onsets heard in "
+        "the clip's audio",
+    }[design]
+    models = (
+        "`model.pt`: MIDI2Pose trained"
+        if conditions == 2
+        else "`model.pt` and `model_no_beats.pt`: MIDI2Pose with and without its beat branch, trained"
+    )
 
     write_atomically(
         out / "README.md",
@@ -222,13 +274,14 @@ Made by m2p-eval {__version__} (`m2p-eval demo`, seed {seed}). Everything here i
 
 - `data/`: the virtual pianist, {size.performers} performers x {size.pieces} pieces, takes {size.takes}
   (synthetic MIDI, beats and poses; its README says how they are made).
-- `model.pt`: MIDI2Pose trained {size.epochs} epochs on it.
-- `study.toml`: the study (one take a performer and piece, not trained on), `stimuli/`: its clips and
+- {models} {size.epochs} epochs on it.
+- `study.toml`: the study (design {design}; one take a performer and piece, not trained on),
+  `stimuli/`: its clips and
   `manifest.csv` (the key to the conditions; `index.html` is the experimenter's gallery).
 - `results.csv`: the survey's export, {participants} simulated raters (`simulated-rater-NN`), each of
-  whom watched every clip through the real survey and answered from the clip's motion energy
+  whom watched every clip through the real survey and {judged}
   (`m2p_eval/demo/raters.py`).
-- `analysis/`: `m2p-eval analyze results.csv` — the per-piece table, Figure 3, the report.
+- `analysis/`: `m2p-eval analyze results.csv` — {DESIGN_STEPS[design]}.
 
 Serve the same study to rate it yourself: `m2p-eval serve study.toml`.
 """,

@@ -301,8 +301,10 @@ def probe(path: str | PathLike[str]) -> dict:
     return result
 
 
-def decode_audio(path: str | PathLike[str], sample_rate: int = 44100) -> np.ndarray:
-    """A clip's audio as float32 (n, 2) in [-1, 1], resampled to ``sample_rate``."""
+def decode_audio(path: str | PathLike[str] | bytes, sample_rate: int = 44100) -> np.ndarray:
+    """A clip's audio as float32 (n, 2) in [-1, 1], resampled to ``sample_rate``; ``path`` is
+    a file or the clip's bytes."""
+    from_bytes = isinstance(path, bytes)
     cmd = [
         ffmpeg_exe(),
         "-hide_banner",
@@ -310,7 +312,7 @@ def decode_audio(path: str | PathLike[str], sample_rate: int = 44100) -> np.ndar
         "-loglevel",
         "error",
         "-i",
-        str(path),
+        "pipe:0" if from_bytes else str(path),
         "-map",
         "0:a:0",
         "-f",
@@ -323,9 +325,10 @@ def decode_audio(path: str | PathLike[str], sample_rate: int = 44100) -> np.ndar
         str(sample_rate),
         "-",
     ]
-    proc = subprocess.run(cmd, capture_output=True, check=False)
+    proc = subprocess.run(cmd, input=path if from_bytes else None, capture_output=True, check=False)
     if proc.returncode != 0:
-        raise RuntimeError(f"ffmpeg could not decode audio of {path}:\n{_stderr_tail(proc.stderr)}")
+        what = "a clip" if from_bytes else str(path)
+        raise RuntimeError(f"ffmpeg could not decode audio of {what}:\n{_stderr_tail(proc.stderr)}")
     pcm = np.frombuffer(proc.stdout, dtype="<i2").reshape(-1, 2)
     return (pcm.astype(np.float32) / 32768.0).astype(np.float32)
 
