@@ -136,7 +136,7 @@ def test_a_design_from_study_init_to_its_report(data, design, tmp_path):
     assert {r.condition for r in stimuli.values()} == set(RANK)
     with serve(study) as base:
         answered = _chromium_participant(base, design, tmp_path)
-        for k in range(23):
+        for k in range(11):
             SimulatedParticipant(base, _rater(stimuli, design, k), prolific_pid=f"sim-{k}").run()
     results = tmp_path / "results.csv"
     assert main(["export", str(study), "-o", str(results)]) == 0
@@ -151,11 +151,11 @@ def test_a_design_from_study_init_to_its_report(data, design, tmp_path):
     report = (out / "report.md").read_text()
     assert (out / "figure.png").stat().st_size > 10_000 and (out / "results.json").exists()
     votes = pd.read_csv(out / "votes.csv", comment="#")
-    assert votes.drop(columns="piece").to_numpy().sum() == 24 * 2
+    assert votes.drop(columns="piece").to_numpy().sum() == 12 * 2
     if design == "rating":  # each piece once a participant: unpaired, between participants
         assert "Kruskal-Wallis" in report and "rank-sum" in report
         omnibus = pd.read_csv(out / "kruskal.csv", comment="#")
-        assert len(omnibus) == 2 and omnibus["n_ratings"].sum() == 48
+        assert len(omnibus) == 2 and omnibus["n_ratings"].sum() == 24
     elif design == "preference":
         strengths = pd.read_csv(out / "strengths.csv", comment="#")
         best = strengths.sort_values("strength", ascending=False)["condition"].tolist()

@@ -32,7 +32,9 @@ def add_demo(sub: argparse._SubParsersAction) -> None:
         help="simulated raters (default %(default)s, as the paper)",
     )
     p.add_argument(
-        "--quick", action="store_true", help="a small data set and model: under a minute"
+        "--quick",
+        action="store_true",
+        help="a small data set, a 2-epoch model and 6 s clips: about a minute",
     )
     add_seed(p, "seed of every step")
     p.add_argument(

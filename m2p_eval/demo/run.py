@@ -36,9 +36,8 @@ class DemoSize:
 
 
 FULL = DemoSize(performers=2, pieces=8, takes="3-5", epochs=15)
-QUICK = DemoSize(performers=2, pieces=2, takes="2", epochs=2)
-#: Side-by-side designs render a clip for each pair, both ways: the quick demo's are shorter.
-QUICK_SIDES = DemoSize(performers=2, pieces=2, takes="2", epochs=2, clip_s=6.0)
+#: ``--quick`` (and the tests): a small data set, a model of 2 epochs, 6 s clips.
+QUICK = DemoSize(performers=2, pieces=2, takes="2", epochs=2, clip_s=6.0)
 DESIGN_STEPS = {
     "rating": "per-piece tests, the paper's figure, a report",
     "preference": "preference shares, sign tests, Bradley-Terry strengths, a significance matrix",
@@ -100,7 +99,7 @@ def run_demo(
     if conditions not in (2, 3):
         raise InputError(f"--conditions {conditions}: expected 2 or 3.")
     side_by_side = design != "rating"
-    size = (QUICK_SIDES if side_by_side else QUICK) if quick else FULL
+    size = QUICK if quick else FULL
     started = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
     data, model, study = out / "data", out / "model.pt", out / "study.toml"

@@ -16,6 +16,7 @@ import numpy as np
 
 from m2p_eval import __version__
 from m2p_eval.files import write_atomically
+from m2p_eval.stimuli.clip import DIVIDER_PX
 from m2p_eval.stimuli.encode import ffmpeg_exe
 from m2p_eval.study.manifest import ManifestRow
 
@@ -63,7 +64,7 @@ def contact_sheet(
         top = r * (tile_h + label_h)
         cv2.putText(
             sheet,
-            f"{row.piece}  {row.condition}  ({row.stimulus_id})",
+            f"{row.piece}  {_label(row)}  ({row.stimulus_id})",
             (6, top + 16),
             cv2.FONT_HERSHEY_SIMPLEX,
             0.5,
@@ -80,6 +81,16 @@ def contact_sheet(
     return path
 
 
+def _label(row: ManifestRow) -> str:
+    """What a clip shows: its condition; a side-by-side clip's left | right halves (and, for
+    appropriateness, the piece each half's motion was made for)."""
+    if not row.side_by_side:
+        return row.condition
+    if row.left_source:
+        return f"{row.condition} ({row.left_source}) | {row.right_condition} ({row.right_source})"
+    return f"{row.condition} | {row.right_condition}"
+
+
 def write_gallery(rows: Sequence[ManifestRow], clip_dir: Path, width: int, height: int) -> Path:
     """Contact sheets in ``clip_dir/contact/`` and ``clip_dir/index.html`` showing every clip:
     the stimuli a piece, then the practice, attention-check and sound-check clips."""
@@ -89,11 +100,16 @@ def write_gallery(rows: Sequence[ManifestRow], clip_dir: Path, width: int, heigh
         by_piece.setdefault(row.piece, []).append(row)
     (clip_dir / "contact").mkdir(exist_ok=True)
     sections = []
+    wide = any(r.side_by_side for r in stimuli)  # two halves and the divider between them
+    clip_width = 2 * width + DIVIDER_PX if wide else width
+    shown = 720 if wide else 360
     for piece, pair in by_piece.items():
-        sheet = contact_sheet(pair, clip_dir, clip_dir / "contact" / f"{piece}.png", width, height)
+        sheet = contact_sheet(
+            pair, clip_dir, clip_dir / "contact" / f"{piece}.png", clip_width, height
+        )
         videos = "".join(
-            f'<figure><video src="{html.escape(r.file)}" controls preload="metadata" width="360"></video>'
-            f"<figcaption>{html.escape(r.condition)} &middot; {html.escape(r.stimulus_id)} &middot; "
+            f'<figure><video src="{html.escape(r.file)}" controls preload="metadata" width="{shown}"></video>'
+            f"<figcaption>{html.escape(_label(r))} &middot; {html.escape(r.stimulus_id)} &middot; "
             f"{r.start_s:.2f}-{r.start_s + r.duration_s:.2f} s</figcaption></figure>"
             for r in pair
         )
@@ -107,9 +123,7 @@ def write_gallery(rows: Sequence[ManifestRow], clip_dir: Path, width: int, heigh
         def caption(r: ManifestRow) -> str:
             what = {"practice": "practice", "check": f"check ({r.language}): answer {r.answers}"}
             text = what.get(r.kind, f"sound check: {r.answers} notes")
-            where = (
-                f" &middot; {html.escape(r.piece)} {html.escape(r.condition)}" if r.piece else ""
-            )
+            where = f" &middot; {html.escape(r.piece)} {html.escape(_label(r))}" if r.piece else ""
             return f"{html.escape(text)}{where} &middot; {html.escape(r.stimulus_id)}"
 
         videos = "".join(

@@ -35,7 +35,7 @@ def test_the_clips_exist_and_play(demo):
     for row in every:
         info = probe(demo / "stimuli" / row.file)
         assert (info["video_codec"], info["audio_codec"]) == ("h264", "aac")
-        assert info["n_frames"] == 450 and row.duration_s == pytest.approx(15.0)
+        assert info["n_frames"] == 180 and row.duration_s == pytest.approx(6.0)  # --quick: 6 s
     assert (demo / "stimuli" / "index.html").exists()
 
 
