@@ -418,15 +418,8 @@ def _analyze_conditions(frame, facts, flags, excluded, settings, formats, args) 
             ("table", pairs),
             ("h2", "Counterbalancing: votes per piece and condition"),
             ("table", votes),
-            ("h2", "Raters"),
-            (
-                "p",
-                f"{len(flags)} participant(s) flagged"
-                + (f", {len(excluded)} excluded." if excluded else " (kept)."),
-            ),
+            *_rater_blocks(flags, excluded),
         ]
-        if len(flags):
-            blocks.append(("table", flags))
         data = {
             "summary": sentence,
             "settings": provenance,
@@ -466,6 +459,14 @@ def _analyze_conditions(frame, facts, flags, excluded, settings, formats, args) 
     written += [f"report.{f}" if f != "json" else "results.json" for f in FORMATS if f in formats]
     print(f"wrote {out}/: {', '.join(written)}")
     return 0
+
+
+def _rater_blocks(flags: pd.DataFrame, excluded: list[str]) -> list[tuple[str, object]]:
+    """The report's "Raters" section: how many were flagged and excluded, and who and why."""
+    said = f"{len(flags)} participant(s) flagged" + (
+        f", {len(excluded)} excluded." if excluded else " (kept)."
+    )
+    return [("h2", "Raters"), ("p", said), *([("table", flags)] if len(flags) else [])]
 
 
 def _write_outputs(out: Path, tables: dict[str, pd.DataFrame], provenance, make) -> None:
@@ -598,15 +599,8 @@ def _analyze_sides(frame, facts, flags, excluded, settings, formats, args) -> in
             ("p", figure_text),
             ("h2", "Counterbalancing: answers per piece and pair"),
             ("table", votes),
-            ("h2", "Raters"),
-            (
-                "p",
-                f"{len(flags)} participant(s) flagged"
-                + (f", {len(excluded)} excluded." if excluded else " (kept)."),
-            ),
+            *_rater_blocks(flags, excluded),
         ]
-        if len(flags):
-            blocks.append(("table", flags))
         report = {
             "summary": sentence,
             "design": design,

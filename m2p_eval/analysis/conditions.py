@@ -152,15 +152,25 @@ def compare_conditions(
                     "method": method,
                 }
             )
-        holm = adjust([row["p_value"] for row in piece_pairs], "holm")
-        for row, p_holm in zip(piece_pairs, holm, strict=True):
-            row["p_holm"] = float(p_holm)
-            row["significant"] = bool(p_holm < settings.alpha)
-        pairs += piece_pairs
-    friedman = pd.DataFrame(tests)
-    friedman["p_adjusted"] = adjust(friedman["p_value"].to_numpy(), settings.correction)
-    friedman["significant"] = friedman["p_adjusted"] < settings.alpha
+        pairs += _holm_within(piece_pairs, settings.alpha)
+    friedman = _corrected(pd.DataFrame(tests), settings)
     return friedman[list(FRIEDMAN_COLUMNS)], pd.DataFrame(pairs)[list(PAIR_COLUMNS)]
+
+
+def _holm_within(piece_pairs: list[dict], alpha: float) -> list[dict]:
+    """A piece's pairs with ``p_holm`` (Holm over that piece's pairs) and ``significant``."""
+    holm = adjust([row["p_value"] for row in piece_pairs], "holm")
+    for row, p_holm in zip(piece_pairs, holm, strict=True):
+        row["p_holm"] = float(p_holm)
+        row["significant"] = bool(p_holm < alpha)
+    return piece_pairs
+
+
+def _corrected(tests: pd.DataFrame, settings: AnalysisSettings) -> pd.DataFrame:
+    """Per-piece tests with ``p_adjusted`` (over the pieces, ``--correction``), ``significant``."""
+    tests["p_adjusted"] = adjust(tests["p_value"].to_numpy(), settings.correction)
+    tests["significant"] = tests["p_adjusted"] < settings.alpha
+    return tests
 
 
 def compare_unpaired(
@@ -222,14 +232,8 @@ def compare_unpaired(
                     "method": method,
                 }
             )
-        holm = adjust([row["p_value"] for row in piece_pairs], "holm")
-        for row, p_holm in zip(piece_pairs, holm, strict=True):
-            row["p_holm"] = float(p_holm)
-            row["significant"] = bool(p_holm < settings.alpha)
-        pairs += piece_pairs
-    omnibus = pd.DataFrame(tests)
-    omnibus["p_adjusted"] = adjust(omnibus["p_value"].to_numpy(), settings.correction)
-    omnibus["significant"] = omnibus["p_adjusted"] < settings.alpha
+        pairs += _holm_within(piece_pairs, settings.alpha)
+    omnibus = _corrected(pd.DataFrame(tests), settings)
     return omnibus[list(KRUSKAL_COLUMNS)], pd.DataFrame(pairs)[list(RANK_SUM_COLUMNS)]
 
 

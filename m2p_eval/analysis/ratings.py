@@ -148,17 +148,7 @@ def read_results(
         before = len(frame)
         frame = frame.drop_duplicates(key, keep=keep)
         dropped = before - len(frame)
-    for column in ("response_ms", "watched_s", "checks_failed", "checks_total", "trial_index"):
-        if column in frame.columns:
-            frame[column] = pd.to_numeric(frame[column], errors="coerce")
-    facts = {
-        "path": str(path),
-        "sha256": hashlib.sha256(raw).hexdigest(),
-        "rows": int(len(frame) + dropped),
-        "duplicates_dropped": dropped,
-        "provenance": [line.strip()[1:].strip() for line in header],
-    }
-    return frame.reset_index(drop=True), facts
+    return _finished(frame, path, raw, header, dropped)
 
 
 def _pair_results(
@@ -203,6 +193,13 @@ def _pair_results(
         before = len(frame)
         frame = frame.drop_duplicates(key, keep=keep)
         dropped = before - len(frame)
+    return _finished(frame, path, raw, header, dropped)
+
+
+def _finished(
+    frame: pd.DataFrame, path: Path, raw: bytes, header: list[str], dropped: int
+) -> tuple[pd.DataFrame, dict[str, object]]:
+    """The checked ratings with their numeric extra columns, and the facts about the file."""
     for column in ("response_ms", "watched_s", "checks_failed", "checks_total", "trial_index"):
         if column in frame.columns:
             frame[column] = pd.to_numeric(frame[column], errors="coerce")

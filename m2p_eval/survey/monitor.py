@@ -142,7 +142,9 @@ def overview(store: Store, config: SurveyConfig, show_means: bool = False) -> di
         "funnel": _funnel(people, config),
         "positions": _positions(people),
         "durations": _durations(people),
-        "pairs": _pairs(tables["trials"], config) if not config.clips_per_participant else [],
+        "pairs": _pairs(tables["trials"], config)
+        if not config.clips_per_participant and config.design == "rating"
+        else [],
         "votes": votes(tables["trials"], config),
         "clips": _clips(tables["trials"], tables["reports"], show_means),
         "show_means": show_means,
@@ -259,25 +261,31 @@ def _pairs(rows: list, config: SurveyConfig) -> list[dict]:
 
 
 def votes(rows: list, config: SurveyConfig) -> dict:
-    """The counterbalancing: per piece and condition, the participants given its clip and the
-    ratings it has (``spread``: most minus fewest given, 0 or 1 for balanced subsets)."""
-    conditions = sorted({c.condition for c in config.of_kind("trial")}, key=_condition_order)
+    """The counterbalancing: per piece and cell (a condition; a side-by-side pair), the
+    participants given its clip and the ratings it has (``spread``: most minus fewest given,
+    0 or 1 for balanced subsets)."""
+
+    def cell(row) -> str:
+        clip = config.clips.get(row.clip_id)
+        return clip.cell if clip is not None else row.condition
+
+    cells = sorted({c.cell for c in config.of_kind("trial")}, key=_condition_order)
     pieces = sorted({c.piece for c in config.of_kind("trial")})
     given, rated = Counter(), Counter()
     for row in rows:
         if row.kind == "trial":
-            given[(row.piece, row.condition)] += 1
-            rated[(row.piece, row.condition)] += row.rating is not None
+            given[(row.piece, cell(row))] += 1
+            rated[(row.piece, cell(row))] += row.rating is not None
     table = [
         {
             "piece": piece,
-            "cells": [{"given": given[(piece, c)], "rated": rated[(piece, c)]} for c in conditions],
+            "cells": [{"given": given[(piece, c)], "rated": rated[(piece, c)]} for c in cells],
         }
         for piece in pieces
     ]
-    counts = [given[(p, c)] for p in pieces for c in conditions]
+    counts = [given[(p, c)] for p in pieces for c in cells]
     return {
-        "conditions": conditions,
+        "conditions": cells,
         "rows": table,
         "spread": max(counts) - min(counts) if counts else 0,
         "per_participant": config.n_stimuli,

@@ -123,3 +123,24 @@ def test_the_demo_is_reproducible_from_its_own_files(demo, tmp_path, capsys):
         for folder in (demo / "analysis", analysis)
     ]
     pd.testing.assert_frame_equal(*table)
+
+
+def test_the_appropriateness_demo_recovers_what_its_raters_hear(tmp_path):
+    """``demo --design appropriateness`` (three conditions): side-by-side clips, raters who
+    prefer the half whose motion follows the onsets they hear, and the analysis finds the
+    recorded motion (made for this music) preferred to the same motion made for other music."""
+    out = tmp_path / "appropriateness"
+    argv = ["demo", "--out", str(out), "--quick", "--participants", "4"]
+    assert main([*argv, "--design", "appropriateness"]) == 0
+    rows = [r for r in read_manifest(out / "stimuli" / "manifest.csv") if r.kind == "stimulus"]
+    assert len(rows) == 4 * 3 * 2  # pieces x conditions x both arrangements
+    assert {r.condition for r in rows} == {"human", "beats", "no-beats"}
+    assert all(r.right_condition == r.condition and r.matched_side for r in rows)
+    assert probe(out / "stimuli" / rows[0].file)["width"] == 2 * 720 + 8
+    results = pd.read_csv(out / "results.csv", comment="#", keep_default_na=False)
+    assert len(results) == 4 * 12 and set(results["matched_side"]) == {"left", "right"}
+    table = pd.read_csv(out / "analysis" / "appropriateness.csv", comment="#")
+    human = table.set_index("condition").loc["human"]
+    assert human["mas"] > 0.4 and human["mas_low"] > 0  # the recorded motion follows its music
+    assert "simulated raters" in (out / "analysis" / "report.md").read_text()
+    assert "whose motion follows the note onsets" in (out / "README.md").read_text()

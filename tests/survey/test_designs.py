@@ -66,6 +66,16 @@ def test_each_pair_once_in_one_arrangement_and_the_page_asks_the_design_question
         "right probably",
         "right clearly",
     }
+    view = app.test_client().get("/admin/progress.json", headers={"Authorization": "Bearer t"})
+    votes = view.get_json()["votes"]
+    expected_cells = (
+        ["beats vs human", "beats vs nobeats", "human vs nobeats"]
+        if design == "preference"
+        else ["human", "beats", "nobeats"]
+    )
+    assert sorted(votes["conditions"]) == sorted(expected_cells)
+    assert {c["given"] for row in votes["rows"] for c in row["cells"]} == {12}  # every pair, all
+    assert view.get_json()["pairs"] == []
     person = Participant(app)
     person.enrol()
     page = person.client.get("/trial").get_data(as_text=True)
