@@ -461,6 +461,18 @@ def _analyze_conditions(frame, facts, flags, excluded, settings, formats, args) 
     return 0
 
 
+def _never(pairs: pd.DataFrame, condition: str, what: str) -> bool:
+    """Whether ``condition`` never ``lost`` (or never ``won``) an answer: no loss and no tie."""
+    mine = pairs[(pairs["first"] == condition) | (pairs["second"] == condition)]
+    if mine.empty:
+        return False
+    first = mine["first"] == condition
+    wins = mine["first_wins"].where(first, mine["second_wins"])
+    losses = mine["second_wins"].where(first, mine["first_wins"])
+    other = losses if what == "lost" else wins
+    return bool((other == 0).all() and (mine["ties"] == 0).all())
+
+
 def _rater_blocks(flags: pd.DataFrame, excluded: list[str]) -> list[tuple[str, object]]:
     """The report's "Raters" section: how many were flagged and excluded, and who and why."""
     said = f"{len(flags)} participant(s) flagged" + (
@@ -569,9 +581,27 @@ def _analyze_sides(frame, facts, flags, excluded, settings, formats, args) -> in
             f"(seed {settings.seed})."
         )
         tables = {"preference.csv": pairs, "strengths.csv": fitted, "votes.csv": votes}
+        unbeaten = [c for c in order if _never(pairs, c, "lost")]
+        unbeating = [c for c in order if _never(pairs, c, "won")]
+        caveat = []
+        if unbeaten or unbeating:
+            who = " and ".join(
+                f"{', '.join(names)} never {what} a comparison"
+                for names, what in ((unbeaten, "lost"), (unbeating, "won"))
+                if names
+            )
+            caveat = [
+                (
+                    "p",
+                    f"Note: {who}; no maximum-likelihood strength exists for such a condition, "
+                    "and the one shown is set by the weak prior: it says which way, not how far. "
+                    "Read the preference shares.",
+                )
+            ]
         heading = [
             ("h2", "Bradley-Terry strengths"),
             ("table", fitted),
+            *caveat,
             ("h2", "Each pair of conditions"),
             ("table", pairs),
         ]

@@ -234,3 +234,16 @@ def test_a_condition_that_never_loses_still_gets_a_finite_strength():
         _choix_strengths(frame, 2 * PRIOR), abs=1e-4
     )
     assert table["strength"][0] > table["strength"][1] > table["strength"][2]
+
+
+def test_the_report_says_when_a_strength_is_set_by_the_prior(tmp_path):
+    from m2p_eval.cli import main
+
+    rows = [(f"p{p}", "human", other, 1) for p in range(6) for other in ("beats", "nobeats")]
+    rows += [(f"p{p}", "beats", "nobeats", 2 if p % 3 else 4) for p in range(6)]
+    frame = _answers(rows).assign(piece="piece1")
+    results = tmp_path / "results.csv"
+    _write(results, frame)
+    assert main(["analyze", str(results), "-o", str(tmp_path / "out")]) == 0
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "Note: human never lost a comparison; no maximum-likelihood strength exists" in report

@@ -397,7 +397,7 @@ def test_the_experimenters_page_in_a_browser(served_study, size, tmp_path):
             names.append(name)
             page.page.fill("#token", "browser-test-token")
             page.click("button[type=submit]")
-            page.wait_for("#people")
+            page.wait_for("#participants")  # the table itself needs the earlier tests' participants
             width = SIZES[size][0]
             assert page.js("return document.documentElement.scrollWidth") <= width
             assert not page.js(
