@@ -61,6 +61,11 @@ def test_the_written_text_reads_back_with_every_value(tmp_path):
             "[study.models] names 'robot', which is not one of the generated conditions ['beats']",
         ),
         ('[study.models]\nhuman = "r.pt"\n', "names 'human', which is not one of the generated"),
+        ('[study]\ndesign = "pairs"\n', "design = 'pairs'; expected one of rating, preference"),
+        (
+            '[study]\nconditions = ["human"]\ndesign = "preference"\n',
+            "compares conditions side by side; expected at least two conditions",
+        ),
         ("[survey]\nreplay = 1\n", "[survey] has the unknown key(s) replay"),
         ('[[pieces]]\nid = "a"\n[[pieces]]\nid = "a"\n', "piece id(s) a appear twice"),
         ("[study\n", "is not valid TOML"),
@@ -152,3 +157,15 @@ def test_study_init_takes_the_frame_size_from_the_background(tmp_path, capsys, r
     assert (read_study(study).width, read_study(study).height) == (640, 360)
     assert main(argv) == 0  # no background: the data set's camera frame (dataset.json)
     assert (read_study(study).width, read_study(study).height) == (720, 480)
+
+
+@pytest.mark.parametrize(
+    "models",
+    [["--model", "human=a.pt"], ["--model", "x=a.pt", "--model", "x=b.pt"], ["--model", "x="]],
+)
+def test_study_init_refuses_a_model_it_cannot_name(models, tmp_path, capsys):
+    argv = ["study", "init", str(tmp_path), "-o", str(tmp_path / "s.toml"), *models]
+    assert main(argv) == 2
+    error = capsys.readouterr().err
+    assert "expected CKPT or NAME=CKPT, each name once and not 'human'" in error
+    assert "Traceback" not in error and not (tmp_path / "s.toml").exists()
