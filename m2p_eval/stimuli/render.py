@@ -329,7 +329,7 @@ def _piece_jobs(
                     settings,
                     files(extra.condition),
                     piece.piece_id,
-                    vars(extra),
+                    _hashed(extra),
                     other.start_frame,
                 ]
             ).encode()
@@ -360,6 +360,12 @@ def _piece_jobs(
         job = ClipJob(row, out_dir / row.file, poses, sound, study.fps, style, banner, right)
         jobs.append(job)
     return jobs, unplaced
+
+
+def _hashed(extra: Extra) -> dict:
+    """An extra's fields as render hashes them: ``right_condition`` only where set (so that a
+    rating study's practice and check clips hash as they did before side-by-side designs)."""
+    return {k: v for k, v in vars(extra).items() if k != "right_condition" or v}
 
 
 def side_by_side_jobs(study: Study, jobs: list[ClipJob], out_dir: Path) -> list[ClipJob]:
