@@ -22,6 +22,7 @@ from m2p_eval.analysis.conditions import (
     condition_order,
     is_paired,
 )
+from m2p_eval.analysis.imports import ImportOptions, parse_columns, read_labels
 from m2p_eval.analysis.perception import (
     POWER_GRID,
     AnalysisSettings,
@@ -153,7 +154,14 @@ def analyze_command(args: argparse.Namespace) -> int:
         raise InputError(
             f"--format {args.format!r}: expected some of {', '.join(FORMATS)}, comma-separated."
         )
-    frame, facts = read_results(args.results, parse_condition_map(args.condition_map), args.keep)
+    options = ImportOptions(
+        columns=parse_columns(args.columns),
+        labels=read_labels(args.labels) if args.labels else {},
+        key=Path(args.wide) if args.wide else None,
+    )
+    frame, facts = read_results(
+        args.results, parse_condition_map(args.condition_map), args.keep, options
+    )
     flags = rater_flags(frame, settings)
     excluded = flags["participant_id"].tolist() if settings.exclude_flagged else []
     if excluded:

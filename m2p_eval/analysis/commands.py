@@ -92,6 +92,21 @@ def add_analyze(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--condition-map", help="rename conditions, e.g. real=human,model=generated")
     p.add_argument(
+        "--columns",
+        help="another tool's column names, e.g. participant_id=subject,rating=response",
+    )
+    p.add_argument(
+        "--labels",
+        help="a CSV of text,value mapping text answers to ratings 1-5 (default: the five "
+        "answers in English and Japanese)",
+    )
+    p.add_argument(
+        "--wide",
+        metavar="KEY.csv",
+        help="the file is wide (a row a participant, a column a clip); KEY.csv's columns "
+        "column, piece, condition say what each answer column is",
+    )
+    p.add_argument(
         "--bars",
         choices=BARS,
         default=BARS[0],

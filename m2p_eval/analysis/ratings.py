@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from m2p_eval.analysis.imports import ImportOptions, to_long
 from m2p_eval.errors import InputError
 from m2p_eval.provenance import strip_header
 from m2p_eval.study.ids import CONDITIONS
@@ -45,12 +46,16 @@ def parse_condition_map(text: str | None) -> dict[str, str]:
 
 
 def read_results(
-    path: str | Path, condition_map: dict[str, str] | None = None, keep: str | None = None
+    path: str | Path,
+    condition_map: dict[str, str] | None = None,
+    keep: str | None = None,
+    options: ImportOptions | None = None,
 ) -> tuple[pd.DataFrame, dict[str, object]]:
     """The ratings of ``path`` as a table, and facts about the file (its hash, rows dropped).
 
     ``keep`` (``first`` or ``last``) says which of a participant's duplicate ratings of one clip
-    to keep; without it, duplicates are refused.
+    to keep; without it, duplicates are refused. ``options``: how to read another tool's
+    export (:mod:`m2p_eval.analysis.imports`).
     """
     path = Path(path)
     if not path.is_file():
@@ -71,6 +76,8 @@ def read_results(
         raise InputError(
             f"{path} is not a readable CSV ({' '.join(str(error).split())}).", path
         ) from None
+    frame["line"] = np.arange(len(frame)) + skipped + 2  # the file's line numbers
+    frame = to_long(frame, path, options or ImportOptions())
     sides = "left_condition" in frame.columns  # a side-by-side design (preference, appropriateness)
     if sides:
         frame = frame.assign(condition=frame.get("condition", frame["left_condition"]))
@@ -91,7 +98,6 @@ def read_results(
     if frame.empty:
         raise InputError(f"{path} has a header but no ratings.", path)
     frame = frame.copy()
-    frame["line"] = np.arange(len(frame)) + skipped + 2  # the file's line numbers
     for column in ("participant_id", "piece"):
         blank = frame.loc[frame[column].str.strip() == "", "line"].tolist()
         if blank:
@@ -103,9 +109,10 @@ def read_results(
             f"{line} ({frame.loc[frame.line == line, 'rating'].iloc[0]!r})" for line in bad[:8]
         )
         raise InputError(
-            f"{path}: rating must be a whole number from 1 to 5; line(s) {shown}"
+            f"{path}: rating must be a whole number from 1 to 5 or one of the five answers' "
+            f"texts; line(s) {shown}"
             + (f" and {len(bad) - 8} more" if len(bad) > 8 else "")
-            + ".",
+            + " (map other texts with --labels FILE).",
             path,
         )
     frame["rating"] = ratings.astype(int)

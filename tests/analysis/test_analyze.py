@@ -232,7 +232,7 @@ BAD = [
     (
         "ratings",
         "participant_id,piece,condition,rating\na,p,human,3\na,p,generated,6\nb,p,human,x\nb,p,generated,2.5\n",
-        "rating must be a whole number from 1 to 5; line(s) 3 ('6'), 4 ('x'), 5 ('2.5')",
+        "rating must be a whole number from 1 to 5 or one of the five answers' texts; line(s) 3 ('6'), 4 ('x'), 5 ('2.5')",
     ),
     (
         "conditions",
