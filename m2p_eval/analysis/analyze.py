@@ -387,18 +387,11 @@ def _analyze_conditions(frame, facts, flags, excluded, settings, formats, args) 
             + (", Holm-corrected over the pairs of the piece" if several else correction)
             + "; the effect size is the rank-biserial correlation 2U / (n1 n2) - 1."
         )
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix=".analyze-", dir=out.parent) as staging_name:
-        staging = Path(staging_name)
-        if several:
-            (staging / f"{omnibus_name}.csv").write_text(_csv_with_provenance(omnibus, provenance))
-        (staging / "pairwise.csv").write_text(_csv_with_provenance(pairs, provenance))
-        (staging / "votes.csv").write_text(_csv_with_provenance(votes, provenance))
-        (staging / "flags.csv").write_text(
-            _csv_with_provenance(
-                flags.assign(excluded=flags["participant_id"].isin(excluded)), provenance
-            )
-        )
+    tables = {f"{omnibus_name}.csv": omnibus} if several else {}
+    tables |= {"pairwise.csv": pairs, "votes.csv": votes}
+    tables["flags.csv"] = flags.assign(excluded=flags["participant_id"].isin(excluded))
+
+    def make(staging: Path) -> None:
         marks = decisive.groupby("piece", sort=False)["significant"].any().reset_index()
         marks = marks.set_index("piece").reindex(omnibus["piece"]).reset_index()
         plots.conditions_figure(frame, order, marks, staging / "figure", description)
@@ -442,9 +435,8 @@ def _analyze_conditions(frame, facts, flags, excluded, settings, formats, args) 
             "software": _versions(),
         }
         write_report(staging, blocks, "Perception study: analysis", formats, data)
-        out.mkdir(parents=True, exist_ok=True)
-        for path in sorted(staging.iterdir()):
-            os.replace(path, out / path.name)
+
+    _write_outputs(out, tables, provenance, make)
     if several:
         n, statistic, effect = columns
         print(f"{'piece':<14}{'n':>4}{statistic:>9}{'p':>9}{'effect':>8}")

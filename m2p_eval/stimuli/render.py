@@ -23,7 +23,7 @@ from m2p_eval import __version__
 from m2p_eval.errors import InputError
 from m2p_eval.model.checkpoint import Checkpoint
 from m2p_eval.model.generate import generate_normalized, to_pixels
-from m2p_eval.music.beats import beats_from_midi, metric_features, read_beat_annotations
+from m2p_eval.music.beats import Beats, beats_from_midi, metric_features, read_beat_annotations
 from m2p_eval.music.midi import read_midi
 from m2p_eval.music.piano_roll import piano_roll
 from m2p_eval.pose.normalization import fit_normalization
@@ -164,6 +164,14 @@ def sound_jobs(study: Study, out_dir: Path, background: np.ndarray) -> list[Clip
     return jobs
 
 
+def piece_beats(piece: StudyPiece, performance=None) -> Beats:
+    """A piece's beats: its beat file's, else its MIDI's metre (``performance``: the MIDI, if
+    already read)."""
+    if piece.beats:
+        return read_beat_annotations(piece.beats)
+    return beats_from_midi(performance if performance is not None else read_midi(piece.midi))
+
+
 def _hash_files(paths: list[Path | None]) -> list[str]:
     return [file_sha256(p) if p else "" for p in paths]
 
@@ -229,11 +237,7 @@ def _piece_jobs(
                 motion[condition] = recorded.xy
             else:
                 checkpoint = checkpoints[condition]
-                beats = (
-                    read_beat_annotations(piece.beats)
-                    if piece.beats
-                    else beats_from_midi(performance)
-                )
+                beats = piece_beats(piece, performance)
                 roll = piano_roll(performance.notes, study.fps, total_frames)
                 metric = (
                     metric_features(beats, total_frames, study.fps)
@@ -376,11 +380,7 @@ def side_by_side_jobs(study: Study, jobs: list[ClipJob], out_dir: Path) -> list[
     if study.design == "appropriateness":
         tempos = {}
         for piece in study.pieces:
-            beats = (
-                read_beat_annotations(piece.beats)
-                if piece.beats
-                else beats_from_midi(read_midi(piece.midi))
-            )
+            beats = piece_beats(piece)
             row = singles[(piece.piece_id, study.conditions[0])].row
             tempos[piece.piece_id] = excerpt_tempo_bpm(beats, row.start_s, row.duration_s)
         partners = tempo_partners(tempos)

@@ -61,10 +61,15 @@ class ManifestRow:
 
     @property
     def matched_side(self) -> str:
-        """Appropriateness: ``left`` or ``right``, the half whose motion was made for the audio."""
-        if not self.left_source:
-            return ""
-        return "left" if self.left_source == self.piece else "right"
+        return matched_side(self.piece, self.left_source)
+
+
+def matched_side(piece: str, left_source: str) -> str:
+    """Appropriateness: ``left`` or ``right``, the half whose motion was made for the clip's
+    own piece (whose music plays); empty for other clips."""
+    if not left_source:
+        return ""
+    return "left" if left_source == piece else "right"
 
 
 COLUMNS = tuple(f.name for f in fields(ManifestRow))

@@ -148,7 +148,7 @@ def serve_command(args: argparse.Namespace) -> int:
     host = args.host if ":" not in args.host else f"[{args.host}]"
     base = f"http://{host}:{args.port}"
     subset = f" of {len(config.cells)}, a balanced subset" if config.clips_per_participant else ""
-    design = f", {config.design} design" if config.design != "rating" else ""
+    design = f", {config.design} design" if config.side_by_side else ""
     print(
         f"m2p-eval survey {config.study_name!r}: {config.n_trials} clips a participant "
         f"({config.n_practice} practice, {config.n_stimuli} stimuli{subset}{design}, "

@@ -74,13 +74,6 @@ class Clip:
             return " vs ".join(sorted((self.condition, self.right_condition)))
         return self.condition
 
-    @property
-    def matched_side(self) -> str:
-        """Appropriateness: the half showing the motion made for the music that plays."""
-        if not self.left_source:
-            return ""
-        return "left" if self.left_source == self.piece else "right"
-
 
 #: Seconds a participant typically spends on a clip besides watching it (answering, loading).
 ANSWER_S = 6.0
@@ -188,6 +181,11 @@ class SurveyConfig:
     def n_practice(self) -> int:
         """Practice trials a participant gets (no more than there are practice clips)."""
         return min(self.practice_trials, len(self.of_kind("practice")))
+
+    @property
+    def side_by_side(self) -> bool:
+        """Whether each stimulus shows two motions (preference, appropriateness)."""
+        return self.design != "rating"
 
     @cached_property
     def cells(self) -> dict[tuple[str, str], list[Clip]]:
@@ -337,9 +335,7 @@ def _check_subsets(config: SurveyConfig, trials: list[Clip], where: str) -> None
         )
     cells = config.cells
     missing = [(p, c) for p in pieces for c in conditions if (p, c) not in cells]
-    if missing or any(
-        len(clips) != (2 if config.design != "rating" else 1) for clips in cells.values()
-    ):
+    if missing or any(len(clips) != (2 if config.side_by_side else 1) for clips in cells.values()):
         shown = ", ".join(f"{p} {c}" for p, c in missing[:4]) or "a piece with two clips"
         raise InputError(
             f"{where} clips_per_participant needs one clip of every piece in every condition; "

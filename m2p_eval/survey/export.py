@@ -16,6 +16,7 @@ from pathlib import Path
 from m2p_eval.files import write_atomically
 from m2p_eval.provenance import header_text, made_by
 from m2p_eval.study import RATING_LABELS
+from m2p_eval.study.manifest import matched_side
 from m2p_eval.study.schema import SIDE_LABELS
 from m2p_eval.survey.storage import Store, check_passed, seconds_between
 
@@ -173,15 +174,12 @@ def results_csv(
             "user_agent": row.user_agent,
         }
         if side_by_side:
-            matched = (
-                "" if not row.left_source else ("left" if row.left_source == row.piece else "right")
-            )
             record.update(
                 left_condition=row.condition,
                 right_condition=row.right_condition or "",
                 left_source=row.left_source or "",
                 right_source=row.right_source or "",
-                matched_side=matched,
+                matched_side=matched_side(row.piece, row.left_source or ""),
             )
         for key in ("age_group", "instrument_experience", "piano_experience", *questions):
             record[key] = answers.get(key, "")

@@ -12,6 +12,7 @@ from collections import Counter, defaultdict
 from dataclasses import dataclass, field
 from functools import lru_cache
 
+from m2p_eval.study.ids import RECORDED
 from m2p_eval.study.schema import WATCH_TOLERANCE_S
 from m2p_eval.survey.config import SurveyConfig
 from m2p_eval.survey.storage import Store, check_passed, now, seconds_between
@@ -143,7 +144,7 @@ def overview(store: Store, config: SurveyConfig, show_means: bool = False) -> di
         "positions": _positions(people),
         "durations": _durations(people),
         "pairs": _pairs(tables["trials"], config)
-        if not config.clips_per_participant and config.design == "rating"
+        if not (config.clips_per_participant or config.side_by_side)
         else [],
         "votes": votes(tables["trials"], config),
         "clips": _clips(tables["trials"], tables["reports"], show_means),
@@ -293,7 +294,7 @@ def votes(rows: list, config: SurveyConfig) -> dict:
 
 
 def _condition_order(condition: str) -> tuple[bool, str]:
-    return (condition != "human", condition)
+    return (condition != RECORDED, condition)
 
 
 def _clips(rows: list, reports: list, show_means: bool) -> list[dict]:

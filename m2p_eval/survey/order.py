@@ -83,7 +83,7 @@ def draw_sequence(config: SurveyConfig, participant_id: str, slot: int = 0) -> l
     rng = participant_rng(config, participant_id)
     pool = config.of_kind("practice")
     practice = [pool[i] for i in rng.choice(len(pool), config.n_practice, replace=False)]
-    if config.design == "rating" and not config.clips_per_participant:
+    if not (config.side_by_side or config.clips_per_participant):
         trials = config.of_kind("trial")  # every clip (drawn as it always was)
     else:  # one clip a cell; a side-by-side pair in either arrangement, at random
         chosen = balanced_subset(config, slot) if config.clips_per_participant else config.cells

@@ -317,7 +317,7 @@ def register(app: Flask) -> None:
             else "",
             replays=config.replays,
             progress=round(100 * current.position / max(person.n_trials, 1)),
-            side_by_side=config.design != "rating",
+            side_by_side=config.side_by_side,
         )
 
     @app.post("/rate")
