@@ -172,14 +172,9 @@ def strengths(frame: pd.DataFrame, order: list[str], seed: int) -> pd.DataFrame:
 
 def _connected(compared: np.ndarray) -> bool:
     """Whether every condition is linked to every other by comparisons."""
-    reached, frontier = {0}, [0]
-    while frontier:
-        i = frontier.pop()
-        for j in np.flatnonzero(compared[i]):
-            if int(j) not in reached:
-                reached.add(int(j))
-                frontier.append(int(j))
-    return len(reached) == len(compared)
+    from scipy.sparse.csgraph import connected_components
+
+    return connected_components(compared, directed=False)[0] == 1
 
 
 def appropriateness_scores(frame: pd.DataFrame) -> pd.Series:
