@@ -523,11 +523,13 @@ def _analyze_sides(frame, facts, flags, excluded, settings, formats, args) -> in
     )
     votes = frame.assign(
         pair=[
-            " vs ".join(sorted((a, b), key=order.index))
+            a if a == b else " vs ".join(sorted((a, b), key=order.index))
             for a, b in zip(frame["left_condition"], frame["right_condition"], strict=True)
         ]
     ).pivot_table(index="piece", columns="pair", values="rating", aggfunc="size", fill_value=0)
-    votes = votes.reindex(index=sorted(votes.index, key=natural_key)).reset_index()
+    columns = sorted(votes.columns, key=lambda pair: [order.index(c) for c in pair.split(" vs ")])
+    votes = votes.reindex(index=sorted(votes.index, key=natural_key), columns=columns)
+    votes = votes.reset_index()
     if appropriateness:
         table = mas_table(frame, order, settings.alpha, settings.correction, settings.seed)
         good = table.loc[table["significant"] & (table["mas"] > 0), "condition"].tolist()
@@ -627,7 +629,11 @@ def _analyze_sides(frame, facts, flags, excluded, settings, formats, args) -> in
             *heading,
             ("img", (staging / "figure.png", f"Figure: the {design} study")),
             ("p", figure_text),
-            ("h2", "Counterbalancing: answers per piece and pair"),
+            (
+                "h2",
+                "Counterbalancing: answers per piece and "
+                + ("condition" if appropriateness else "pair"),
+            ),
             ("table", votes),
             *_rater_blocks(flags, excluded),
         ]
