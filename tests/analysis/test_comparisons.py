@@ -212,6 +212,9 @@ def test_analyze_an_appropriateness_study_end_to_end(tmp_path, capsys):
     assert (
         "the matched motion was preferred for 1 of 2 conditions (beats)" in capsys.readouterr().out
     )
+    votes = pd.read_csv(out / "votes.csv", comment="#")
+    assert votes.columns.tolist() == ["piece", "beats", "nobeats"]  # a condition, not "a vs a"
+    assert votes[["beats", "nobeats"]].eq(20).all().all()
     bad = frame.assign(matched_side=["middle"] + ["left"] * (len(frame) - 1))
     _write(results, bad)
     assert main(["analyze", str(results), "-o", str(tmp_path / "bad")]) == 2
