@@ -18,7 +18,7 @@ $(VENV)/.installed: pyproject.toml scripts/install-system-packages.sh
 	  gstreamer1.0-libav:dpkg gstreamer1.0-plugins-good:dpkg
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --disable-pip-version-check "$(TORCH)"
-	$(BIN)/python -m pip install -q --disable-pip-version-check -e '.[test]'
+	$(BIN)/python -m pip install -q --disable-pip-version-check -e '.[test,mixed]'
 	touch $@
 
 demo: setup

@@ -39,6 +39,7 @@ from m2p_eval.errors import InputError
 from m2p_eval.provenance import header_text
 
 FORMATS = ("md", "html", "json")
+MIXED_FILES = ", mixed_model.csv, mixed_answers.csv, mixed_answers.png/.pdf"
 TABLE_COLUMNS = (
     "piece",
     "n_pairs",
@@ -65,6 +66,8 @@ def settings_from(args: argparse.Namespace) -> AnalysisSettings:
         )
     if args.simulations < 100:
         raise InputError(f"--simulations {args.simulations}: expected at least 100.")
+    if args.mixed_draws < 100:
+        raise InputError(f"--mixed-draws {args.mixed_draws}: expected at least 100.")
     return AnalysisSettings(
         alpha=args.alpha,
         correction=args.correction,
@@ -77,6 +80,8 @@ def settings_from(args: argparse.Namespace) -> AnalysisSettings:
         power_difference=args.power_difference,
         simulations=args.simulations,
         seed=args.seed,
+        mixed_model=args.mixed_model,
+        mixed_draws=args.mixed_draws,
     )
 
 
@@ -171,12 +176,19 @@ def analyze_command(args: argparse.Namespace) -> int:
                 f"{args.results}: every participant was flagged; nothing is left to analyse."
             )
     if "left_condition" in frame.columns:
+        if settings.mixed_model:
+            raise InputError(
+                f"{args.results}: --mixed-model is for ratings of one clip at a time; a "
+                "side-by-side study has its own models (Bradley-Terry strengths, the mean "
+                "appropriateness score)."
+            )
         return _analyze_sides(frame, facts, flags, excluded, settings, formats, args)
     if set(frame["condition"]) != {"human", "generated"} or not is_paired(frame):
         return _analyze_conditions(frame, facts, flags, excluded, settings, formats, args)
     table = per_piece(frame, settings)
     whole = overall(frame, settings)
     power = power_analysis(frame, settings) if settings.power else None
+    mixed = _fit_mixed(frame, condition_order(set(frame["condition"])), settings)
     sentence = summary_sentence(table, settings)
     participants = int(frame["participant_id"].nunique())
     out = Path(args.out)
@@ -193,6 +205,7 @@ def analyze_command(args: argparse.Namespace) -> int:
             f"alpha={settings.alpha:g} correction={settings.correction} zero_method={settings.zero_method} "
             f"continuity={settings.continuity} equivalence_margin={settings.equivalence_margin} "
             f"exclude_flagged={settings.exclude_flagged} seed={settings.seed}"
+            + _mixed_setting(settings)
         ),
         difference="human - generated (1 = clearly generated ... 5 = clearly human)",
     )
@@ -226,6 +239,9 @@ def analyze_command(args: argparse.Namespace) -> int:
                 ]
             plots.power_figure(POWER_GRID, curves, staging / "power", description)
             (staging / "power.csv").write_text(_csv_with_provenance(power["per_piece"], provenance))
+        mixed_blocks = (
+            [] if mixed is None else _mixed_section(mixed, frame, staging, provenance, description)
+        )
         blocks = _report_blocks(
             table,
             whole,
@@ -238,6 +254,8 @@ def analyze_command(args: argparse.Namespace) -> int:
             participants,
             staging,
             args,
+            mixed,
+            mixed_blocks,
         )
         data = {
             "summary": sentence,
@@ -258,6 +276,7 @@ def analyze_command(args: argparse.Namespace) -> int:
                 "planned_curve": power["planned_curve"],
                 "planned_n_for_80": power["planned_n_for_80"],
             },
+            "mixed_model": _mixed_data(mixed),
             "software": _versions(),
         }
         write_report(staging, blocks, "Perception study: analysis", formats, data)
@@ -280,6 +299,7 @@ def analyze_command(args: argparse.Namespace) -> int:
             f"report.{f}" if f != "json" else "results.json" for f in FORMATS if f in formats
         )
         + (", power.csv, power.png/.pdf" if power is not None else "")
+        + (MIXED_FILES if mixed is not None else "")
     )
     return 0
 
@@ -313,6 +333,7 @@ def _analyze_conditions(frame, facts, flags, excluded, settings, formats, args) 
         test, pair_test, omnibus_name = "Kruskal-Wallis", "rank-sum", "kruskal"
         columns = ("n_ratings", "h", "epsilon_squared")
     several = len(order) >= 3
+    mixed = _fit_mixed(frame, order, settings)
     if not several:  # two conditions: the pair's p-value is corrected over the pieces
         pairs["p_holm"] = adjust(pairs["p_value"].to_numpy(), settings.correction)
         pairs["significant"] = pairs["p_holm"] < settings.alpha
@@ -342,6 +363,7 @@ def _analyze_conditions(frame, facts, flags, excluded, settings, formats, args) 
             f"alpha={settings.alpha:g} correction={settings.correction} ({test} over pieces) "
             f"pairs=holm within each piece zero_method={settings.zero_method} "
             f"continuity={settings.continuity} exclude_flagged={settings.exclude_flagged}"
+            + _mixed_setting(settings)
         ),
         difference="first - second (1 = clearly generated ... 5 = clearly human)",
     )
@@ -387,6 +409,8 @@ def _analyze_conditions(frame, facts, flags, excluded, settings, formats, args) 
             + (", Holm-corrected over the pairs of the piece" if several else correction)
             + "; the effect size is the rank-biserial correlation 2U / (n1 n2) - 1."
         )
+    if mixed is not None:
+        methods += _mixed_sentence(mixed)
     tables = {f"{omnibus_name}.csv": omnibus} if several else {}
     tables |= {"pairwise.csv": pairs, "votes.csv": votes}
     tables["flags.csv"] = flags.assign(excluded=flags["participant_id"].isin(excluded))
@@ -417,6 +441,11 @@ def _analyze_conditions(frame, facts, flags, excluded, settings, formats, args) 
                 + (", Holm)" if several else f", {settings.correction})"),
             ),
             ("table", pairs),
+            *(
+                []
+                if mixed is None
+                else _mixed_section(mixed, frame, staging, provenance, description)
+            ),
             ("h2", "Counterbalancing: votes per piece and condition"),
             ("table", votes),
             *_rater_blocks(flags, excluded),
@@ -432,6 +461,7 @@ def _analyze_conditions(frame, facts, flags, excluded, settings, formats, args) 
             "flags": flags,
             "excluded": excluded,
             "input": facts,
+            "mixed_model": _mixed_data(mixed),
             "software": _versions(),
         }
         write_report(staging, blocks, "Perception study: analysis", formats, data)
@@ -456,6 +486,7 @@ def _analyze_conditions(frame, facts, flags, excluded, settings, formats, args) 
     print(sentence)
     written = [f"{omnibus_name}.csv"] if several else []
     written += ["pairwise.csv", "votes.csv", "flags.csv", "figure.png/.pdf"]
+    written += [MIXED_FILES.lstrip(", ")] if mixed is not None else []
     written += [f"report.{f}" if f != "json" else "results.json" for f in FORMATS if f in formats]
     print(f"wrote {out}/: {', '.join(written)}")
     return 0
@@ -686,8 +717,166 @@ def _versions() -> dict[str, str]:
     }
 
 
+def _fit_mixed(frame: pd.DataFrame, order: list[str], settings: AnalysisSettings):
+    """The ordinal mixed model of every piece together, when --mixed-model asks for it."""
+    if not settings.mixed_model:
+        return None
+    from m2p_eval.analysis.mixed import MixedSettings, fit_mixed_model
+
+    print(
+        f"fitting the ordinal mixed model (NUTS, 2 chains x {settings.mixed_draws} draws after "
+        f"as many warm-up steps, seed {settings.seed}) ...",
+        flush=True,
+    )
+    mixed = MixedSettings(
+        warmup=settings.mixed_draws, draws=settings.mixed_draws, seed=settings.seed
+    )
+    return fit_mixed_model(frame, order, mixed)
+
+
+def _mixed_setting(settings: AnalysisSettings) -> str:
+    """The provenance line's words for the mixed model (none without it, as before)."""
+    if not settings.mixed_model:
+        return ""
+    from m2p_eval.analysis.mixed import MixedSettings
+
+    chains = MixedSettings().chains
+    return f" mixed_model=numpyro-nuts chains={chains} draws={settings.mixed_draws} seed={settings.seed}"
+
+
+def _mixed_sentence(fit) -> str:
+    """One sentence for a paper: each condition's effect against the reference."""
+    d = fit.diagnostics
+    terms = "; ".join(
+        f"{row.parameter}: {row.estimate:+.2f} log odds (95% CrI {row.ci_low:+.2f} to "
+        f"{row.ci_high:+.2f}; odds ratio {np.exp(row.estimate):.2f})"
+        for row in fit.effects().itertuples()
+    )
+    return (
+        " An ordinal (cumulative logit) mixed model of all ratings together, rating ~ condition "
+        "+ (1 | participant) + (1 | piece)"
+        + (" + (1 | clip)" if fit.clip_term else "")
+        + f", fitted by NUTS ({d['chains']} chains x {d['draws']} draws; max R-hat "
+        f"{d['max_r_hat']:.3f}, min effective samples {d['min_ess']:.0f}, {d['divergences']} "
+        f"divergent transitions), gives {terms}; positive: answers nearer 'clearly human'."
+    )
+
+
+def _mixed_section(fit, frame: pd.DataFrame, staging: Path, provenance, description) -> list:
+    """The report's section on the mixed model; writes mixed_model.csv, mixed_answers.csv and
+    mixed_answers.png/.pdf into ``staging``."""
+    (staging / "mixed_model.csv").write_text(_csv_with_provenance(fit.parameters, provenance))
+    (staging / "mixed_answers.csv").write_text(_csv_with_provenance(fit.answers, provenance))
+    observed = (
+        frame.groupby("condition")["rating"]
+        .value_counts()
+        .unstack(fill_value=0)
+        .reindex(index=fit.conditions, columns=range(1, 6), fill_value=0)
+    )
+    rows = []
+    for condition in fit.conditions:
+        rows += [
+            (f"{condition} observed", observed.loc[condition]),
+            (f"{condition} model", fit.fitted_shares.loc[condition]),
+        ]
+    shares = pd.DataFrame([r for _, r in rows], index=[label for label, _ in rows])
+    plots.answers_figure(shares, staging / "mixed_answers", description)
+    wide = fit.answers.pivot(index="condition", columns="answer", values="estimate")
+    low = fit.answers.pivot(index="condition", columns="answer", values="ci_low")
+    high = fit.answers.pivot(index="condition", columns="answer", values="ci_high")
+    predicted = pd.DataFrame(
+        {
+            "condition": fit.conditions,
+            **{
+                f"P({k})": [
+                    f"{wide.loc[c, k]:.2f} [{low.loc[c, k]:.2f}, {high.loc[c, k]:.2f}]"
+                    for c in fit.conditions
+                ]
+                for k in ("1", "2", "3", "4", "5")
+            },
+            "expected answer": [
+                f"{wide.loc[c, 'mean']:.2f} [{low.loc[c, 'mean']:.2f}, {high.loc[c, 'mean']:.2f}]"
+                for c in fit.conditions
+            ],
+        }
+    )
+    d = fit.diagnostics
+    warnings = fit.warnings()
+    return [
+        ("h2", "All pieces together: ordinal mixed model"),
+        (
+            "p",
+            "The five answers are ordered categories, not numbers: a cumulative link (logit) "
+            "mixed model, rating ~ condition + (1 | participant) + (1 | piece)"
+            + (" + (1 | clip)" if fit.clip_term else "")
+            + f", over {d['ratings']} ratings of {d['participants']} participants and "
+            f"{d['pieces']} pieces"
+            + (f" ({d['clips']} clips)" if fit.clip_term else "")
+            + ". An effect is the log odds ratio of a higher answer (nearer 'clearly human') "
+            f"than for {fit.reference}, for the same participant and piece; 95% intervals are "
+            "equal-tailed posterior quantiles. Priors: effects N(0, 2.5), standard deviations "
+            "half-normal(2), the first threshold N(0, 3), the log gaps between thresholds "
+            f"N(0, 1). Fitted by NUTS ({d['software']}; {d['chains']} chains, {d['warmup']} "
+            f"warm-up steps and {d['draws']} draws each, seed {d['seed']}) in "
+            f"{d['seconds']:.1f} s.",
+        ),
+        ("table", fit.parameters),
+        (
+            "p",
+            f"Convergence: max R-hat {d['max_r_hat']:.3f} (want <= 1.01), min effective "
+            f"samples {d['min_ess']:.0f} (want >= 400), {d['divergences']} divergent "
+            "transitions (want 0). "
+            + (
+                "Warning: " + "; ".join(warnings) + ": do not report these numbers; rerun with "
+                "more --mixed-draws."
+                if warnings
+                else "All within their limits."
+            ),
+        ),
+        (
+            "p",
+            "What it means on the five-point scale: the predicted answers of a typical "
+            "participant for a typical piece (their effects 0), with 95% intervals, and the "
+            "expected answer (1-5).",
+        ),
+        ("table", predicted),
+        ("img", (staging / "mixed_answers.png", "Observed and model answer shares")),
+        (
+            "p",
+            "Check of the fit: each condition's observed share of the five answers beside the "
+            "share the model expects for these same participants and pieces.",
+        ),
+    ]
+
+
+def _mixed_data(fit) -> dict | None:
+    """The mixed model in results.json."""
+    if fit is None:
+        return None
+    return {
+        "reference": fit.reference,
+        "clip_term": fit.clip_term,
+        "parameters": fit.parameters,
+        "answers": fit.answers,
+        "diagnostics": fit.diagnostics,
+        "warnings": fit.warnings(),
+    }
+
+
 def _report_blocks(
-    table, whole, flags, excluded, power, settings, facts, sentence, participants, staging, args
+    table,
+    whole,
+    flags,
+    excluded,
+    power,
+    settings,
+    facts,
+    sentence,
+    participants,
+    staging,
+    args,
+    mixed=None,
+    mixed_blocks=(),
 ) -> list:
     significant = table.loc[table["significant"], "piece"].tolist()
     blocks: list = [
@@ -711,6 +900,8 @@ def _report_blocks(
             f"signed-rank tests), {counts.get('equivalent', 0)} pieces were equivalent, "
             f"{counts.get('different', 0)} different and {counts.get('inconclusive', 0)} inconclusive."
         )
+    if mixed is not None:
+        paragraph += _mixed_sentence(mixed)
     blocks += [("h2", "For a paper"), ("p", paragraph)]
     shown = table[
         list(TABLE_COLUMNS)
@@ -756,6 +947,7 @@ def _report_blocks(
             "counts below.",
         ),
         ("table", mos),
+        *mixed_blocks,
     ]
     if settings.equivalence_margin is not None:
         blocks += [
@@ -882,7 +1074,12 @@ def _report_blocks(
                     else ""
                 )
                 + (" --exclude-failed-checks" if settings.exclude_flagged else "")
-                + (" --power" if settings.power else ""),
+                + (" --power" if settings.power else "")
+                + (
+                    f" --mixed-model --mixed-draws {settings.mixed_draws}"
+                    if settings.mixed_model
+                    else ""
+                ),
                 "software: " + ", ".join(f"{k} {v}" for k, v in _versions().items()),
             ],
         ),

@@ -88,7 +88,20 @@ def add_analyze(sub: argparse._SubParsersAction) -> None:
         "--seed",
         type=int,
         default=DEFAULTS.seed,
-        help="seed of the power simulation (default %(default)s)",
+        help="seed of the power simulation, the bootstraps and the mixed model (default %(default)s)",
+    )
+    p.add_argument(
+        "--mixed-model",
+        action="store_true",
+        help="also fit an ordinal (cumulative link) mixed model of every piece together: "
+        "rating ~ condition + (1 | participant) + (1 | piece) (+ clip), by NUTS (NumPyro)",
+    )
+    p.add_argument(
+        "--mixed-draws",
+        type=int,
+        default=DEFAULTS.mixed_draws,
+        help="the mixed model's NUTS draws a chain, after as many warm-up steps "
+        "(default %(default)s, 2 chains)",
     )
     p.add_argument("--condition-map", help="rename conditions, e.g. real=human,model=generated")
     p.add_argument(

@@ -29,6 +29,11 @@ def format_value(value: object) -> str:
     return "" if value is None else str(value)
 
 
+def _cell(value: object) -> str:
+    """A value as a Markdown table cell (a '|' in it escaped)."""
+    return format_value(value).replace("|", "\\|")
+
+
 def markdown(blocks: list[Block]) -> str:
     out = []
     for kind, content in blocks:
@@ -42,10 +47,10 @@ def markdown(blocks: list[Block]) -> str:
             out.append("```\n" + str(content) + "\n```")
         elif kind == "table":
             table: pd.DataFrame = content
-            header = "| " + " | ".join(str(c) for c in table.columns) + " |"
+            header = "| " + " | ".join(_cell(c) for c in table.columns) + " |"
             rule = "| " + " | ".join("---" for _ in table.columns) + " |"
             rows = [
-                "| " + " | ".join(format_value(v) for v in row) + " |"
+                "| " + " | ".join(_cell(v) for v in row) + " |"
                 for row in table.itertuples(index=False)
             ]
             out.append("\n".join([header, rule, *rows]))

@@ -27,3 +27,5 @@ class AnalysisSettings:
     power_difference: float = 0.5
     simulations: int = 1000
     seed: int = 0
+    mixed_model: bool = False
+    mixed_draws: int = 1000  # NUTS draws a chain, after as many warm-up steps

@@ -39,7 +39,7 @@ FULL = DemoSize(performers=2, pieces=8, takes="3-5", epochs=15)
 #: ``--quick`` (and the tests): a small data set, a model of 2 epochs, 6 s clips.
 QUICK = DemoSize(performers=2, pieces=2, takes="2", epochs=2, clip_s=6.0)
 DESIGN_STEPS = {
-    "rating": "per-piece tests, the paper's figure, a report",
+    "rating": "per-piece tests, the paper's figure, an ordinal mixed model, a report",
     "preference": "preference shares, sign tests, Bradley-Terry strengths, a significance matrix",
     "appropriateness": "mean appropriateness scores with bootstrap intervals, sign tests",
 }
@@ -74,6 +74,7 @@ def run_demo(
     ``conditions`` 2 (recorded, the model) or 3 (and the model trained without the beat branch;
     the side-by-side designs' default)."""
     from m2p_eval.analysis import commands as analysis_commands
+    from m2p_eval.analysis.mixed import has_mixed_model
     from m2p_eval.data import commands as data_commands
     from m2p_eval.demo.raters import (
         EnergyCache,
@@ -230,6 +231,8 @@ def run_demo(
 
     _step(7, total, f"the analysis: {DESIGN_STEPS[design]}")
     margin = ["--equivalence-margin", "0.5"] if design == "rating" and conditions == 2 else []
+    if design == "rating" and has_mixed_model():  # the ordinal mixed model of every piece
+        margin += ["--mixed-model", "--mixed-draws", "300" if quick else "1000"]
     analyze = ["analyze", str(out / "results.csv"), "-o", str(out / "analysis"), *margin]
     _run(analysis_commands, [*analyze, "--note", NOTE])
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import secrets
 
 import numpy as np
 
@@ -29,6 +30,17 @@ def participant_rng(config: SurveyConfig, participant_id: str) -> np.random.Gene
         f"{config.study_name}\x00{config.study_seed}\x00{participant_id}".encode()
     ).digest()
     return np.random.default_rng(int.from_bytes(digest[:8], "little"))
+
+
+def participant_id_for(config: SurveyConfig, prolific_pid: str) -> str:
+    """A new participant's id (16 hex digits): drawn at random, or, for a participant who came
+    with a Prolific id, derived from it and the study's name and seed, so that the same people
+    (simulated raters included) get the same orders when a study is run again."""
+    if not prolific_pid:
+        return secrets.token_hex(8)
+    return hashlib.sha256(
+        f"{config.study_name}\x00{config.study_seed}\x00prolific\x00{prolific_pid}".encode()
+    ).hexdigest()[:16]
 
 
 def _apart(order: list[Clip], before: str) -> bool:

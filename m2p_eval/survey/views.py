@@ -9,7 +9,6 @@ by random ids only.
 from __future__ import annotations
 
 import hmac
-import secrets
 from dataclasses import asdict
 from typing import Any
 
@@ -35,7 +34,7 @@ from m2p_eval.survey.admin_texts import ADMIN_TEXTS
 from m2p_eval.survey.config import SurveyConfig
 from m2p_eval.survey.export import results_csv
 from m2p_eval.survey.monitor import overview
-from m2p_eval.survey.order import draw_sequence
+from m2p_eval.survey.order import draw_sequence, participant_id_for
 from m2p_eval.survey.storage import EnrolmentClosed, Rating, RatingRefused, Store, TooEarly
 
 PROLIFIC_KEYS = ("PROLIFIC_PID", "STUDY_ID", "SESSION_ID")
@@ -226,7 +225,9 @@ def register(app: Flask) -> None:
         if request.form.get("agree") != "yes":
             return _page("consent.html", 400, error=g.t["must_agree"])
         config = _config()
-        participant_id = secrets.token_hex(8)
+        participant_id = participant_id_for(
+            config, session.get("prolific", {}).get("PROLIFIC_PID", "")
+        )
         try:
             participant_id = _store().enrol(
                 config,

@@ -73,6 +73,15 @@ def test_the_analysis_agrees_with_the_results(demo):
     assert "simulated raters" in (demo / "README.md").read_text()
 
 
+def test_the_mixed_model_runs_on_the_demos_results(demo):
+    """The demo's raters answer from the motion energy, and the model moves less than the
+    recording: the demo's mixed model finds the generated clips rated lower, with an interval."""
+    table = pd.read_csv(demo / "analysis" / "mixed_model.csv", comment="#").set_index("parameter")
+    assert table.loc["generated vs human", "ci_high"] < 0
+    report = (demo / "analysis" / "report.md").read_text()
+    assert "ordinal mixed model" in report and "--mixed-model --mixed-draws 300" in report
+
+
 def test_a_simulated_rater_answers_from_the_clip_not_its_condition(demo):
     rows = read_manifest(demo / "stimuli" / "manifest.csv")
     clips = {r.stimulus_id: (demo / "stimuli" / r.file).read_bytes() for r in rows}

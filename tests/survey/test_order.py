@@ -8,7 +8,7 @@ from dataclasses import replace
 import pytest
 
 from m2p_eval.survey.config import read_survey_config
-from m2p_eval.survey.order import draw_sequence
+from m2p_eval.survey.order import draw_sequence, participant_id_for
 from tests.helpers import tiny_survey_study
 
 
@@ -30,6 +30,15 @@ def test_same_participant_same_order_and_every_stimulus_once(studies):
     assert sorted(c.clip_id for c in sequence[1:]) == sorted(
         c.clip_id for c in config.of_kind("trial")
     )
+
+
+def test_participant_ids_from_prolific_are_the_studys_own_and_others_random(studies):
+    config, other = studies
+    derived = participant_id_for(config, "PID-1")
+    assert derived == participant_id_for(config, "PID-1") != participant_id_for(config, "PID-2")
+    assert derived != participant_id_for(replace(config, study_seed=config.study_seed + 1), "PID-1")
+    drawn = {participant_id_for(config, "") for _ in range(50)}
+    assert len(drawn) == 50 and all(len(i) == 16 and int(i, 16) >= 0 for i in drawn | {derived})
 
 
 def test_clips_of_one_piece_never_stand_together_unless_allowed(studies):

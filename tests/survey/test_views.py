@@ -14,7 +14,7 @@ import sqlalchemy as sa
 from m2p_eval.survey.app import create_app
 from m2p_eval.survey.config import read_survey_config
 from m2p_eval.survey.export import FIRST, results_csv
-from m2p_eval.survey.order import draw_sequence
+from m2p_eval.survey.order import draw_sequence, participant_id_for
 from m2p_eval.survey.storage import trials
 from tests.helpers import tiny_survey_study
 from tests.survey_client import Participant, snapshot
@@ -98,6 +98,22 @@ def test_whole_flow_gives_one_row_per_stimulus_in_the_stored_order(app):
     assert [int(r["trial_index"]) for r in rows] == list(range(1, 7))
     done = person.client.get("/done").get_data(as_text=True)
     assert re.search(r'id="completion-code">M2P-[0-9A-F]{8}<', done)
+
+
+def test_a_prolific_participant_gets_the_same_order_when_the_study_runs_again(app):
+    """The id (and so the order) of a participant who came with a Prolific id is derived from it
+    and the study; one who came without gets a random id."""
+    config = app.extensions["m2p_survey"]["config"]
+    for query in ("?PROLIFIC_PID=rerun-1", ""):
+        person = Participant(app, query)
+        person.enrol()
+        person.finish()
+    rows = _export(app)
+    recruited = {r["participant_id"] for r in rows if r["prolific_pid"] == "rerun-1"}
+    anonymous = {r["participant_id"] for r in rows if not r["prolific_pid"]}
+    assert recruited == {participant_id_for(config, "rerun-1")}
+    assert len(anonymous) == 1 and anonymous != recruited
+    assert re.fullmatch(r"[0-9a-f]{16}", anonymous.pop())
 
 
 def test_reload_and_a_new_tab_return_to_the_same_trial(app):

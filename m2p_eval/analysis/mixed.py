@@ -1,0 +1,330 @@
+"""An ordinal (cumulative link) mixed model of the ratings of every piece together.
+
+A rating is one of the five answers (1 = clearly generated ... 5 = clearly human), seen as a
+latent value ``eta + e`` (``e`` standard logistic) cut at four thresholds ``c1 < ... < c4``::
+
+    P(rating <= k) = logistic(c_k - eta)
+    eta = effect[condition] + participant[p] + piece[q] (+ clip[piece, condition])
+
+the parameterisation of R's ``ordinal::clmm(rating ~ condition + (1 | participant) +
+(1 | piece))``: an effect is a log odds ratio of answering higher (more "human") than the
+reference condition (``human``, else the first), for the same participant and piece. The
+participant, piece and clip effects are normal with their own standard deviations; the clip
+term (one clip a piece and condition) is fitted when the design identifies it: some piece has
+clips in several conditions and a clip has two or more ratings (median).
+
+The model is fitted by NUTS (NumPyro, on JAX) with weakly informative priors: effects
+N(0, 2.5) log odds; standard deviations half-normal(2); the first threshold N(0, 3) and the
+logarithms of the gaps between thresholds N(0, 1). Intervals are equal-tailed 95 % posterior
+quantiles; R-hat (split, rank-normalised as NumPyro computes it) and effective sample sizes are
+reported for every parameter, with the divergent transitions.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from m2p_eval.errors import InputError
+
+ANSWERS = 5
+#: Diagnostics beyond which the report warns.
+MAX_R_HAT, MIN_ESS = 1.01, 400
+
+
+@dataclass(frozen=True)
+class MixedSettings:
+    """NUTS: ``chains`` chains of ``warmup`` adaptation then ``draws`` kept draws each."""
+
+    chains: int = 4
+    warmup: int = 1000
+    draws: int = 1000
+    seed: int = 0
+    progress: bool = True  # (without its bar, NumPyro 0.22 compiles the sampler at every run)
+
+
+@dataclass
+class MixedFit:
+    """A fitted model: its parameters' posterior summaries, the predicted answers per condition
+    for a typical participant and piece (their effects 0), and the sampler's diagnostics."""
+
+    reference: str
+    conditions: list[str]
+    clip_term: bool
+    parameters: pd.DataFrame
+    answers: pd.DataFrame
+    fitted_shares: pd.DataFrame  # condition x answer 1-5: the model's shares for these ratings
+    diagnostics: dict = field(default_factory=dict)
+    draws: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def effects(self) -> pd.DataFrame:
+        return self.parameters[self.parameters["kind"] == "effect"]
+
+    def warnings(self) -> list[str]:
+        d = self.diagnostics
+        said = []
+        if d["max_r_hat"] > MAX_R_HAT:
+            said.append(f"R-hat up to {d['max_r_hat']:.3f} (over {MAX_R_HAT}): the chains disagree")
+        if d["min_ess"] < MIN_ESS:
+            said.append(f"effective samples down to {d['min_ess']:.0f} (under {MIN_ESS})")
+        if d["divergences"]:
+            said.append(f"{d['divergences']} divergent transitions")
+        return said
+
+
+def has_mixed_model() -> bool:
+    try:
+        import numpyro  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+@dataclass(frozen=True)
+class _Coded:
+    participant: np.ndarray
+    piece: np.ndarray
+    clip: np.ndarray
+    condition: np.ndarray
+    rating: np.ndarray  # 0-4
+    sizes: tuple[int, int, int, int]  # participants, pieces, clips, conditions
+
+
+def _code(frame: pd.DataFrame, conditions: list[str], clip_term: bool) -> _Coded:
+    participant = pd.Categorical(frame["participant_id"].astype(str))
+    piece = pd.Categorical(frame["piece"].astype(str))
+    clip = pd.Categorical(frame["piece"].astype(str) + "\x00" + frame["condition"].astype(str))
+    condition = pd.Categorical(frame["condition"], categories=conditions)
+    return _Coded(
+        participant=np.asarray(participant.codes, dtype=np.int32),
+        piece=np.asarray(piece.codes, dtype=np.int32),
+        clip=np.asarray(clip.codes if clip_term else np.zeros(len(frame)), dtype=np.int32),
+        condition=np.asarray(condition.codes, dtype=np.int32),
+        rating=np.asarray(frame["rating"], dtype=np.int32) - 1,
+        sizes=(
+            len(participant.categories),
+            len(piece.categories),
+            len(clip.categories) if clip_term else 0,
+            len(conditions),
+        ),
+    )
+
+
+def identifies_clip_term(frame: pd.DataFrame) -> bool:
+    """Whether a clip (piece, condition) effect can be told from the rating noise: some piece
+    was rated in several conditions and a clip has two or more ratings (median)."""
+    per_clip = frame.groupby(["piece", "condition"]).size()
+    several = frame.groupby("piece")["condition"].nunique().max() >= 2
+    return bool(several and per_clip.median() >= 2)
+
+
+_SAMPLERS: dict = {}
+
+
+def _sampler(sizes: tuple[int, int, int, int], settings: MixedSettings):
+    """The NUTS sampler for data of these sizes, made once (JAX compiles it on the first run;
+    a later fit of data of the same sizes reuses it)."""
+    key = (sizes, settings.chains, settings.warmup, settings.draws, settings.progress)
+    if key in _SAMPLERS:
+        return _SAMPLERS[key]
+    import jax
+    import numpyro
+    import numpyro.distributions as dist
+    from numpyro.infer import MCMC, NUTS
+
+    n_participants, n_pieces, n_clips, n_conditions = sizes
+
+    def model(participant, piece, clip, condition, rating=None):
+        free = numpyro.sample("effect", dist.Normal(0.0, 2.5).expand([n_conditions - 1]))
+        effect = jax.numpy.concatenate([jax.numpy.zeros(1), free])
+        first = numpyro.sample("first_threshold", dist.Normal(0.0, 3.0))
+        gaps = numpyro.sample("log_gaps", dist.Normal(0.0, 1.0).expand([ANSWERS - 2]))
+        cut = numpyro.deterministic(
+            "thresholds",
+            first
+            + jax.numpy.concatenate([jax.numpy.zeros(1), jax.numpy.cumsum(jax.numpy.exp(gaps))]),
+        )
+        eta = effect[condition]
+        for name, n, index in (
+            ("participant", n_participants, participant),
+            ("piece", n_pieces, piece),
+            ("clip", n_clips, clip),
+        ):
+            if n:
+                sd = numpyro.sample(f"sd_{name}", dist.HalfNormal(2.0))
+                z = numpyro.sample(f"z_{name}", dist.Normal(0.0, 1.0).expand([n]))
+                eta = eta + sd * z[index]
+        numpyro.sample("rating", dist.OrderedLogistic(eta, cut), obs=rating)
+
+    # the chains advance together in one compiled program ("vectorized"): measured faster here
+    # than a CPU device a chain ("parallel"), whose every run took as long as the first
+    mcmc = MCMC(
+        NUTS(model),
+        num_warmup=settings.warmup,
+        num_samples=settings.draws,
+        num_chains=settings.chains,
+        chain_method="vectorized",
+        progress_bar=settings.progress,
+        jit_model_args=True,
+    )
+    _SAMPLERS[key] = mcmc
+    return mcmc
+
+
+def _summary(name: str, kind: str, values: np.ndarray, r_hat: float, ess: float) -> dict:
+    """values: (chains, draws)."""
+    flat = values.reshape(-1)
+    low, high = np.quantile(flat, [0.025, 0.975])
+    return {
+        "parameter": name,
+        "kind": kind,
+        "estimate": float(flat.mean()),
+        "sd": float(flat.std(ddof=1)),
+        "ci_low": float(low),
+        "ci_high": float(high),
+        "prob_positive": float((flat > 0).mean()) if kind == "effect" else float("nan"),
+        "r_hat": round(float(r_hat), 4),
+        "ess": int(ess),
+    }
+
+
+def answer_probabilities(effect: np.ndarray, thresholds: np.ndarray) -> np.ndarray:
+    """P(answer = 1..5) for linear predictor ``effect`` (..., ) and thresholds (..., 4)."""
+    below = 1.0 / (1.0 + np.exp(-(thresholds - effect[..., None])))
+    cumulative = np.concatenate([below, np.ones(below.shape[:-1] + (1,))], axis=-1)
+    return np.diff(cumulative, axis=-1, prepend=0.0)
+
+
+def fit_mixed_model(
+    frame: pd.DataFrame, conditions: list[str], settings: MixedSettings = MixedSettings()
+) -> MixedFit:
+    """Fit the model to ratings with columns participant_id, piece, condition, rating (1-5);
+    ``conditions`` in order, the first the reference."""
+    if not has_mixed_model():
+        raise InputError(
+            "--mixed-model needs NumPyro and JAX: pip install 'm2p-eval[mixed]' "
+            "(make setup installs them)."
+        )
+    if len(conditions) < 2:
+        raise InputError("--mixed-model: the ratings have one condition; nothing to compare.")
+    clip_term = identifies_clip_term(frame)
+    coded = _code(frame, conditions, clip_term)
+    import jax
+    from numpyro.diagnostics import summary
+
+    mcmc = _sampler(coded.sizes, settings)
+    started = time.perf_counter()
+    mcmc.run(
+        jax.random.PRNGKey(settings.seed),
+        coded.participant,
+        coded.piece,
+        coded.clip,
+        coded.condition,
+        rating=coded.rating,
+    )
+    seconds = time.perf_counter() - started
+    samples = {k: np.asarray(v, dtype=np.float64) for k, v in mcmc.get_samples(True).items()}
+    diverging = int(np.asarray(mcmc.get_extra_fields()["diverging"]).sum())
+    stats = summary({k: v for k, v in samples.items()}, group_by_chain=True)
+
+    rows = []
+    for i, condition in enumerate(conditions[1:]):
+        rows.append(
+            _summary(
+                f"{condition} vs {conditions[0]}",
+                "effect",
+                samples["effect"][..., i],
+                stats["effect"]["r_hat"][i],
+                stats["effect"]["n_eff"][i],
+            )
+        )
+    for name in ("participant", "piece", "clip"):
+        if f"sd_{name}" in samples:
+            s = stats[f"sd_{name}"]
+            rows.append(
+                _summary(f"sd {name}", "spread", samples[f"sd_{name}"], s["r_hat"], s["n_eff"])
+            )
+    for k in range(ANSWERS - 1):
+        s = stats["thresholds"]
+        rows.append(
+            _summary(
+                f"threshold {k + 1}|{k + 2}",
+                "threshold",
+                samples["thresholds"][..., k],
+                s["r_hat"][k],
+                s["n_eff"][k],
+            )
+        )
+    parameters = pd.DataFrame(rows)
+    # the sampled parameters' diagnostics (thresholds and effects are among them or made of them)
+    sampled = [k for k in stats if not k.startswith("thresholds")]
+    r_hats = np.concatenate([np.atleast_1d(stats[k]["r_hat"]) for k in sampled])
+    ess = np.concatenate([np.atleast_1d(stats[k]["n_eff"]) for k in sampled])
+
+    effect = np.concatenate(
+        [np.zeros(samples["effect"].shape[:-1] + (1,)), samples["effect"]], axis=-1
+    ).reshape(-1, len(conditions))
+    thresholds = samples["thresholds"].reshape(-1, ANSWERS - 1)
+    answers = []
+    for i, condition in enumerate(conditions):
+        p = answer_probabilities(effect[:, i], thresholds)
+        expected = (p * np.arange(1, ANSWERS + 1)).sum(axis=1)
+        for k, values in [*((str(k + 1), p[:, k]) for k in range(ANSWERS)), ("mean", expected)]:
+            low, high = np.quantile(values, [0.025, 0.975])
+            answers.append(
+                {
+                    "condition": condition,
+                    "answer": k,
+                    "estimate": float(values.mean()),
+                    "ci_low": float(low),
+                    "ci_high": float(high),
+                }
+            )
+    # the answers the model expects for the study's own ratings (its participants and pieces):
+    # what the observed shares are checked against
+    eta = effect.reshape(samples["effect"].shape[:-1] + (len(conditions),))[..., coded.condition]
+    for name, index in (
+        ("participant", coded.participant),
+        ("piece", coded.piece),
+        ("clip", coded.clip),
+    ):
+        if f"sd_{name}" in samples:
+            eta = eta + samples[f"sd_{name}"][..., None] * samples[f"z_{name}"][..., index]
+    eta = eta.reshape(-1, len(frame))
+    step = max(1, len(eta) // 500)  # 500 draws are plenty for a share, and keep memory small
+    expected = answer_probabilities(eta[::step], thresholds[::step, None, :]).mean(axis=0)
+    fitted_shares = (
+        pd.DataFrame(expected, columns=range(1, ANSWERS + 1))
+        .groupby(np.asarray(frame["condition"]))
+        .mean()
+        .reindex(conditions)
+    )
+    import numpyro
+
+    return MixedFit(
+        reference=conditions[0],
+        conditions=list(conditions),
+        clip_term=clip_term,
+        parameters=parameters,
+        answers=pd.DataFrame(answers),
+        fitted_shares=fitted_shares,
+        diagnostics={
+            "chains": settings.chains,
+            "warmup": settings.warmup,
+            "draws": settings.draws,
+            "seed": settings.seed,
+            "divergences": diverging,
+            "max_r_hat": float(np.nanmax(r_hats)),
+            "min_ess": float(np.nanmin(ess)),
+            "seconds": seconds,
+            "ratings": len(frame),
+            "participants": coded.sizes[0],
+            "pieces": coded.sizes[1],
+            "clips": coded.sizes[2],
+            "software": f"NumPyro {numpyro.__version__}, JAX {jax.__version__}",
+        },
+        draws={"effect": samples["effect"].reshape(-1, len(conditions) - 1)},
+    )
