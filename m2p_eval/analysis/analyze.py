@@ -817,7 +817,8 @@ def _mixed_section(fit, frame: pd.DataFrame, staging: Path, provenance, descript
             "equal-tailed posterior quantiles. Priors: effects N(0, 2.5), standard deviations "
             "half-normal(2), the first threshold N(0, 3), the log gaps between thresholds "
             f"N(0, 1). Fitted by NUTS ({d['software']}; {d['chains']} chains, {d['warmup']} "
-            f"warm-up steps and {d['draws']} draws each, seed {d['seed']}) in "
+            f"warm-up steps and {d['draws']} draws each, target acceptance "
+            f"{d['target_accept']:g}, seed {d['seed']}) in "
             f"{d['seconds']:.1f} s.",
         ),
         ("table", fit.parameters),

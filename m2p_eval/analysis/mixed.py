@@ -13,11 +13,11 @@ participant, piece and clip effects are normal with their own standard deviation
 term (one clip a piece and condition) is fitted when the design identifies it: some piece has
 clips in several conditions and a clip has two or more ratings (median).
 
-The model is fitted by NUTS (NumPyro, on JAX) with weakly informative priors: effects
-N(0, 2.5) log odds; standard deviations half-normal(2); the first threshold N(0, 3) and the
-logarithms of the gaps between thresholds N(0, 1). Intervals are equal-tailed 95 % posterior
-quantiles; R-hat (split, rank-normalised as NumPyro computes it) and effective sample sizes are
-reported for every parameter, with the divergent transitions.
+The model is fitted by NUTS (NumPyro, on JAX; target acceptance 0.95) with weakly informative
+priors: effects N(0, 2.5) log odds; standard deviations half-normal(2); the first threshold
+N(0, 3) and the logarithms of the gaps between thresholds N(0, 1). Intervals are equal-tailed
+95 % posterior quantiles; NumPyro's split R-hat and effective sample size are reported for every
+parameter, with the divergent transitions.
 """
 
 from __future__ import annotations
@@ -33,6 +33,9 @@ from m2p_eval.errors import InputError
 ANSWERS = 5
 #: Diagnostics beyond which the report warns.
 MAX_R_HAT, MIN_ESS = 1.01, 400
+#: NUTS step size adaptation target (NumPyro default 0.8): higher, smaller steps, fewer
+#: divergent transitions in the funnel of a spread near 0 (the clip term, often)
+TARGET_ACCEPT = 0.95
 
 
 @dataclass(frozen=True)
@@ -162,7 +165,7 @@ def _sampler(sizes: tuple[int, int, int, int], settings: MixedSettings):
     # the chains advance together in one compiled program ("vectorized"): measured faster here
     # than a CPU device a chain ("parallel"), whose every run took as long as the first
     mcmc = MCMC(
-        NUTS(model),
+        NUTS(model, target_accept_prob=TARGET_ACCEPT),
         num_warmup=settings.warmup,
         num_samples=settings.draws,
         num_chains=settings.chains,
@@ -316,6 +319,7 @@ def fit_mixed_model(
             "warmup": settings.warmup,
             "draws": settings.draws,
             "seed": settings.seed,
+            "target_accept": TARGET_ACCEPT,
             "divergences": diverging,
             "max_r_hat": float(np.nanmax(r_hats)),
             "min_ess": float(np.nanmin(ess)),

@@ -39,7 +39,15 @@ def evaluate_takes(
         generated = generate_take(checkpoint, item)
         recorded = item.target.reshape(item.n_frames, -1, 2).astype(np.float64)
         downbeats = item.beats.times_s[item.beats.is_downbeat]
-        result = motion.evaluate(recorded, generated, item.take.fps, downbeats, bars_per_phrase)
+        result = motion.evaluate(
+            recorded,
+            generated,
+            item.take.fps,
+            downbeats,
+            bars_per_phrase,
+            piano_roll=item.piano_roll,
+            beats_s=item.beats.times_s,
+        )
         per_take.append(result)
         if not traces:
             traces = {
@@ -51,6 +59,33 @@ def evaluate_takes(
             }
     weights = [d.n_frames for d in data]
     return motion.summarize(per_take, weights), per_take, traces
+
+
+def field_lines(summary: dict) -> list[str]:
+    """The field's measures of a summary, as printed lines (recorded against generated)."""
+    from m2p_eval.evaluation.field_measures import ALIGN_SIGMA_S
+
+    align, spread, wrists = summary["beat_align"], summary["diversity"], summary["wrist_keyboard"]
+    lines = [
+        f"beat alignment (sigma {ALIGN_SIGMA_S:g} s; recorded / generated): "
+        + ", ".join(
+            f"{key.replace('_', ' ')} {align['recorded_' + key]:.2f} / {align['generated_' + key]:.2f}"
+            for key in (
+                "accents_to_onsets",
+                "onsets_to_accents",
+                "accents_to_beats",
+                "beats_to_accents",
+            )
+        ),
+        f"diversity: recorded {spread['recorded']:.3f}, generated {spread['generated']:.3f} "
+        f"(ratio {spread['ratio']:.2f}); motion energy ratio {summary['energy_ratio']['all']:.2f}",
+        "wrists following the keyboard (r, recorded / generated): "
+        + ", ".join(
+            f"{wrist} {wrists['recorded_' + wrist]:.2f} / {wrists['generated_' + wrist]:.2f}"
+            for wrist in ("r_wrist", "l_wrist")
+        ),
+    ]
+    return lines
 
 
 def evaluate_checkpoint_command(args: argparse.Namespace) -> int:
@@ -76,6 +111,8 @@ def evaluate_checkpoint_command(args: argparse.Namespace) -> int:
                 f"elsewhere, generated {d['generated_ratio']:.2f}x; generated/recorded at "
                 f"{label} {d['event_ratio_generated_vs_recorded']:.2f}"
             )
+    for line in field_lines(summary):
+        print(line)
     if args.out:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
@@ -95,6 +132,10 @@ def evaluate_checkpoint_command(args: argparse.Namespace) -> int:
                     "pck@0.1": result["pck@0.1"][motion.ALL],
                     "pck@0.2": result["pck@0.2"][motion.ALL],
                     "speed_ratio": result["speed_ratio"][motion.ALL],
+                    "energy_ratio": result["energy_ratio"][motion.ALL],
+                    **{f"beat_align_{k}": v for k, v in result["beat_align"].items()},
+                    **{f"diversity_{k}": v for k, v in result["diversity"].items()},
+                    **{f"wrist_keyboard_{k}": v for k, v in result["wrist_keyboard"].items()},
                 }
             )
         write_atomically(

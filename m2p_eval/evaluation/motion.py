@@ -308,13 +308,19 @@ def evaluate(
     fps: float,
     downbeat_times_s: Sequence[float] | np.ndarray | None = None,
     bars_per_phrase: int = 4,
+    piano_roll: np.ndarray | None = None,
+    beats_s: Sequence[float] | np.ndarray | None = None,
 ) -> dict[str, dict[str, float]]:
     """Every motion metric of one take, as an ordered dict.
 
     Keys, in order: "mae", "pck@0.1", "pck@0.2", "speed_ratio", "acceleration_ratio",
     "jerk_ratio" (each a dict per joint plus "all"), then, when downbeats are given,
     "head_at_downbeats" and "head_at_phrase_boundaries" (:func:`event_displacement` of the head
-    with the default ±0.25 s window, at every downbeat and at :func:`phrase_boundaries`).
+    with the default ±0.25 s window, at every downbeat and at :func:`phrase_boundaries`), then,
+    when the take's piano roll (128, n_frames) is given, the field's measures of
+    :func:`~m2p_eval.evaluation.field_measures.field_measures`: "energy_ratio" (per joint and
+    "all"), "beat_align" (against the roll's note onsets and ``beats_s``), "diversity",
+    "wrist_keyboard".
     """
     validate(recorded, generated)
     fps = _check_fps(fps)
@@ -328,6 +334,13 @@ def evaluate(
         result["head_at_downbeats"] = event_displacement(recorded, generated, fps, downbeats)
         result["head_at_phrase_boundaries"] = event_displacement(
             recorded, generated, fps, phrase_boundaries(downbeats, bars_per_phrase)
+        )
+    if piano_roll is not None:
+        from m2p_eval.evaluation.field_measures import field_measures
+
+        beats = None if beats_s is None else _times(beats_s, "beat times")
+        result |= field_measures(
+            np.asarray(recorded, float), np.asarray(generated, float), fps, piano_roll, beats
         )
     return result
 
@@ -395,7 +408,8 @@ def to_table(result: dict) -> pd.DataFrame:
     """One row a joint (then "all"), one column a per-joint metric, from evaluate or summarize.
 
     Columns, always in this order: mae, pck@0.1, pck@0.2, speed_ratio, acceleration_ratio,
-    jerk_ratio; the index is named "joint".
+    jerk_ratio, then energy_ratio when the result has it (a piano roll was given); the index is
+    named "joint".
     """
     missing = [column for column in TABLE_COLUMNS if column not in result]
     if missing:
@@ -403,11 +417,11 @@ def to_table(result: dict) -> pd.DataFrame:
             f"the result lacks {', '.join(missing)}; expected an output of evaluate() or summarize()"
         )
     rows = (*JOINT_NAMES, ALL)
+    columns = [*TABLE_COLUMNS, *(["energy_ratio"] if "energy_ratio" in result else [])]
     data = {
-        column: [float(result[column].get(row, math.nan)) for row in rows]
-        for column in TABLE_COLUMNS
+        column: [float(result[column].get(row, math.nan)) for row in rows] for column in columns
     }
-    table = pd.DataFrame(data, index=pd.Index(rows, name="joint"), columns=list(TABLE_COLUMNS))
+    table = pd.DataFrame(data, index=pd.Index(rows, name="joint"), columns=columns)
     return table
 
 

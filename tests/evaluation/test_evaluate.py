@@ -50,6 +50,7 @@ def test_evaluate_command_prints_and_writes(trained, tmp_path, capsys):
     assert main(["evaluate", str(path), str(root), "--pieces", "P01", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     assert "speed_ratio" in printed and "head vertical displacement at downbeats" in printed
+    assert "beat alignment (sigma 0.1 s" in printed and "wrists following the keyboard" in printed
     metrics = pd.read_csv(out / "metrics.csv", comment="#", index_col=0)
     assert list(metrics.index) == [
         "head",
@@ -62,7 +63,10 @@ def test_evaluate_command_prints_and_writes(trained, tmp_path, capsys):
         "l_wrist",
         "all",
     ]
+    assert "energy_ratio" in metrics.columns
     per_take = pd.read_csv(out / "per_take.csv", comment="#")
     assert set(per_take["piece"]) == {"P01"} and len(per_take) == 4
+    for column in ("beat_align_generated_accents_to_onsets", "diversity_ratio"):
+        assert per_take[column].between(0, 10).all()
     assert (out / "motion.png").stat().st_size > 10_000
     assert main(["evaluate", str(path), str(root), "--pieces", "P77"]) == 2
