@@ -29,6 +29,7 @@ COMMANDS = {
     "generate": "m2p_eval.model.commands",
     # evaluation: objective metrics and the paper's experiments
     "evaluate": "m2p_eval.evaluation.commands",
+    "fgd-encoder": "m2p_eval.evaluation.commands",
     "experiment": "m2p_eval.evaluation.commands",
     # the study, its stimuli, its survey, its analysis
     "study": "m2p_eval.study.commands",

@@ -37,7 +37,57 @@ def add_evaluate(sub: argparse._SubParsersAction) -> None:
         default=4,
         help="phrase length in bars for the boundary metric (default %(default)s)",
     )
+    p.add_argument(
+        "--fgd",
+        metavar="ENCODER.pt",
+        help="also the Fréchet distance of motion features, with an encoder made by "
+        "'m2p-eval fgd-encoder'",
+    )
     p.add_argument("--out", help="write DIR/metrics.csv, DIR/per_take.csv and DIR/motion.png")
+
+
+def add_fgd_encoder(sub: argparse._SubParsersAction) -> None:
+    p = add_command(
+        sub,
+        "fgd-encoder",
+        "train the motion autoencoder whose features the FGD compares, on a data set's recordings",
+        "m2p-eval fgd-encoder data/ -o fgd.pt\nm2p-eval evaluate model.pt data/ --fgd fgd.pt",
+        fgd_encoder_command,
+        description=(
+            "Train a small autoencoder on 1.5 s windows of the recorded motion of every take "
+            "(normalised coordinates) and save it with its provenance; 'evaluate --fgd' then "
+            "reports the Fréchet distance between the features of recorded and generated windows "
+            "(as the GENEA challenges' FGD). The same data and seed give the same file."
+        ),
+    )
+    p.add_argument("data", help="data set folder (with takes.csv)")
+    p.add_argument("-o", "--out", required=True, help="the encoder file to write (.pt)")
+    p.add_argument("--epochs", type=int, default=30, help="training epochs (default %(default)s)")
+    p.add_argument("--seed", type=int, default=0, help="seed (default %(default)s)")
+
+
+def fgd_encoder_command(args: argparse.Namespace) -> int:
+    from m2p_eval.data.takes import fingerprint, load_takes, read_takes
+    from m2p_eval.evaluation.fgd import train_encoder
+
+    if args.epochs < 1:
+        raise InputError(f"--epochs {args.epochs}: expected a whole number >= 1.")
+    takes = read_takes(args.data)
+    data = load_takes(takes)
+    encoder, losses = train_encoder(
+        [item.target for item in data],
+        takes[0].fps,
+        seed=args.seed,
+        epochs=args.epochs,
+        provenance={"data": str(args.data), "data_fingerprint": fingerprint(takes)},
+    )
+    encoder.save(args.out)
+    print(
+        f"wrote {args.out}: an FGD encoder of {encoder.config.window_frames}-frame windows "
+        f"({len(data)} takes, {encoder.provenance['windows']} windows; reconstruction MSE "
+        f"{losses[0]:.4f} -> {losses[-1]:.4f} after {args.epochs} epochs, seed {args.seed})"
+    )
+    return 0
 
 
 def evaluate_command(args: argparse.Namespace) -> int:
@@ -113,4 +163,4 @@ def experiment_command(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS = {"evaluate": add_evaluate, "experiment": add_experiment}
+COMMANDS = {"evaluate": add_evaluate, "fgd-encoder": add_fgd_encoder, "experiment": add_experiment}

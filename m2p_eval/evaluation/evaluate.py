@@ -31,12 +31,18 @@ def generate_take(checkpoint: Checkpoint, item: TakeData) -> np.ndarray:
 
 
 def evaluate_takes(
-    checkpoint: Checkpoint, data: Sequence[TakeData], bars_per_phrase: int = 4
+    checkpoint: Checkpoint,
+    data: Sequence[TakeData],
+    bars_per_phrase: int = 4,
+    keep: list[np.ndarray] | None = None,
 ) -> tuple[dict, list[dict], dict[str, np.ndarray]]:
-    """Summary over takes, each take's results, and the first take's head traces (for the plot)."""
+    """Summary over takes, each take's results, and the first take's head traces (for the plot);
+    each take's generated motion (n_frames, 16) is appended to ``keep`` when given."""
     per_take, traces = [], {}
     for item in data:
         generated = generate_take(checkpoint, item)
+        if keep is not None:
+            keep.append(generated.reshape(item.n_frames, -1))
         recorded = item.target.reshape(item.n_frames, -1, 2).astype(np.float64)
         downbeats = item.beats.times_s[item.beats.is_downbeat]
         result = motion.evaluate(
@@ -96,7 +102,17 @@ def evaluate_checkpoint_command(args: argparse.Namespace) -> int:
     if not chosen:
         raise InputError("no takes match --pieces / --performer in the data set.")
     data = load_takes(chosen, checkpoint.config.fps)
-    summary, per_take, traces = evaluate_takes(checkpoint, data, args.bars_per_phrase)
+    if args.fgd:  # before the long part, so that a wrong file is said at once
+        from m2p_eval.evaluation.fgd import FeatureEncoder, fgd
+
+        encoder = FeatureEncoder.load(args.fgd)
+        if abs(encoder.config.fps - checkpoint.config.fps) > 1e-9:
+            raise InputError(
+                f"{args.fgd} was trained at {encoder.config.fps:g} fps and {args.checkpoint} "
+                f"at {checkpoint.config.fps:g}; expected one frame rate."
+            )
+    generated: list[np.ndarray] = []
+    summary, per_take, traces = evaluate_takes(checkpoint, data, args.bars_per_phrase, generated)
     table = motion.to_table(summary)
     print(f"{args.checkpoint} on {len(data)} takes of {args.data} (normalised coordinates)")
     print(table.to_string(float_format=lambda v: f"{v:.3f}"))
@@ -113,6 +129,11 @@ def evaluate_checkpoint_command(args: argparse.Namespace) -> int:
             )
     for line in field_lines(summary):
         print(line)
+    if args.fgd:
+        summary["fgd"] = {"generated": fgd(encoder, [d.target for d in data], generated)}
+        print(
+            f"FGD (Fréchet distance of motion features, {args.fgd}): {summary['fgd']['generated']:.4f}"
+        )
     if args.out:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
@@ -153,5 +174,14 @@ def evaluate_checkpoint_command(args: argparse.Namespace) -> int:
             fps=checkpoint.config.fps,
             downbeat_times_s=traces.get("downbeats"),
         )
-        print(f"wrote {out / 'metrics.csv'}, {out / 'per_take.csv'} and {out / 'motion.png'}")
+        if args.fgd:
+            fgd_table = pd.DataFrame(
+                [{"encoder": args.fgd, "takes": len(data), "fgd": summary["fgd"]["generated"]}]
+            )
+            write_atomically(out / "fgd.csv", header + fgd_table.to_csv(index=False))
+        print(
+            f"wrote {out / 'metrics.csv'}, {out / 'per_take.csv'}"
+            + (f", {out / 'fgd.csv'}" if args.fgd else "")
+            + f" and {out / 'motion.png'}"
+        )
     return 0

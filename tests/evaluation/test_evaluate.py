@@ -70,3 +70,23 @@ def test_evaluate_command_prints_and_writes(trained, tmp_path, capsys):
         assert per_take[column].between(0, 10).all()
     assert (out / "motion.png").stat().st_size > 10_000
     assert main(["evaluate", str(path), str(root), "--pieces", "P77"]) == 2
+
+
+def test_fgd_encoder_and_evaluate_fgd(trained, tmp_path, capsys):
+    """``fgd-encoder`` trains the encoder on the data set's recordings, the same seed giving the
+    same file; ``evaluate --fgd`` reports a positive distance (the 2-epoch model moves unlike
+    the recording) and refuses a file that is not an encoder."""
+    root, path, _ = trained
+    first, again = tmp_path / "fgd.pt", tmp_path / "fgd2.pt"
+    for target in (first, again):
+        assert main(["fgd-encoder", str(root), "-o", str(target), "--epochs", "5"]) == 0
+    assert first.read_bytes() == again.read_bytes()
+    assert "an FGD encoder of 45-frame windows" in capsys.readouterr().out
+    out = tmp_path / "eval"
+    argv = ["evaluate", str(path), str(root), "--pieces", "P01", "--fgd", str(first)]
+    assert main([*argv, "--out", str(out)]) == 0
+    assert "FGD (Fréchet distance of motion features" in capsys.readouterr().out
+    table = pd.read_csv(out / "fgd.csv", comment="#")
+    assert table.loc[0, "fgd"] > 0 and table.loc[0, "takes"] == 4
+    assert main(["evaluate", str(path), str(root), "--fgd", str(path)]) == 2
+    assert "is not an FGD encoder" in capsys.readouterr().err
