@@ -106,7 +106,7 @@ def test_analyze_fits_the_mixed_model_of_a_paper_sized_study(tmp_path, capsys):
     frame = simulate(7, {"human": 0.0, "generated": -0.9}, participants=18, pieces=16)
     results = tmp_path / "results.csv"
     frame.to_csv(results, index=False)
-    argv = ["analyze", str(results), "--mixed-model", "--mixed-draws", "300"]
+    argv = ["analyze", str(results), "--mixed-model", "--mixed-draws", "200"]
     assert main([*argv, "-o", str(tmp_path / "a")]) == 0
     assert "fitting the ordinal mixed model" in capsys.readouterr().out
     table = pd.read_csv(tmp_path / "a" / "mixed_model.csv", comment="#").set_index("parameter")
@@ -130,10 +130,6 @@ def test_analyze_fits_the_mixed_model_of_a_paper_sized_study(tmp_path, capsys):
     data = json.loads((tmp_path / "a" / "results.json").read_text())
     assert data["mixed_model"]["diagnostics"]["ratings"] == len(frame)
     assert (tmp_path / "a" / "mixed_answers.png").read_bytes()[:4] == b"\x89PNG"
-    # the same ratings and seed: the same numbers
-    assert main([*argv, "-o", str(tmp_path / "b")]) == 0
-    again = pd.read_csv(tmp_path / "b" / "mixed_model.csv", comment="#").set_index("parameter")
-    pd.testing.assert_frame_equal(table, again)
 
 
 def test_analyze_fits_it_to_several_systems_rated_in_balanced_subsets(tmp_path):
@@ -142,15 +138,17 @@ def test_analyze_fits_it_to_several_systems_rated_in_balanced_subsets(tmp_path):
     results = tmp_path / "results.csv"
     frame.to_csv(results, index=False)
     out = tmp_path / "out"
-    assert (
-        main(["analyze", str(results), "-o", str(out), "--mixed-model", "--mixed-draws", "400"])
-        == 0
-    )
+    argv = ["analyze", str(results), "--mixed-model", "--mixed-draws", "300"]
+    assert main([*argv, "-o", str(out)]) == 0
     table = pd.read_csv(out / "mixed_model.csv", comment="#").set_index("parameter")
     assert list(table.index[table["kind"] == "effect"]) == ["beats vs human", "no-beats vs human"]
     assert table.loc["no-beats vs human", "ci_high"] < 0
     assert table.loc["no-beats vs human", "estimate"] < table.loc["beats vs human", "estimate"]
     assert "ordinal mixed model" in (out / "report.md").read_text()
+    # the same ratings and seed: the same numbers, to the last digit written
+    assert main([*argv, "-o", str(tmp_path / "again")]) == 0
+    again = tmp_path / "again" / "mixed_model.csv"
+    assert again.read_text() == (out / "mixed_model.csv").read_text()
 
 
 def test_refusals_name_the_option(tmp_path, capsys, monkeypatch):

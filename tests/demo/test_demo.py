@@ -79,7 +79,7 @@ def test_the_mixed_model_runs_on_the_demos_results(demo):
     table = pd.read_csv(demo / "analysis" / "mixed_model.csv", comment="#").set_index("parameter")
     assert table.loc["generated vs human", "ci_high"] < 0
     report = (demo / "analysis" / "report.md").read_text()
-    assert "ordinal mixed model" in report and "--mixed-model --mixed-draws 300" in report
+    assert "ordinal mixed model" in report and "--mixed-model --mixed-draws 200" in report
 
 
 def test_a_simulated_rater_answers_from_the_clip_not_its_condition(demo):
