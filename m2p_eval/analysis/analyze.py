@@ -724,7 +724,8 @@ def _fit_mixed(frame: pd.DataFrame, order: list[str], settings: AnalysisSettings
     from m2p_eval.analysis.mixed import MixedSettings, fit_mixed_model
 
     print(
-        f"fitting the ordinal mixed model (NUTS, 2 chains x {settings.mixed_draws} draws after "
+        f"fitting the ordinal mixed model (NUTS, {MixedSettings().chains} chains x "
+        f"{settings.mixed_draws} draws after "
         f"as many warm-up steps, seed {settings.seed}) ...",
         flush=True,
     )
@@ -759,6 +760,11 @@ def _mixed_sentence(fit) -> str:
         + f", fitted by NUTS ({d['chains']} chains x {d['draws']} draws; max R-hat "
         f"{d['max_r_hat']:.3f}, min effective samples {d['min_ess']:.0f}, {d['divergences']} "
         f"divergent transitions), gives {terms}; positive: answers nearer 'clearly human'."
+        + (
+            " (Its diagnostics warn: see the report's mixed-model section.)"
+            if fit.warnings()
+            else ""
+        )
     )
 
 

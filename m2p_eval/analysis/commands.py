@@ -101,7 +101,7 @@ def add_analyze(sub: argparse._SubParsersAction) -> None:
         type=int,
         default=DEFAULTS.mixed_draws,
         help="the mixed model's NUTS draws a chain, after as many warm-up steps "
-        "(default %(default)s, 2 chains)",
+        "(default %(default)s, 4 chains)",
     )
     p.add_argument("--condition-map", help="rename conditions, e.g. real=human,model=generated")
     p.add_argument(

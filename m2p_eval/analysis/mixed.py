@@ -101,6 +101,9 @@ def _code(frame: pd.DataFrame, conditions: list[str], clip_term: bool) -> _Coded
     piece = pd.Categorical(frame["piece"].astype(str))
     clip = pd.Categorical(frame["piece"].astype(str) + "\x00" + frame["condition"].astype(str))
     condition = pd.Categorical(frame["condition"], categories=conditions)
+    if (condition.codes < 0).any():
+        unknown = sorted(set(frame["condition"]) - set(conditions))
+        raise InputError(f"--mixed-model: conditions {unknown} are not among {conditions}.")
     return _Coded(
         participant=np.asarray(participant.codes, dtype=np.int32),
         piece=np.asarray(piece.codes, dtype=np.int32),
@@ -287,18 +290,20 @@ def fit_mixed_model(
                 }
             )
     # the answers the model expects for the study's own ratings (its participants and pieces):
-    # what the observed shares are checked against
-    eta = effect.reshape(samples["effect"].shape[:-1] + (len(conditions),))[..., coded.condition]
+    # what the observed shares are checked against; 500 draws are plenty for a share, and keep
+    # the (draws x ratings) arrays small
+    n_draws = effect.shape[0]
+    keep = np.arange(0, n_draws, max(1, n_draws // 500))
+    flat = {k: v.reshape((-1,) + v.shape[2:]) for k, v in samples.items()}
+    eta = effect[keep][:, coded.condition]
     for name, index in (
         ("participant", coded.participant),
         ("piece", coded.piece),
         ("clip", coded.clip),
     ):
-        if f"sd_{name}" in samples:
-            eta = eta + samples[f"sd_{name}"][..., None] * samples[f"z_{name}"][..., index]
-    eta = eta.reshape(-1, len(frame))
-    step = max(1, len(eta) // 500)  # 500 draws are plenty for a share, and keep memory small
-    expected = answer_probabilities(eta[::step], thresholds[::step, None, :]).mean(axis=0)
+        if f"sd_{name}" in flat:
+            eta = eta + flat[f"sd_{name}"][keep, None] * flat[f"z_{name}"][keep][:, index]
+    expected = answer_probabilities(eta, thresholds[keep, None, :]).mean(axis=0)
     fitted_shares = (
         pd.DataFrame(expected, columns=range(1, ANSWERS + 1))
         .groupby(np.asarray(frame["condition"]))

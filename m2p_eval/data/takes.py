@@ -55,6 +55,8 @@ class TakeData:
     xy: np.ndarray  # float64 (n_frames, 8, 2), pixels
     normalization: Normalization
     beats: Beats
+    #: The notes' onset times, seconds, sorted (a repeated note is two, as the roll cannot say).
+    onsets_s: np.ndarray | None = None
 
     @property
     def n_frames(self) -> int:
@@ -168,6 +170,7 @@ def load_take(take: Take, fps: float | None = None) -> TakeData:
         xy=pose.xy,
         normalization=normalization,
         beats=beats,
+        onsets_s=np.sort(performance.notes[:, 0]),
     )
 
 

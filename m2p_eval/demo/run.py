@@ -163,7 +163,11 @@ def run_demo(
     for key, value in (
         ("min_watch_fraction", "0.0       # simulated raters do not watch in real time"),
         ("generated_checks", "0           # simulated raters cannot read a check's text"),
-        ("sound_check", "false            # nor hear the sound check"),
+        (
+            "sound_check",
+            "false            # nor hear the sound check\n"
+            "ids_from_prolific = true     # the same simulated raters, the same orders, every run",
+        ),
     ):
         text = re.sub(rf"(?m)^{key} = .*$", f"{key} = {value}", text)
     study.write_text(text, encoding="utf-8")

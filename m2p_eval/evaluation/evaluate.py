@@ -53,6 +53,7 @@ def evaluate_takes(
             bars_per_phrase,
             piano_roll=item.piano_roll,
             beats_s=item.beats.times_s,
+            onsets_s=item.onsets_s,
         )
         per_take.append(result)
         if not traces:

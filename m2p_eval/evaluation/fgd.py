@@ -108,17 +108,24 @@ class FeatureEncoder:
 
     @classmethod
     def load(cls, path: str | Path) -> FeatureEncoder:
+        if not Path(path).is_file():
+            raise InputError(
+                f"{path} does not exist; make it with 'm2p-eval fgd-encoder DATA -o {path}'."
+            )
         try:
             stored = torch.load(path, weights_only=True)
-        except (OSError, RuntimeError, EOFError) as error:
+        except Exception as error:  # not a torch file, or a damaged one: any of pickle's errors
             raise InputError(f"{path} could not be read as an FGD encoder ({error}).") from None
         if not isinstance(stored, dict) or stored.get("kind") != "m2p-eval fgd encoder":
             raise InputError(
                 f"{path} is not an FGD encoder; make one with 'm2p-eval fgd-encoder DATA -o {path}'."
             )
-        config = EncoderConfig(**stored["config"])
-        model = MotionAutoencoder(config)
-        model.load_state_dict(stored["state_dict"])
+        try:
+            config = EncoderConfig(**stored["config"])
+            model = MotionAutoencoder(config)
+            model.load_state_dict(stored["state_dict"])
+        except Exception as error:  # a file edited or from another version
+            raise InputError(f"{path} is a damaged FGD encoder ({error}).") from None
         model.eval()
         return cls(model, config, stored["provenance"])
 

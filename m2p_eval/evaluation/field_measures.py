@@ -171,12 +171,15 @@ def field_measures(
     fps: float,
     piano_roll: np.ndarray,
     beats_s: np.ndarray | None = None,
+    onsets_s: np.ndarray | None = None,
 ) -> dict[str, dict[str, float]]:
     """Every measure of this module for one take, as :func:`motion.evaluate`'s entries:
     ``energy_ratio`` (per joint and "all"), ``beat_align`` (ALIGN_FIELDS for the recorded and
     the generated motion), ``diversity`` (recorded, generated, ratio) and ``wrist_keyboard``
-    (each wrist's correlation, recorded and generated, and their difference)."""
-    onsets = note_onsets(piano_roll, fps)
+    (each wrist's correlation, recorded and generated, and their difference). The note onsets
+    are ``onsets_s`` (seconds, from the notes) when given, else read off the roll (where a note
+    struck again as the last one ends is not seen)."""
+    onsets = note_onsets(piano_roll, fps) if onsets_s is None else np.asarray(onsets_s, float)
     recorded_energy, generated_energy = (energy_per_joint(p, fps) for p in (recorded, generated))
     energy = {
         name: _ratio(g, r)

@@ -310,6 +310,7 @@ def evaluate(
     bars_per_phrase: int = 4,
     piano_roll: np.ndarray | None = None,
     beats_s: Sequence[float] | np.ndarray | None = None,
+    onsets_s: Sequence[float] | np.ndarray | None = None,
 ) -> dict[str, dict[str, float]]:
     """Every motion metric of one take, as an ordered dict.
 
@@ -319,7 +320,8 @@ def evaluate(
     with the default ±0.25 s window, at every downbeat and at :func:`phrase_boundaries`), then,
     when the take's piano roll (128, n_frames) is given, the field's measures of
     :func:`~m2p_eval.evaluation.field_measures.field_measures`: "energy_ratio" (per joint and
-    "all"), "beat_align" (against the roll's note onsets and ``beats_s``), "diversity",
+    "all"), "beat_align" (against the note onsets ``onsets_s``, else the roll's, and the
+    beats ``beats_s``), "diversity",
     "wrist_keyboard".
     """
     validate(recorded, generated)
@@ -339,8 +341,14 @@ def evaluate(
         from m2p_eval.evaluation.field_measures import field_measures
 
         beats = None if beats_s is None else _times(beats_s, "beat times")
+        onsets = None if onsets_s is None else _times(onsets_s, "note onset times")
         result |= field_measures(
-            np.asarray(recorded, float), np.asarray(generated, float), fps, piano_roll, beats
+            np.asarray(recorded, float),
+            np.asarray(generated, float),
+            fps,
+            piano_roll,
+            beats,
+            onsets,
         )
     return result
 

@@ -109,6 +109,9 @@ class SurveySettings:
     screened_url: str = ""
     #: No enrolment without Prolific's PROLIFIC_PID in the link.
     require_prolific: bool = False
+    #: A participant's id derived from their Prolific id and the study's name and seed (reruns
+    #: give the same people the same orders: the demo), not drawn at random.
+    ids_from_prolific: bool = False
     #: Enrolment closes when this many count (0: no limit) ...
     max_participants: int = 0
     #: ... a participant who rated nothing for this many minutes no longer counting.
@@ -172,6 +175,7 @@ SURVEY_KEYS = (
     "screened_code",
     "screened_url",
     "require_prolific",
+    "ids_from_prolific",
     "max_participants",
     "release_unrated_after_min",
     "break_every",
@@ -514,6 +518,7 @@ def _survey(values: object, where: str, root: Path) -> SurveySettings:
         screened_code=survey.text("screened_code"),
         screened_url=_address(survey, "screened_url"),
         require_prolific=survey.flag("require_prolific", False),
+        ids_from_prolific=survey.flag("ids_from_prolific", False),
         max_participants=survey.whole("max_participants", 0, 0, 1_000_000),
         release_unrated_after_min=survey.number("release_unrated_after_min", 30.0, 1.0, 10_080.0),
         break_every=survey.whole("break_every", 0, 0, 10_000)

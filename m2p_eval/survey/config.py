@@ -97,6 +97,7 @@ class SurveyConfig:
     completion_code: str = ""
     completion_url: str = ""
     require_prolific: bool = False
+    ids_from_prolific: bool = False
     max_participants: int = 0
     release_unrated_after_min: float = 30.0
     languages: tuple[str, ...] = LANGUAGES
@@ -288,6 +289,7 @@ def read_survey_config(
         completion_code=survey.completion_code,
         completion_url=survey.completion_url,
         require_prolific=survey.require_prolific,
+        ids_from_prolific=survey.ids_from_prolific,
         max_participants=survey.max_participants,
         release_unrated_after_min=survey.release_unrated_after_min,
         languages=survey.languages,

@@ -33,9 +33,11 @@ def participant_rng(config: SurveyConfig, participant_id: str) -> np.random.Gene
 
 
 def participant_id_for(config: SurveyConfig, prolific_pid: str) -> str:
-    """A new participant's id (16 hex digits): drawn at random, or, for a participant who came
-    with a Prolific id, derived from it and the study's name and seed, so that the same people
-    (simulated raters included) get the same orders when a study is run again."""
+    """A new participant's id (16 hex digits): drawn at random, or, given a Prolific id (with
+    ``[survey] ids_from_prolific``), derived from it and the study's name and seed, so that the
+    same people (the demo's simulated raters) get the same orders when a study is run again.
+    Derived ids can be linked to Prolific ids by whoever knows the study's name and seed: real
+    studies keep random ones."""
     if not prolific_pid:
         return secrets.token_hex(8)
     return hashlib.sha256(

@@ -225,8 +225,9 @@ def register(app: Flask) -> None:
         if request.form.get("agree") != "yes":
             return _page("consent.html", 400, error=g.t["must_agree"])
         config = _config()
+        prolific_pid = session.get("prolific", {}).get("PROLIFIC_PID", "")
         participant_id = participant_id_for(
-            config, session.get("prolific", {}).get("PROLIFIC_PID", "")
+            config, prolific_pid if config.ids_from_prolific else ""
         )
         try:
             participant_id = _store().enrol(

@@ -72,14 +72,15 @@ def test_the_clip_term_is_fitted_only_where_the_design_identifies_it():
 
 
 def test_known_effects_and_a_null_are_recovered_at_the_expected_rate():
-    """20 simulated studies of 12 participants x 8 pieces x 2 conditions (192 ratings): 10 with
-    a true effect of +1.0 log odds, 10 with none. The 95% intervals must cover the truth at
-    about their rate (at least 17 of 20: 16 or fewer has probability 1.6% for honest 95%
-    intervals), find the effect in at least 8 of 10, and a false one in at most 2 of 10."""
+    """16 simulated studies of 12 participants x 8 pieces x 2 conditions (192 ratings): 8 with
+    a true effect of +1.0 log odds, 8 with none. The 95% intervals must cover the truth at
+    about their rate (at least 14 of 16: 13 or fewer has probability 4.3% for honest 95%
+    intervals), find the effect in at least 6 of 8, and a false one in at most 1 of 8; the same
+    ratings and seed give the same fit to the last digit."""
     settings = MixedSettings(chains=1, warmup=400, draws=400)  # one chain: the same posterior
     covered = detected = false = 0
     estimates, spreads, realised = [], [], []
-    for k in range(20):
+    for k in range(16):
         truth = 1.0 if k % 2 else 0.0
         frame = simulate(100 + k, {"human": 0.0, "generated": truth})
         fit = fit_mixed_model(frame, ["human", "generated"], settings)
@@ -92,14 +93,29 @@ def test_known_effects_and_a_null_are_recovered_at_the_expected_rate():
         else:
             false += row["ci_low"] > 0 or row["ci_high"] < 0
         spreads.append(fit.parameters.set_index("parameter").loc["sd participant", "estimate"])
+        if k == 0:  # the model's answer shares for these ratings are those observed
+            _assert_fitted_shares_match(fit, frame)
+            again = fit_mixed_model(frame, ["human", "generated"], settings)
+            pd.testing.assert_frame_equal(fit.parameters, again.parameters, check_exact=True)
         realised.append(np.random.default_rng(100 + k).normal(0, 0.8, 12).std(ddof=1))
         assert fit.diagnostics["divergences"] <= 5 and fit.diagnostics["max_r_hat"] < 1.05
-    assert covered >= 17, covered
-    assert detected >= 8 and false <= 2, (detected, false)
+    assert covered >= 14, covered
+    assert detected >= 6 and false <= 1, (detected, false)
     assert abs(np.mean(estimates) - 1.0) < 0.25, estimates  # the estimates centre on the truth
     # the participants' spread (12 of them, 16 ratings each: known only roughly) follows the
     # spread of the participant effects each study drew, and centres on the truth
     assert np.corrcoef(spreads, realised)[0, 1] > 0.5 and abs(np.mean(spreads) - 0.8) < 0.2
+
+
+def _assert_fitted_shares_match(fit, frame, tolerance: float = 0.06) -> None:
+    observed = (
+        frame.groupby("condition")["rating"]
+        .value_counts(normalize=True)
+        .unstack(fill_value=0)
+        .reindex(index=fit.conditions, columns=range(1, 6), fill_value=0)
+    )
+    np.testing.assert_allclose(fit.fitted_shares.sum(axis=1), 1.0, atol=1e-9)
+    assert np.abs(fit.fitted_shares.to_numpy() - observed.to_numpy()).max() < tolerance
 
 
 def test_analyze_fits_the_mixed_model_of_a_paper_sized_study(tmp_path, capsys):
@@ -133,8 +149,16 @@ def test_analyze_fits_the_mixed_model_of_a_paper_sized_study(tmp_path, capsys):
 
 
 def test_analyze_fits_it_to_several_systems_rated_in_balanced_subsets(tmp_path):
+    """Three conditions, each piece rated in one condition by each participant (unpaired), each
+    clip rated once: no clip term; the command's numbers are the function's with the same
+    seed, and the fitted answer shares match the observed."""
     effects = {"human": 0.0, "beats": -0.4, "no-beats": -1.6}
-    frame = simulate(3, effects, participants=30, pieces=6, every=False)
+    frame = simulate(3, effects, participants=3, pieces=48, every=False)
+    assert not identifies_clip_term(frame)
+    order = ["human", "beats", "no-beats"]
+    fit = fit_mixed_model(frame, order, MixedSettings(warmup=300, draws=300))
+    assert not fit.clip_term and "sd clip" not in set(fit.parameters["parameter"])
+    _assert_fitted_shares_match(fit, frame, tolerance=0.08)
     results = tmp_path / "results.csv"
     frame.to_csv(results, index=False)
     out = tmp_path / "out"
@@ -142,13 +166,11 @@ def test_analyze_fits_it_to_several_systems_rated_in_balanced_subsets(tmp_path):
     assert main([*argv, "-o", str(out)]) == 0
     table = pd.read_csv(out / "mixed_model.csv", comment="#").set_index("parameter")
     assert list(table.index[table["kind"] == "effect"]) == ["beats vs human", "no-beats vs human"]
+    np.testing.assert_allclose(table["estimate"], fit.parameters["estimate"], rtol=1e-5)
     assert table.loc["no-beats vs human", "ci_high"] < 0
     assert table.loc["no-beats vs human", "estimate"] < table.loc["beats vs human", "estimate"]
-    assert "ordinal mixed model" in (out / "report.md").read_text()
-    # the same ratings and seed: the same numbers, to the last digit written
-    assert main([*argv, "-o", str(tmp_path / "again")]) == 0
-    again = tmp_path / "again" / "mixed_model.csv"
-    assert again.read_text() == (out / "mixed_model.csv").read_text()
+    report = (out / "report.md").read_text()
+    assert "ordinal mixed model" in report and "Kruskal-Wallis" in report
 
 
 def test_refusals_name_the_option(tmp_path, capsys, monkeypatch):

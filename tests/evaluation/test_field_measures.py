@@ -122,6 +122,23 @@ def test_wrists_placed_by_the_pitch_follow_the_keyboard():
     assert all(math.isnan(v) for v in fm.wrist_keyboard(still, roll).values())
 
 
+def test_onsets_from_the_notes_count_a_note_struck_again():
+    """The roll merges a note struck again as it ends; the notes' own onsets do not."""
+    n = 150
+    roll = np.zeros((128, n))
+    roll[64, 8:38] = 1  # struck at 0.25 s and again at 0.75 s: one run in the roll
+    onsets = np.array([0.25, 0.75])
+    assert len(fm.note_onsets(roll, FPS)) == 1
+    poses = turning_motion(n)
+    result = fm.field_measures(poses, poses, FPS, roll, onsets_s=onsets)
+    accents = fm.kinematic_accents(poses, FPS)
+    assert result["beat_align"]["recorded_onsets_to_accents"] == fm.align(onsets, accents)
+    from_roll = fm.field_measures(poses, poses, FPS, roll)
+    assert from_roll["beat_align"]["recorded_onsets_to_accents"] == fm.align(
+        fm.note_onsets(roll, FPS), accents
+    )
+
+
 def test_evaluate_reports_them_and_identical_motion_scores_alike():
     n = 150
     roll = roll_with_onsets(n, [round((k + 0.5) * PERIOD_S * FPS) for k in range(10)])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from collections import Counter
 from dataclasses import replace
 
@@ -38,7 +39,7 @@ def test_participant_ids_from_prolific_are_the_studys_own_and_others_random(stud
     assert derived == participant_id_for(config, "PID-1") != participant_id_for(config, "PID-2")
     assert derived != participant_id_for(replace(config, study_seed=config.study_seed + 1), "PID-1")
     drawn = {participant_id_for(config, "") for _ in range(50)}
-    assert len(drawn) == 50 and all(len(i) == 16 and int(i, 16) >= 0 for i in drawn | {derived})
+    assert len(drawn) == 50 and all(re.fullmatch(r"[0-9a-f]{16}", i) for i in drawn | {derived})
 
 
 def test_clips_of_one_piece_never_stand_together_unless_allowed(studies):

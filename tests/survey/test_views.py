@@ -100,20 +100,39 @@ def test_whole_flow_gives_one_row_per_stimulus_in_the_stored_order(app):
     assert re.search(r'id="completion-code">M2P-[0-9A-F]{8}<', done)
 
 
-def test_a_prolific_participant_gets_the_same_order_when_the_study_runs_again(app):
-    """The id (and so the order) of a participant who came with a Prolific id is derived from it
-    and the study; one who came without gets a random id."""
-    config = app.extensions["m2p_survey"]["config"]
-    for query in ("?PROLIFIC_PID=rerun-1", ""):
-        person = Participant(app, query)
-        person.enrol()
-        person.finish()
-    rows = _export(app)
-    recruited = {r["participant_id"] for r in rows if r["prolific_pid"] == "rerun-1"}
-    anonymous = {r["participant_id"] for r in rows if not r["prolific_pid"]}
-    assert recruited == {participant_id_for(config, "rerun-1")}
-    assert len(anonymous) == 1 and anonymous != recruited
-    assert re.fullmatch(r"[0-9a-f]{16}", anonymous.pop())
+@pytest.mark.parametrize("derived", [False, True])
+def test_ids_from_prolific_only_when_the_study_asks(tmp_path, derived):
+    """With ``ids_from_prolific`` the id (and so the order) of a participant who came with a
+    Prolific id is derived from it and the study, the same when the study runs again on a new
+    database; otherwise, and for one who came without, the id is random."""
+    survey = "ids_from_prolific = true\n" if derived else ""
+    study = tiny_survey_study(tmp_path / "study", survey=survey)
+    runs = []
+    for run in range(2):
+        app = create_app(study, f"sqlite:///{tmp_path / f'run{run}.sqlite'}", announce=False)
+        for query in ("?PROLIFIC_PID=rerun-1", ""):
+            person = Participant(app, query)
+            person.enrol()
+            person.finish()
+        rows = _export(app)
+        app.extensions["m2p_survey"]["store"].engine.dispose()
+        recruited = [r for r in rows if r["prolific_pid"] == "rerun-1"]
+        runs.append(
+            (
+                {r["participant_id"] for r in recruited},
+                {r["participant_id"] for r in rows if not r["prolific_pid"]},
+                [r["stimulus_id"] for r in recruited],
+            )
+        )
+    config = read_survey_config(study)
+    (first, anonymous, order), (again, anonymous_again, order_again) = runs
+    assert all(re.fullmatch(r"[0-9a-f]{16}", i) for i in first | again | anonymous)
+    assert anonymous != anonymous_again  # no Prolific id: random in every run
+    derived_id = {participant_id_for(config, "rerun-1")}
+    if derived:
+        assert first == again == derived_id and order == order_again
+    else:
+        assert first != again and first != derived_id
 
 
 def test_reload_and_a_new_tab_return_to_the_same_trial(app):
