@@ -40,6 +40,7 @@ from m2p_eval.provenance import header_text
 
 FORMATS = ("md", "html", "json")
 MIXED_FILES = ", mixed_model.csv, mixed_answers.csv, mixed_answers.png/.pdf"
+MEASURE_FILES = ", measures.csv, measure_correlations.csv, measures.png/.pdf"
 TABLE_COLUMNS = (
     "piece",
     "n_pairs",
@@ -176,11 +177,11 @@ def analyze_command(args: argparse.Namespace) -> int:
                 f"{args.results}: every participant was flagged; nothing is left to analyse."
             )
     if "left_condition" in frame.columns:
-        if settings.mixed_model:
+        if settings.mixed_model or args.study:
             raise InputError(
-                f"{args.results}: --mixed-model is for ratings of one clip at a time; a "
-                "side-by-side study has its own models (Bradley-Terry strengths, the mean "
-                "appropriateness score)."
+                f"{args.results}: --mixed-model and --study are for ratings of one clip at a "
+                "time; a side-by-side study has its own models (Bradley-Terry strengths, the "
+                "mean appropriateness score)."
             )
         return _analyze_sides(frame, facts, flags, excluded, settings, formats, args)
     if set(frame["condition"]) != {"human", "generated"} or not is_paired(frame):
@@ -189,6 +190,7 @@ def analyze_command(args: argparse.Namespace) -> int:
     whole = overall(frame, settings)
     power = power_analysis(frame, settings) if settings.power else None
     mixed = _fit_mixed(frame, condition_order(set(frame["condition"])), settings)
+    measured = _measure(args, frame, settings)
     sentence = summary_sentence(table, settings)
     participants = int(frame["participant_id"].nunique())
     out = Path(args.out)
@@ -242,6 +244,8 @@ def analyze_command(args: argparse.Namespace) -> int:
         mixed_blocks = (
             [] if mixed is None else _mixed_section(mixed, frame, staging, provenance, description)
         )
+        if measured is not None:
+            mixed_blocks += _measures_section(measured, staging, provenance, description)
         blocks = _report_blocks(
             table,
             whole,
@@ -277,6 +281,7 @@ def analyze_command(args: argparse.Namespace) -> int:
                 "planned_n_for_80": power["planned_n_for_80"],
             },
             "mixed_model": _mixed_data(mixed),
+            "measures": None if measured is None else measured[0],
             "software": _versions(),
         }
         write_report(staging, blocks, "Perception study: analysis", formats, data)
@@ -300,6 +305,7 @@ def analyze_command(args: argparse.Namespace) -> int:
         )
         + (", power.csv, power.png/.pdf" if power is not None else "")
         + (MIXED_FILES if mixed is not None else "")
+        + (MEASURE_FILES if measured is not None else "")
     )
     return 0
 
@@ -334,6 +340,7 @@ def _analyze_conditions(frame, facts, flags, excluded, settings, formats, args) 
         columns = ("n_ratings", "h", "epsilon_squared")
     several = len(order) >= 3
     mixed = _fit_mixed(frame, order, settings)
+    measured = _measure(args, frame, settings)
     if not several:  # two conditions: the pair's p-value is corrected over the pieces
         pairs["p_holm"] = adjust(pairs["p_value"].to_numpy(), settings.correction)
         pairs["significant"] = pairs["p_holm"] < settings.alpha
@@ -446,6 +453,11 @@ def _analyze_conditions(frame, facts, flags, excluded, settings, formats, args) 
                 if mixed is None
                 else _mixed_section(mixed, frame, staging, provenance, description)
             ),
+            *(
+                []
+                if measured is None
+                else _measures_section(measured, staging, provenance, description)
+            ),
             ("h2", "Counterbalancing: votes per piece and condition"),
             ("table", votes),
             *_rater_blocks(flags, excluded),
@@ -462,6 +474,7 @@ def _analyze_conditions(frame, facts, flags, excluded, settings, formats, args) 
             "excluded": excluded,
             "input": facts,
             "mixed_model": _mixed_data(mixed),
+            "measures": None if measured is None else measured[0],
             "software": _versions(),
         }
         write_report(staging, blocks, "Perception study: analysis", formats, data)
@@ -487,6 +500,7 @@ def _analyze_conditions(frame, facts, flags, excluded, settings, formats, args) 
     written = [f"{omnibus_name}.csv"] if several else []
     written += ["pairwise.csv", "votes.csv", "flags.csv", "figure.png/.pdf"]
     written += [MIXED_FILES.lstrip(", ")] if mixed is not None else []
+    written += [MEASURE_FILES.lstrip(", ")] if measured is not None else []
     written += [f"report.{f}" if f != "json" else "results.json" for f in FORMATS if f in formats]
     print(f"wrote {out}/: {', '.join(written)}")
     return 0
@@ -733,6 +747,50 @@ def _fit_mixed(frame: pd.DataFrame, order: list[str], settings: AnalysisSettings
         warmup=settings.mixed_draws, draws=settings.mixed_draws, seed=settings.seed
     )
     return fit_mixed_model(frame, order, mixed)
+
+
+def _measure(args: argparse.Namespace, frame: pd.DataFrame, settings: AnalysisSettings):
+    """With --study: every clip's measures and their correlations with the ratings."""
+    if not getattr(args, "study", None):
+        return None
+    from m2p_eval.analysis.measures import clip_measures, correlations
+
+    print(f"measuring the motion of {args.study}'s clips ...", flush=True)
+    return correlations(clip_measures(args.study), frame, settings.seed)
+
+
+def _measures_section(measured, staging: Path, provenance, description) -> list:
+    """The report's section on the objective measures; writes measures.csv,
+    measure_correlations.csv and measures.png/.pdf into ``staging``."""
+    from m2p_eval.analysis.measures import BOOTSTRAP, MEASURES
+
+    table, clips = measured
+    (staging / "measures.csv").write_text(_csv_with_provenance(clips, provenance))
+    (staging / "measure_correlations.csv").write_text(_csv_with_provenance(table, provenance))
+    plots.measures_figure(clips, table, MEASURES, staging / "measures", description)
+    by_clip = table[table["level"] == "clip"].dropna(subset=["tau"])
+    best = by_clip.loc[by_clip["tau"].abs().idxmax()] if len(by_clip) else None
+    return [
+        ("h2", "Objective measures against the ratings"),
+        (
+            "p",
+            f"Each of the {len(clips)} rated clips' motion, recomputed from the study as render "
+            "drew it, measured alone (the measure does not know the condition): motion energy "
+            "(mean squared joint speed, px²/s²), mean speed, the beat-align scores of its "
+            "kinematic accents against the excerpt's note onsets and beats (0.1 s), diversity "
+            "of its 1.5 s windows, and each wrist's correlation with the pitch it plays. Kendall "
+            f"tau-b with the clips' mean ratings, bootstrap 95% intervals over clips ({BOOTSTRAP} "
+            "resamples)"
+            + (
+                f"; the strongest: {best['measure']} (tau {best['tau']:+.2f}, "
+                f"[{best['ci_low']:+.2f}, {best['ci_high']:+.2f}])."
+                if best is not None
+                else "."
+            ),
+        ),
+        ("table", table),
+        ("img", (staging / "measures.png", "Each measure against the clips' mean ratings")),
+    ]
 
 
 def _mixed_setting(settings: AnalysisSettings) -> str:

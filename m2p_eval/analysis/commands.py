@@ -103,6 +103,12 @@ def add_analyze(sub: argparse._SubParsersAction) -> None:
         help="the mixed model's NUTS draws a chain, after as many warm-up steps "
         "(default %(default)s, 4 chains)",
     )
+    p.add_argument(
+        "--study",
+        metavar="STUDY.toml",
+        help="the study the ratings are of: measure every clip's motion (energy, beat "
+        "alignment, diversity, wrists) and rank the measures against the clips' ratings",
+    )
     p.add_argument("--condition-map", help="rename conditions, e.g. real=human,model=generated")
     p.add_argument(
         "--columns",

@@ -317,3 +317,39 @@ def appropriateness_figure(table: pd.DataFrame, stem: Path, description: str) ->
     axis.spines[["top", "right"]].set_visible(False)
     figure.tight_layout()
     return _save(figure, stem, description)
+
+
+def measures_figure(
+    clips: pd.DataFrame,
+    table: pd.DataFrame,
+    measures: tuple[str, ...],
+    stem: Path,
+    description: str,
+) -> list[Path]:
+    """A scatter a measure: each clip's measure against its mean rating, a colour a condition,
+    Kendall's tau in the title."""
+    taus = table[table["level"] == "clip"].set_index("measure")["tau"]
+    conditions = list(dict.fromkeys(clips["condition"]))
+    palette = plt.get_cmap("tab10")
+    columns = 3
+    rows = int(np.ceil(len(measures) / columns))
+    with plt.rc_context({"font.size": 9, "pdf.fonttype": 42}):
+        figure, axes = plt.subplots(rows, columns, figsize=(9, 2.6 * rows), squeeze=False)
+        for ax, measure in zip(axes.ravel(), measures, strict=False):
+            for k, condition in enumerate(conditions):
+                mine = clips[clips["condition"] == condition]
+                ax.scatter(
+                    mine[measure], mine["mean_rating"], s=18, color=palette(k), label=condition
+                )
+            ax.set_title(
+                f"{measure.replace('_', ' ')} (tau {taus.get(measure, np.nan):+.2f})", fontsize=9
+            )
+            ax.set_ylim(0.8, 5.2)
+            ax.spines[["top", "right"]].set_visible(False)
+        for ax in axes.ravel()[len(measures) :]:
+            ax.axis("off")
+        for ax in axes[:, 0]:
+            ax.set_ylabel("mean rating")
+        axes[0, 0].legend(frameon=False, fontsize=8)
+        figure.tight_layout()
+        return _save(figure, stem, description)

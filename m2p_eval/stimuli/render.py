@@ -185,9 +185,11 @@ def _piece_jobs(
     style: SkeletonStyle,
     extras: list[Extra] = (),
     with_stimuli: bool = True,
+    with_audio: bool = True,
 ) -> tuple[list[ClipJob], list[Extra]]:
     """The piece's stimulus clips (unless ``with_stimuli`` is false) and the ``extras`` it has
-    room for: returns those jobs and the extras that need another piece."""
+    room for: returns those jobs and the extras that need another piece (without their audio,
+    when ``with_audio`` is false: the poses are all that is wanted)."""
     performance = read_midi(piece.midi)
     hop_s = 1 / study.fps
     midi_frames = int(float(performance.notes[:, 1].max()) / hop_s)
@@ -266,7 +268,7 @@ def _piece_jobs(
             sample_rate=SAMPLE_RATE,
         )
 
-    audio = audio_of(excerpt)
+    audio = audio_of(excerpt) if with_audio else np.zeros((0, 2), np.float32)
     frames = slice(excerpt.start_frame, excerpt.start_frame + excerpt.n_frames)
     jobs, unplaced = [], []
     for condition in study.conditions if with_stimuli else ():
@@ -420,6 +422,42 @@ def _init(background: np.ndarray) -> None:
     _render.background = background
 
 
+def _checkpoints(study: Study) -> dict[str, Checkpoint]:
+    """Each generated system's checkpoint, checked for the study's frame rate."""
+    checkpoints = {}
+    for system in study.systems:
+        path = study.checkpoint(system)
+        checkpoints[system] = checkpoint = Checkpoint.load(path)
+        if abs(checkpoint.config.fps - study.fps) > 1e-9:
+            raise InputError(
+                f"{path} ({system}) runs at {checkpoint.config.fps:g} fps but the study at "
+                f"{study.fps:g}; expected the same frame rate.",
+                path,
+            )
+    return checkpoints
+
+
+def stimulus_motions(study: Study) -> list[tuple[ManifestRow, np.ndarray]]:
+    """Each stimulus clip of a rating design, as ``render`` makes it: its manifest row (without
+    the file's hash) and the poses its skeleton is drawn from, (frames, 8, 2) pixels. Nothing is
+    drawn, synthesised or written."""
+    if study.side_by_side:
+        raise InputError(
+            f"{study.path}: a {study.design} study shows two motions a clip; the measures are "
+            "computed for rating studies."
+        )
+    checkpoints = _checkpoints(study)
+    background = np.zeros((study.height, study.width, 3), np.uint8)  # not drawn on
+    style = SkeletonStyle(hand_marks=study.hand_marks)
+    motions = []
+    for piece in study.pieces:
+        made, _ = _piece_jobs(
+            study, piece, checkpoints, Path("."), background, style, [], True, False
+        )
+        motions += [(job.row, job.poses_px) for job in made]
+    return motions
+
+
 def render_study(
     study: Study,
     out_dir: str | Path | None = None,
@@ -432,16 +470,7 @@ def render_study(
     workspace = Workspace.of(study.path)
     out = workspace.stimuli_dir(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    checkpoints = {}
-    for system in study.systems:
-        path = study.checkpoint(system)
-        checkpoints[system] = checkpoint = Checkpoint.load(path)
-        if abs(checkpoint.config.fps - study.fps) > 1e-9:
-            raise InputError(
-                f"{path} ({system}) runs at {checkpoint.config.fps:g} fps but the study at "
-                f"{study.fps:g}; expected the same frame rate.",
-                path,
-            )
+    checkpoints = _checkpoints(study)
     if study.background:
         background = load_background(study.background, study.width, study.height)
     else:

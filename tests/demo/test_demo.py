@@ -82,6 +82,29 @@ def test_the_mixed_model_runs_on_the_demos_results(demo):
     assert "ordinal mixed model" in report and "--mixed-model --mixed-draws 200" in report
 
 
+def test_the_measures_rank_with_the_demos_ratings(demo):
+    """The demo's raters answer from the picture's motion: the clips' motion energy ranks with
+    their mean ratings. A recorded clip's energy is that of its excerpt of the pose file."""
+    from m2p_eval.evaluation.field_measures import energy_per_joint
+    from m2p_eval.pose.pose_file import read_pose_csv
+    from m2p_eval.study import read_study
+
+    table = pd.read_csv(demo / "analysis" / "measure_correlations.csv", comment="#")
+    energy = table[(table.level == "clip") & (table.measure == "motion_energy")].iloc[0]
+    assert energy["tau"] > 0.3 and energy["ci_low"] > 0 and energy["n"] == 8
+    clips = pd.read_csv(demo / "analysis" / "measures.csv", comment="#")
+    rows = {r.stimulus_id: r for r in read_manifest(demo / "stimuli" / "manifest.csv")}
+    study = read_study(demo / "study.toml")
+    pieces = {p.piece_id: p for p in study.pieces}
+    human = clips[clips.condition == "human"].iloc[0]
+    row = rows[human.stimulus_id]
+    start = round(row.start_s * study.fps)
+    poses = read_pose_csv(pieces[row.piece].pose, study.fps).xy
+    excerpt = poses[start : start + round(row.duration_s * study.fps)]
+    assert human.motion_energy == pytest.approx(energy_per_joint(excerpt, study.fps).mean())
+    assert "Objective measures against the ratings" in (demo / "analysis" / "report.md").read_text()
+
+
 def test_a_simulated_rater_answers_from_the_clip_not_its_condition(demo):
     rows = read_manifest(demo / "stimuli" / "manifest.csv")
     clips = {r.stimulus_id: (demo / "stimuli" / r.file).read_bytes() for r in rows}
