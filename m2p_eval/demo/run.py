@@ -236,7 +236,7 @@ def run_demo(
     _step(7, total, f"the analysis: {DESIGN_STEPS[design]}")
     margin = ["--equivalence-margin", "0.5"] if design == "rating" and conditions == 2 else []
     if design == "rating" and has_mixed_model():  # the ordinal mixed model of every piece
-        margin += ["--mixed-model", "--mixed-draws", "200" if quick else "1000"]
+        margin += ["--mixed-model", "--mixed-draws", "200" if quick else "2000"]
     if design == "rating":  # every clip's motion measured and ranked against its ratings
         margin += ["--study", str(study)]
     analyze = ["analyze", str(out / "results.csv"), "-o", str(out / "analysis"), *margin]
