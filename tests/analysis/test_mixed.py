@@ -194,7 +194,9 @@ def test_refusals_name_the_option(tmp_path, capsys, monkeypatch):
     ).to_csv(sides, index=False)
     out = tmp_path / "out"
     assert main(["analyze", str(sides), "-o", str(out), "--mixed-model"]) == 2
-    assert "--mixed-model is for ratings of one clip at a time" in capsys.readouterr().err
+    assert (
+        "--mixed-model and --study are for ratings of one clip at a time" in capsys.readouterr().err
+    )
     assert not out.exists()
     monkeypatch.setitem(sys.modules, "numpyro", None)  # as if the extra were not installed
     assert main(["analyze", str(results), "-o", str(out), "--mixed-model"]) == 2
