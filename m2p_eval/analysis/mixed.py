@@ -216,6 +216,11 @@ def fit_mixed_model(
         )
     if len(conditions) < 2:
         raise InputError("--mixed-model: the ratings have one condition; nothing to compare.")
+    # one order of the ratings whatever the file's (a survey's export orders them by arrival):
+    # the sampler's sums, and so its draws, then depend on the ratings alone
+    frame = frame.sort_values(
+        ["participant_id", "piece", "condition", "rating"], kind="mergesort"
+    ).reset_index(drop=True)
     clip_term = identifies_clip_term(frame)
     coded = _code(frame, conditions, clip_term)
     import jax

@@ -76,7 +76,7 @@ def test_known_effects_and_a_null_are_recovered_at_the_expected_rate():
     a true effect of +1.0 log odds, 8 with none. The 95% intervals must cover the truth at
     about their rate (at least 14 of 16: 13 or fewer has probability 4.3% for honest 95%
     intervals), find the effect in at least 6 of 8, and a false one in at most 1 of 8; the same
-    ratings and seed give the same fit to the last digit."""
+    ratings in another order and the same seed give the same fit to the last digit."""
     settings = MixedSettings(chains=1, warmup=400, draws=400)  # one chain: the same posterior
     covered = detected = false = 0
     estimates, spreads, realised = [], [], []
@@ -95,7 +95,8 @@ def test_known_effects_and_a_null_are_recovered_at_the_expected_rate():
         spreads.append(fit.parameters.set_index("parameter").loc["sd participant", "estimate"])
         if k == 0:  # the model's answer shares for these ratings are those observed
             _assert_fitted_shares_match(fit, frame)
-            again = fit_mixed_model(frame, ["human", "generated"], settings)
+            shuffled = frame.sample(frac=1.0, random_state=1)  # the same ratings, another order
+            again = fit_mixed_model(shuffled, ["human", "generated"], settings)
             pd.testing.assert_frame_equal(fit.parameters, again.parameters, check_exact=True)
         realised.append(np.random.default_rng(100 + k).normal(0, 0.8, 12).std(ddof=1))
         assert fit.diagnostics["divergences"] <= 5 and fit.diagnostics["max_r_hat"] < 1.05
