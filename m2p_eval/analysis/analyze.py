@@ -751,7 +751,7 @@ def _fit_mixed(frame: pd.DataFrame, order: list[str], settings: AnalysisSettings
 
 def _measure(args: argparse.Namespace, frame: pd.DataFrame, settings: AnalysisSettings):
     """With --study: every clip's measures and their correlations with the ratings."""
-    if not getattr(args, "study", None):
+    if not args.study:
         return None
     from m2p_eval.analysis.measures import clip_measures, correlations
 

@@ -61,7 +61,6 @@ class MixedFit:
     answers: pd.DataFrame
     fitted_shares: pd.DataFrame  # condition x answer 1-5: the model's shares for these ratings
     diagnostics: dict = field(default_factory=dict)
-    draws: dict[str, np.ndarray] = field(default_factory=dict)
 
     def effects(self) -> pd.DataFrame:
         return self.parameters[self.parameters["kind"] == "effect"]
@@ -340,5 +339,4 @@ def fit_mixed_model(
             "clips": coded.sizes[2],
             "software": f"NumPyro {numpyro.__version__}, JAX {jax.__version__}",
         },
-        draws={"effect": samples["effect"].reshape(-1, len(conditions) - 1)},
     )

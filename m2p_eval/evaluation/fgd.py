@@ -27,6 +27,7 @@ from tqdm import tqdm
 
 from m2p_eval import __version__
 from m2p_eval.errors import InputError
+from m2p_eval.evaluation.field_measures import sliding_windows
 
 WINDOW_S = 1.5
 HOP_S = 0.25
@@ -68,8 +69,7 @@ def windows_of(motion: np.ndarray, config: EncoderConfig) -> np.ndarray:
         raise InputError(
             f"the motion has {flat.shape[1]} coordinates a frame; expected {config.channels}"
         )
-    starts = range(0, len(flat) - config.window_frames + 1, config.hop_frames)
-    return np.array([flat[s : s + config.window_frames].ravel() for s in starts], np.float32)
+    return np.ascontiguousarray(sliding_windows(flat, config.window_frames, config.hop_frames))
 
 
 @dataclass

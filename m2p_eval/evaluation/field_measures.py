@@ -30,9 +30,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 from scipy.ndimage import gaussian_filter1d
+from scipy.spatial.distance import pdist
 
 from m2p_eval.errors import InputError
+from m2p_eval.evaluation.motion import _derivative_magnitudes, _per_joint, _ratio
 from m2p_eval.pose.joints import JOINT_NAMES
 
 ACCENT_SMOOTHING_FRAMES = 2.0  # Gaussian sigma, frames
@@ -52,8 +55,17 @@ ALIGN_FIELDS = (
 
 def skeleton_speed(poses: np.ndarray, fps: float) -> np.ndarray:
     """Per frame step, the mean over joints of their speed (units/s), n_frames - 1 values."""
-    steps = np.sqrt(np.sum(np.diff(poses, axis=0) ** 2, axis=-1)) * fps
-    return steps.mean(axis=1)
+    return _derivative_magnitudes(np.asarray(poses, dtype=float), 1, fps).mean(axis=1)
+
+
+def sliding_windows(motion: np.ndarray, window: int, hop: int) -> np.ndarray:
+    """Windows of ``window`` frames every ``hop`` frames, each flattened frame by frame:
+    (n_windows, window * coordinates a frame)."""
+    flat = np.asarray(motion).reshape(len(motion), -1)
+    if len(flat) < window:
+        return np.zeros((0, window * flat.shape[1]), flat.dtype)
+    view = sliding_window_view(flat, window, axis=0)[::hop]  # (windows, coordinates, frames)
+    return view.transpose(0, 2, 1).reshape(len(view), -1)
 
 
 def kinematic_accents(poses: np.ndarray, fps: float) -> np.ndarray:
@@ -110,16 +122,9 @@ def alignment(
 def diversity(poses: np.ndarray, fps: float) -> float:
     """Mean Euclidean distance between every two windows of the flattened pose (input units);
     NaN for a motion shorter than two windows."""
-    poses = np.asarray(poses, dtype=float)
     window, hop = round(DIVERSITY_WINDOW_S * fps), max(1, round(DIVERSITY_HOP_S * fps))
-    starts = range(0, len(poses) - window + 1, hop)
-    windows = np.array([poses[s : s + window].reshape(-1) for s in starts])
-    if len(windows) < 2:
-        return math.nan
-    squared = np.sum(windows**2, axis=1)
-    distances = squared[:, None] + squared[None, :] - 2 * windows @ windows.T
-    upper = np.sqrt(np.maximum(distances[np.triu_indices(len(windows), 1)], 0.0))
-    return float(upper.mean())
+    windows = sliding_windows(np.asarray(poses, dtype=float), window, hop)
+    return float(pdist(windows).mean()) if len(windows) >= 2 else math.nan
 
 
 def _mean_pitch(piano_roll: np.ndarray, half: str) -> np.ndarray:
@@ -157,12 +162,7 @@ def wrist_keyboard(poses: np.ndarray, piano_roll: np.ndarray) -> dict[str, float
 
 def energy_per_joint(poses: np.ndarray, fps: float) -> np.ndarray:
     """Each joint's mean squared speed (units**2/s**2), 8 values."""
-    steps = np.diff(np.asarray(poses, dtype=float), axis=0) * fps
-    return np.sum(steps**2, axis=-1).mean(axis=0)
-
-
-def _ratio(numerator: float, denominator: float) -> float:
-    return numerator / denominator if denominator > 0 else math.nan
+    return (_derivative_magnitudes(np.asarray(poses, dtype=float), 1, fps) ** 2).mean(axis=0)
 
 
 def field_measures(
@@ -181,11 +181,10 @@ def field_measures(
     struck again as the last one ends is not seen)."""
     onsets = note_onsets(piano_roll, fps) if onsets_s is None else np.asarray(onsets_s, float)
     recorded_energy, generated_energy = (energy_per_joint(p, fps) for p in (recorded, generated))
-    energy = {
-        name: _ratio(g, r)
-        for name, g, r in zip(JOINT_NAMES, generated_energy, recorded_energy, strict=True)
-    }
-    energy["all"] = _ratio(generated_energy.mean(), recorded_energy.mean())
+    energy = _per_joint(
+        np.array([_ratio(g, r) for g, r in zip(generated_energy, recorded_energy, strict=True)]),
+        _ratio(generated_energy.mean(), recorded_energy.mean()),
+    )
     scores = {}
     for label, poses in (("recorded", recorded), ("generated", generated)):
         for key, value in alignment(poses, fps, onsets, beats_s).items():

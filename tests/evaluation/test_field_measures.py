@@ -1,6 +1,6 @@
 """The field's measures on constructed motion whose answers are known: accents on the notes and
 half a period off them, frozen motion, identical sequences, scaled motion, wrists placed by
-the pitch; the pairwise distances against SciPy's pdist and the alignment against a
+the pitch; the pairwise distances against a brute-force loop and the alignment against a
 brute-force nearest distance."""
 
 from __future__ import annotations
@@ -9,7 +9,6 @@ import math
 
 import numpy as np
 import pytest
-from scipy.spatial.distance import pdist
 
 from m2p_eval.evaluation import field_measures as fm
 from m2p_eval.evaluation import motion
@@ -88,9 +87,18 @@ def test_diversity_is_the_mean_distance_between_windows():
     poses = np.cumsum(rng.normal(0, 0.05, (120, 8, 2)), axis=0)
     window, hop = round(fm.DIVERSITY_WINDOW_S * FPS), round(fm.DIVERSITY_HOP_S * FPS)
     windows = np.array([poses[s : s + window].ravel() for s in range(0, 120 - window + 1, hop)])
-    assert fm.diversity(poses, FPS) == pytest.approx(pdist(windows).mean(), rel=1e-9)
+    pairs = [np.linalg.norm(a - b) for i, a in enumerate(windows) for b in windows[i + 1 :]]
+    assert fm.diversity(poses, FPS) == pytest.approx(np.mean(pairs), rel=1e-9)
     assert fm.diversity(2 * poses, FPS) == pytest.approx(2 * fm.diversity(poses, FPS), rel=1e-9)
     assert math.isnan(fm.diversity(poses[:50], FPS))  # shorter than two windows
+
+
+def test_sliding_windows_are_the_slices_flattened_frame_by_frame():
+    motion = np.arange(20 * 8 * 2, dtype=float).reshape(20, 8, 2)
+    windows = fm.sliding_windows(motion, 5, 3)
+    expected = [motion[s : s + 5].ravel() for s in range(0, 16, 3)]
+    np.testing.assert_array_equal(windows, np.array(expected))
+    assert fm.sliding_windows(motion[:4], 5, 3).shape == (0, 80)
 
 
 def test_energy_is_the_mean_squared_speed():
