@@ -35,7 +35,7 @@ from scipy.ndimage import gaussian_filter1d
 from scipy.spatial.distance import pdist
 
 from m2p_eval.errors import InputError
-from m2p_eval.evaluation.motion import _derivative_magnitudes, _per_joint, _ratio
+from m2p_eval.evaluation.kinematics import _derivative_magnitudes, _per_joint, _ratio
 from m2p_eval.pose.joints import JOINT_NAMES
 
 ACCENT_SMOOTHING_FRAMES = 2.0  # Gaussian sigma, frames

@@ -27,9 +27,9 @@ import numpy as np
 import pandas as pd
 
 from m2p_eval.errors import InputError
+from m2p_eval.evaluation.kinematics import ALL, _derivative_magnitudes, _per_joint, _ratio
 from m2p_eval.pose.joints import JOINT_NAMES, N_JOINTS
 
-ALL = "all"
 MIN_FRAMES = 4
 DERIVATIVES: tuple[str, ...] = ("speed", "acceleration", "jerk")
 PCK_ALPHAS: tuple[float, ...] = (0.1, 0.2)
@@ -98,19 +98,6 @@ def validate(recorded: np.ndarray, generated: np.ndarray) -> None:
         )
 
 
-def _ratio(numerator: float, denominator: float) -> float:
-    """numerator / denominator, NaN where the denominator is 0 or either is NaN."""
-    if denominator == 0 or math.isnan(numerator) or math.isnan(denominator):
-        return math.nan
-    return float(numerator / denominator)
-
-
-def _per_joint(values: np.ndarray, pooled: float) -> dict[str, float]:
-    result = {name: float(value) for name, value in zip(JOINT_NAMES, values, strict=True)}
-    result[ALL] = float(pooled)
-    return result
-
-
 def mae_per_joint(recorded: np.ndarray, generated: np.ndarray) -> dict[str, float]:
     """Mean absolute error per joint over frames and both coordinates, in input units.
 
@@ -161,12 +148,6 @@ def _check_fps(fps: float) -> float:
             f"the frame rate is {fps!r}; expected a positive number of frames a second"
         )
     return float(fps)
-
-
-def _derivative_magnitudes(poses: np.ndarray, order: int, fps: float) -> np.ndarray:
-    """|k-th finite difference| * fps**k per frame and joint, in units/s**k."""
-    difference = np.diff(poses, n=order, axis=0) * fps**order
-    return np.sqrt(np.sum(difference**2, axis=-1))
 
 
 def _moving_average(poses: np.ndarray, frames: int) -> np.ndarray:
