@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from m2p_eval.command import add_command, add_seed
+from m2p_eval.model.config import OBJECTIVES
 
 
 def add_demo(sub: argparse._SubParsersAction) -> None:
@@ -15,7 +16,8 @@ def add_demo(sub: argparse._SubParsersAction) -> None:
         "the whole study on the built-in synthetic data, rated by simulated raters",
         "m2p-eval demo\nm2p-eval demo --out demo/ --participants 18 --quick\n"
         "m2p-eval demo --design preference --out demo-preference/\n"
-        "m2p-eval demo --conditions 3 --out demo-three/   # and the model without beats",
+        "m2p-eval demo --conditions 3 --out demo-three/   # and the model without beats\n"
+        "m2p-eval demo --objective lively --out demo-lively/   # a livelier training objective",
         demo_command,
         description=(
             "Make the virtual-pianist data set, train MIDI2Pose, write a study, render its clips, "
@@ -56,6 +58,14 @@ def add_demo(sub: argparse._SubParsersAction) -> None:
         "branch (default: 2 for rating, 3 for the side-by-side designs)",
     )
 
+    p.add_argument(
+        "--objective",
+        choices=list(OBJECTIVES),
+        default="paper",
+        help="the training objective of the demo's model(s): paper (the default), velocity or "
+        "lively (see m2p-eval experiment objective)",
+    )
+
 
 def demo_command(args: argparse.Namespace) -> int:
     from m2p_eval.demo.run import run_demo
@@ -68,6 +78,7 @@ def demo_command(args: argparse.Namespace) -> int:
         args.jobs,
         args.design,
         args.conditions,
+        args.objective,
     )
 
 

@@ -69,10 +69,11 @@ def run_demo(
     jobs: int = 2,
     design: str = "rating",
     conditions: int | None = None,
+    objective: str = "paper",
 ) -> int:
     """The whole study; ``design`` rating (the paper's), preference or appropriateness;
     ``conditions`` 2 (recorded, the model) or 3 (and the model trained without the beat branch;
-    the side-by-side designs' default)."""
+    the side-by-side designs' default); ``objective`` the models' training objective."""
     from m2p_eval.analysis import commands as analysis_commands
     from m2p_eval.analysis.mixed import has_mixed_model
     from m2p_eval.data import commands as data_commands
@@ -125,8 +126,11 @@ def run_demo(
     )
 
     models = "MIDI2Pose" if conditions == 2 else "MIDI2Pose with and without its beat branch"
-    _step(2, total, f"training {models} ({size.epochs} epochs on 2 CPU cores)")
+    _step(
+        2, total, f"training {models} ({size.epochs} epochs on 2 CPU cores, objective {objective})"
+    )
     train = ["train", str(data), "--epochs", str(size.epochs), "--seed", str(seed)]
+    train += ["--objective", objective]
     _run(model_commands, [*train, "-o", str(model)])
     if conditions == 3:
         _run(model_commands, [*train, "-o", str(no_beats), "--no-beat"])
@@ -242,7 +246,7 @@ def run_demo(
     analyze = ["analyze", str(out / "results.csv"), "-o", str(out / "analysis"), *margin]
     _run(analysis_commands, [*analyze, "--note", NOTE])
 
-    _write_readme(out, participants, size, seed, design, conditions)
+    _write_readme(out, participants, size, seed, design, conditions, objective)
     minutes = (time.perf_counter() - started) / 60
     print(
         f"\ndemo finished in {minutes:.1f} min; all of it is {NOTE}.\n"
@@ -258,7 +262,13 @@ def run_demo(
 
 
 def _write_readme(
-    out: Path, participants: int, size: DemoSize, seed: int, design: str, conditions: int
+    out: Path,
+    participants: int,
+    size: DemoSize,
+    seed: int,
+    design: str,
+    conditions: int,
+    objective: str = "paper",
 ) -> None:
     from m2p_eval.files import write_atomically
 
@@ -282,7 +292,7 @@ Made by m2p-eval {__version__} (`m2p-eval demo`, seed {seed}). Everything here i
 
 - `data/`: the virtual pianist, {size.performers} performers x {size.pieces} pieces, takes {size.takes}
   (synthetic MIDI, beats and poses; its README says how they are made).
-- {models} {size.epochs} epochs on it.
+- {models} {size.epochs} epochs on it, objective {objective}{" (the paper's loss)" if objective == "paper" else ""}.
 - `study.toml`: the study (design {design}; one take a performer and piece, not trained on),
   `stimuli/`: its clips and
   `manifest.csv` (the key to the conditions; `index.html` is the experimenter's gallery).

@@ -10,7 +10,7 @@ from m2p_eval.command import add_command
 from m2p_eval.errors import InputError
 from m2p_eval.model.commands import add_training_options, model_config_from, train_config_from
 
-EXPERIMENTS = ("beat", "performer", "latency")
+EXPERIMENTS = ("beat", "performer", "latency", "objective")
 
 
 def add_evaluate(sub: argparse._SubParsersAction) -> None:
@@ -100,10 +100,11 @@ def add_experiment(sub: argparse._SubParsersAction) -> None:
     p = add_command(
         sub,
         "experiment",
-        "run the paper's experiments: beat (Exp. 1), performer (Exp. 2), latency",
+        "run the paper's experiments: beat (Exp. 1), performer (Exp. 2), latency; objective",
         "m2p-eval experiment beat data/ --out results/beat\n"
         "m2p-eval experiment performer data/ --out results/performer\n"
         "m2p-eval experiment latency data/ --tau-list 5,10,15,30 --out results/latency\n"
+        "m2p-eval experiment objective data/ --out results/objective\n"
         "m2p-eval experiment beat data/ --quick      # two held-out pieces, 4 epochs",
         experiment_command,
         description=(
@@ -111,7 +112,10 @@ def add_experiment(sub: argparse._SubParsersAction) -> None:
             "held-out piece (the paper: 0.180 without, 0.173 with). performer: train on one "
             "performer's pieces but one, MAE on that performer's held-out piece and on the other "
             "performer's rendition of it (the paper: 0.170 same, 0.269 other). latency: MAE "
-            "against the online delay, one training per tau. MAE is in normalised coordinates."
+            "against the online delay, one training per tau. objective: the training "
+            "objectives (paper, velocity, lively) trained alike and measured on two held-out "
+            "pieces (MAE, speed and energy ratios, FGD, beat alignment, diversity, online "
+            "against offline), each checked against the goal. MAE is in normalised coordinates."
         ),
     )
     p.add_argument("name", choices=EXPERIMENTS, help="which experiment")
@@ -121,6 +125,10 @@ def add_experiment(sub: argparse._SubParsersAction) -> None:
         "--quick", action="store_true", help="a reduced run: two held-out pieces, at most 4 epochs"
     )
     p.add_argument("--pieces", help="held-out pieces, comma-separated (default: every piece)")
+    p.add_argument(
+        "--objectives",
+        help="objective: which to compare, comma-separated (default: all; paper always)",
+    )
     p.add_argument(
         "--tau-list",
         dest="taus",
@@ -154,12 +162,33 @@ def experiment_command(args: argparse.Namespace) -> int:
             raise InputError(
                 f"--tau-list must be whole numbers of frames separated by commas, not {args.taus!r}."
             ) from None
+    if args.name == "objective":
+        return _objective_command(args, options)
     results, markdown = run_experiment(args.name, args.data, options, args.out, taus)
     print(per_piece_table(results).to_string(index=False, float_format=lambda v: f"{v:.4f}"))
     print()
     print(summary(results).to_string(index=False, float_format=lambda v: f"{v:.4f}"))
     if args.out:
         print(f"\nwrote {Path(args.out) / 'results.csv'} and {Path(args.out) / 'results.md'}")
+    return 0
+
+
+def _objective_command(args: argparse.Namespace, options) -> int:
+    from m2p_eval.evaluation.runner import run_objective_experiment
+    from m2p_eval.model.config import OBJECTIVES
+
+    names = None
+    if args.objectives:
+        names = [n.strip() for n in args.objectives.split(",") if n.strip()]
+        unknown = [n for n in names if n not in OBJECTIVES]
+        if unknown or not names:
+            raise InputError(
+                f"--objectives {args.objectives!r}: expected names among {', '.join(OBJECTIVES)}."
+            )
+    table, markdown = run_objective_experiment(args.data, options, names, args.out)
+    print(markdown.split("\n## ", 1)[1].split("\n", 1)[1].strip())
+    if args.out:
+        print(f"\nwrote {Path(args.out) / 'objective.csv'} and {Path(args.out) / 'objective.md'}")
     return 0
 
 

@@ -35,7 +35,12 @@ from scipy.ndimage import gaussian_filter1d
 from scipy.spatial.distance import pdist
 
 from m2p_eval.errors import InputError
-from m2p_eval.evaluation.kinematics import _derivative_magnitudes, _per_joint, _ratio
+from m2p_eval.evaluation.kinematics import (
+    _derivative_magnitudes,
+    _moving_average,
+    _per_joint,
+    _ratio,
+)
 from m2p_eval.pose.joints import JOINT_NAMES
 
 ACCENT_SMOOTHING_FRAMES = 2.0  # Gaussian sigma, frames
@@ -160,9 +165,12 @@ def wrist_keyboard(poses: np.ndarray, piano_roll: np.ndarray) -> dict[str, float
     return result
 
 
-def energy_per_joint(poses: np.ndarray, fps: float) -> np.ndarray:
-    """Each joint's mean squared speed (units**2/s**2), 8 values."""
-    return (_derivative_magnitudes(np.asarray(poses, dtype=float), 1, fps) ** 2).mean(axis=0)
+def energy_per_joint(poses: np.ndarray, fps: float, smoothing_frames: int = 7) -> np.ndarray:
+    """Each joint's mean squared speed (units**2/s**2), 8 values, after the centred moving
+    average of ``smoothing_frames`` frames that the speed ratios use (7, as generation smooths;
+    1 = none), so that a recording's frame-to-frame jitter does not count as energy."""
+    smooth = _moving_average(np.asarray(poses, dtype=float), smoothing_frames)
+    return (_derivative_magnitudes(smooth, 1, fps) ** 2).mean(axis=0)
 
 
 def field_measures(

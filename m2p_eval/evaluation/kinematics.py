@@ -28,3 +28,12 @@ def _derivative_magnitudes(poses: np.ndarray, order: int, fps: float) -> np.ndar
     """|k-th finite difference| * fps**k per frame and joint, in units/s**k."""
     difference = np.diff(poses, n=order, axis=0) * fps**order
     return np.sqrt(np.sum(difference**2, axis=-1))
+
+
+def _moving_average(poses: np.ndarray, frames: int) -> np.ndarray:
+    """Centred moving average over ``frames`` frames, only where the window is full (the poses
+    as they are when they are too few for it and three differences)."""
+    if frames <= 1 or len(poses) < frames + 3:
+        return poses
+    kernel = np.ones(frames) / frames
+    return np.apply_along_axis(lambda column: np.convolve(column, kernel, "valid"), 0, poses)

@@ -27,7 +27,13 @@ import numpy as np
 import pandas as pd
 
 from m2p_eval.errors import InputError
-from m2p_eval.evaluation.kinematics import ALL, _derivative_magnitudes, _per_joint, _ratio
+from m2p_eval.evaluation.kinematics import (
+    ALL,
+    _derivative_magnitudes,
+    _moving_average,
+    _per_joint,
+    _ratio,
+)
 from m2p_eval.pose.joints import JOINT_NAMES, N_JOINTS
 
 MIN_FRAMES = 4
@@ -148,14 +154,6 @@ def _check_fps(fps: float) -> float:
             f"the frame rate is {fps!r}; expected a positive number of frames a second"
         )
     return float(fps)
-
-
-def _moving_average(poses: np.ndarray, frames: int) -> np.ndarray:
-    """Centred moving average over ``frames`` frames, only where the window is full."""
-    if frames <= 1 or len(poses) < frames + len(DERIVATIVES):
-        return poses
-    kernel = np.ones(frames) / frames
-    return np.apply_along_axis(lambda column: np.convolve(column, kernel, "valid"), 0, poses)
 
 
 def derivative_ratios(

@@ -24,6 +24,7 @@ import pandas as pd
 from m2p_eval.data.takes import TakeData, load_takes, read_takes
 from m2p_eval.errors import InputError
 from m2p_eval.files import write_atomically
+from m2p_eval.model.config import MOTION_TERMS
 from m2p_eval.model.network import ModelConfig
 from m2p_eval.model.train import TrainConfig, mean_absolute_error, split_validation, train_model
 from m2p_eval.provenance import header_text, made_by
@@ -240,6 +241,74 @@ def run_experiment(
         )
         write_atomically(out / "results.md", markdown)
     return results, markdown
+
+
+def run_objective_experiment(
+    data_dir: str | Path,
+    options: ExperimentOptions,
+    names: Sequence[str] | None = None,
+    out_dir: str | Path | None = None,
+) -> tuple[pd.DataFrame, str]:
+    """Load the data set, compare the training objectives, write objective.csv/.md when asked."""
+    from m2p_eval.evaluation.objectives import GOAL_TEXT, goal_failures, objective_experiment
+
+    takes = read_takes(data_dir)
+    data = load_takes(takes, options.model.fps, progress=options.progress)
+    if options.pieces is not None:
+        _pieces(data, options)  # says which are unknown
+    table = objective_experiment(
+        data,
+        options.train,
+        options.model,
+        quick=options.quick,
+        progress=options.progress,
+        held_out=options.pieces,
+        names=names,
+    )
+    provenance = {
+        "made_by": made_by(f"experiment objective{' --quick' if options.quick else ''}"),
+        "data": str(data_dir),
+        "held_out_pieces": ",".join(table.attrs["held_out"]),
+        "takes": f"{table.attrs['train_takes']} trained on, {table.attrs['test_takes']} tested",
+        "seed": str(options.train.seed),
+        "epochs": str(min(options.train.epochs, 4) if options.quick else options.train.epochs),
+        "train_config": str(options.train),
+        "model_config": str(options.model.to_dict()),
+        "goal": GOAL_TEXT,
+    }
+    if _is_synthetic(data_dir):
+        provenance["data_note"] = "synthetic data (m2p-eval virtual pianist): not real pianists"
+    paper = table[table["objective"] == "paper"].iloc[0]
+    lines = ["# Experiment: objective", ""]
+    lines += [f"- {key}: {value}" for key, value in provenance.items()]
+    lines += ["", "## The objectives on the held-out pieces (normalised coordinates)", ""]
+    shown = table.copy()
+    shown["meets_goal"] = [{True: "yes", False: "no"}.get(v, "") for v in shown["meets_goal"]]
+    shown["online_max_difference"] = [
+        "" if pd.isna(v) else f"{v:.1e}" for v in shown["online_max_difference"]
+    ]
+    shown["best_epoch"] = ["" if pd.isna(v) else str(int(v)) for v in shown["best_epoch"]]
+    for column in MOTION_TERMS:
+        shown[column] = ["" if pd.isna(v) else f"{v:g}" for v in shown[column]]
+    lines += [_markdown_table(shown), ""]
+    for _, row in table.iterrows():
+        if row["objective"] in ("recorded", "paper"):
+            continue
+        missed = goal_failures(row, paper)
+        lines.append(
+            f"- {row['objective']}: "
+            + ("meets the goal." if not missed else "misses the goal: " + "; ".join(missed) + ".")
+        )
+    markdown = "\n".join(lines) + "\n"
+    if out_dir is not None:
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        write_atomically(
+            out / "objective.csv",
+            header_text(provenance) + table.to_csv(index=False, float_format="%.6f"),
+        )
+        write_atomically(out / "objective.md", markdown)
+    return table, markdown
 
 
 def _is_synthetic(data_dir: str | Path) -> bool:

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from m2p_eval.command import add_command, add_seed
 from m2p_eval.errors import InputError
-from m2p_eval.model.config import ModelConfig, TrainConfig
+from m2p_eval.model.config import MOTION_TERMS, OBJECTIVES, ModelConfig, TrainConfig, with_objective
 
 TRAINING = TrainConfig()
 NETWORK = ModelConfig()
@@ -99,6 +99,21 @@ def add_training_options(p: argparse.ArgumentParser) -> None:
         default=TRAINING.batch_takes,
         help="takes trained side by side (default %(default)s)",
     )
+    p.add_argument(
+        "--objective",
+        choices=list(OBJECTIVES),
+        default=TRAINING.objective,
+        help="the loss: paper (L1 on positions, the default), velocity (and L1 on the smoothed "
+        "velocities and accelerations) or lively (and each joint's mean speed); see "
+        "m2p-eval experiment objective",
+    )
+    for term in MOTION_TERMS:
+        p.add_argument(
+            f"--{term.replace('_', '-')}",
+            type=float,
+            metavar="W",
+            help=f"weight of the {term.split('_')[0]} term (default: the objective's)",
+        )
 
 
 def _device(name: str) -> str:
@@ -114,7 +129,11 @@ def _device(name: str) -> str:
 def train_config_from(args: argparse.Namespace) -> TrainConfig:
     if args.epochs < 1:
         raise InputError(f"--epochs must be at least 1, not {args.epochs}.")
-    return TrainConfig(
+    for term in MOTION_TERMS:
+        value = getattr(args, term, None)
+        if value is not None and not value >= 0:
+            raise InputError(f"--{term.replace('_', '-')} must be 0 or more, not {value:g}.")
+    config = TrainConfig(
         epochs=args.epochs,
         learning_rate=args.lr,
         lr_decay=args.lr_decay,
@@ -124,6 +143,8 @@ def train_config_from(args: argparse.Namespace) -> TrainConfig:
         seed=args.seed,
         device=_device(args.device),
     )
+    weights = {term: getattr(args, term, None) for term in MOTION_TERMS}
+    return with_objective(config, getattr(args, "objective", "paper"), **weights)
 
 
 def model_config_from(args: argparse.Namespace, fps: float) -> ModelConfig:
@@ -189,7 +210,8 @@ def train_command(args: argparse.Namespace) -> int:
     print(
         f"training on {len(train)} takes ({sum(d.n_frames for d in train)} frames), validating on "
         f"{len(validation)}; {'with' if model_config.use_beats else 'without'} beat features, "
-        f"tau {model_config.window_half} frames, {train_config.epochs} epochs, seed {train_config.seed}",
+        f"tau {model_config.window_half} frames, {train_config.epochs} epochs, "
+        f"objective {train_config.objective}, seed {train_config.seed}",
         file=sys.stderr,
     )
     checkpoint = train_model(train, validation, model_config, train_config, log_path=log_path)

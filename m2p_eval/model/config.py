@@ -135,3 +135,34 @@ class TrainConfig:
     batch_takes: int = 8
     seed: int = 0
     device: str = "cpu"
+    objective: str = "paper"  # the name of the loss (see OBJECTIVES); "custom" for other weights
+    # Terms against the regression to the mean pose (0 = off: the paper's loss). Each compares
+    # the 7-frame moving average of the output with that of the target, as generation smooths.
+    velocity_weight: float = 0.0  # times mean |v_out - v_target|, normalised units/s
+    acceleration_weight: float = 0.0  # times mean |a_out - a_target|, normalised units/s^2
+    speed_weight: float = 0.0  # times mean |log mean speed out - log target's| a take and joint
+
+
+#: The training objectives by name: the weights of :class:`TrainConfig`'s motion terms. "paper" is
+#: the paper's loss (L1 on positions and beta |theta|^2) and the default; the others add terms
+#: against its regression to the mean pose (measured in the README's objective table).
+OBJECTIVES: dict[str, dict[str, float]] = {
+    "paper": {},
+    "velocity": {"velocity_weight": 0.5, "acceleration_weight": 0.02},
+    "lively": {"velocity_weight": 0.5, "acceleration_weight": 0.02, "speed_weight": 0.5},
+}
+MOTION_TERMS = ("velocity_weight", "acceleration_weight", "speed_weight")
+
+
+def with_objective(config: TrainConfig, name: str, **weights: float | None) -> TrainConfig:
+    """``config`` trained with the objective ``name``; weights given (not None) replace its own,
+    and the objective is then called "custom" unless they are the named one's."""
+    if name not in OBJECTIVES:
+        raise ValueError(f"unknown objective {name!r}; expected one of {', '.join(OBJECTIVES)}")
+    chosen = {term: OBJECTIVES[name].get(term, 0.0) for term in MOTION_TERMS}
+    given = {term: float(value) for term, value in weights.items() if value is not None}
+    unknown = set(given) - set(MOTION_TERMS)
+    if unknown:
+        raise ValueError(f"unknown weights {sorted(unknown)}; expected {', '.join(MOTION_TERMS)}")
+    label = name if all(chosen[term] == value for term, value in given.items()) else "custom"
+    return replace(config, objective=label, **{**chosen, **given})

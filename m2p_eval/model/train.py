@@ -7,6 +7,11 @@ back-propagation: the state passes from chunk to chunk, its gradient does not. A
 several takes side by side; frames past a take's end are masked out of the loss. The CNN runs in
 its sliding form, with silence before and after each take (the ``"silence"`` edge of generation).
 
+Beyond the paper: :func:`motion_terms` adds, with weights from the training objective
+(:data:`~m2p_eval.model.config.OBJECTIVES`; "paper" adds none), terms against the regression to
+the mean pose that an L1 loss on positions rewards: velocity and acceleration errors and each
+joint's mean speed, all on the smoothed motion.
+
 Adam's learning rate decays by ``lr_decay`` each epoch (not in the paper, which names Adam only:
 it steadies the late epochs, so the best-epoch choice is less a matter of luck).
 
@@ -32,6 +37,7 @@ from torch.nn import functional as F
 from tqdm import tqdm
 
 from m2p_eval.data.takes import TakeData, mean_normalization
+from m2p_eval.errors import InputError
 from m2p_eval.files import write_atomically
 from m2p_eval.model.checkpoint import Checkpoint
 from m2p_eval.model.config import TrainConfig
@@ -74,6 +80,74 @@ def mean_absolute_error(
         total += float(np.abs(generated - item.target).sum())
         count += item.target.size
     return total / max(count, 1)
+
+
+SMOOTHING_FRAMES = 7  # the moving average of generation, applied before the motion terms
+SPEED_FLOOR = 1e-4  # normalised units/s added to mean speeds before their logarithm
+
+
+def _smoothed(values: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The centred 7-frame moving average over time of (B, T, C) values, where the window is
+    whole and inside the take: (B, T - 6, C) and its mask (B, T - 6, 1)."""
+    frames = SMOOTHING_FRAMES
+    channels = values.shape[-1]
+    kernel = torch.full((channels, 1, frames), 1.0 / frames, dtype=values.dtype)
+    smooth = F.conv1d(values.transpose(1, 2), kernel.to(values.device), groups=channels)
+    whole = F.avg_pool1d(mask.transpose(1, 2), frames, stride=1) > 1.0 - 1e-6
+    return smooth.transpose(1, 2), whole.transpose(1, 2).to(values.dtype)
+
+
+def motion_terms(
+    out: torch.Tensor,
+    target: torch.Tensor,
+    mask: torch.Tensor,
+    fps: float,
+    config: TrainConfig,
+) -> torch.Tensor | float:
+    """The velocity, acceleration and speed terms of the loss for one chunk (0 when all their
+    weights are 0, the paper's loss). ``out`` and ``target`` are (B, T, 16) normalised poses,
+    ``mask`` (B, T, 1) marks the frames inside a take; both are smoothed as generation smooths
+    (a 7-frame moving average, where the window is whole), velocities are in normalised units/s
+    and accelerations in units/s^2. The speed term is the mean over takes and joints of
+    |log mean speed of the output - log mean speed of the target|: each joint's amount of
+    motion, the head's as much as the wrists', whatever its timing."""
+    weights = (config.velocity_weight, config.acceleration_weight, config.speed_weight)
+    if not any(weights) or out.shape[1] < SMOOTHING_FRAMES + 2:
+        return 0.0
+    smooth_out, valid = _smoothed(out, mask)
+    smooth_target, _ = _smoothed(target, mask)
+    velocity_out = torch.diff(smooth_out, dim=1) * fps
+    velocity_target = torch.diff(smooth_target, dim=1) * fps
+    valid_velocity = valid[:, 1:] * valid[:, :-1]
+    total = out.new_zeros(())
+    if config.velocity_weight:
+        error = (velocity_out - velocity_target).abs() * valid_velocity
+        total = total + config.velocity_weight * error.sum() / (
+            valid_velocity.sum() * out.shape[-1]
+        ).clamp(min=1.0)
+    if config.acceleration_weight:
+        valid_acceleration = valid_velocity[:, 1:] * valid_velocity[:, :-1]
+        error = (torch.diff(velocity_out, dim=1) - torch.diff(velocity_target, dim=1)).abs() * fps
+        error = error * valid_acceleration
+        total = total + config.acceleration_weight * error.sum() / (
+            valid_acceleration.sum() * out.shape[-1]
+        ).clamp(min=1.0)
+    if config.speed_weight:
+        batch, frames = velocity_out.shape[:2]
+        counts = valid_velocity.sum(dim=1)  # (B, 1)
+        has = (counts > 0).to(out.dtype)
+
+        def mean_speed(velocity: torch.Tensor) -> torch.Tensor:  # (B, joints), units/s
+            speed = ((velocity.reshape(batch, frames, -1, 2) ** 2).sum(-1) + 1e-8).sqrt()
+            return (speed * valid_velocity).sum(dim=1) / counts.clamp(min=1.0)
+
+        gap = (
+            (mean_speed(velocity_out) + SPEED_FLOOR).log()
+            - (mean_speed(velocity_target) + SPEED_FLOOR).log()
+        ).abs()
+        error = (gap * has).sum() / (has.sum() * gap.shape[-1]).clamp(min=1.0)
+        total = total + config.speed_weight * error
+    return total
 
 
 def _batch_tensors(items: Sequence[TakeData], tau: int, device: torch.device):
@@ -151,7 +225,11 @@ def train_model(
                 l1 = (F.l1_loss(out, targets[:, start:stop], reduction="none") * mask).sum()
                 l1 = l1 / (frames * out.shape[-1])
                 penalty = sum((p**2).sum() for p in model.parameters())
-                loss = l1 + config.beta * penalty
+                loss = (
+                    l1
+                    + config.beta * penalty
+                    + motion_terms(out, targets[:, start:stop], mask, model_config.fps, config)
+                )
                 optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 optimizer.step()
@@ -192,6 +270,11 @@ def train_model(
                 },
             )
     bar.close()
+    if best_state is None:
+        raise InputError(
+            "training diverged: every epoch's loss was NaN; expected smaller weights of the "
+            "motion terms or a lower --lr."
+        )
     model.load_state_dict(best_state)
     model.to("cpu").eval()
     return Checkpoint(

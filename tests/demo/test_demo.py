@@ -10,6 +10,7 @@ import pytest
 from m2p_eval.analysis.signed_rank import signed_rank
 from m2p_eval.cli import main
 from m2p_eval.demo.raters import EnergyCache, MotionRater, motion_energy
+from m2p_eval.model.checkpoint import Checkpoint
 from m2p_eval.stimuli.encode import probe
 from m2p_eval.study import read_manifest
 
@@ -160,10 +161,15 @@ def test_the_demo_is_reproducible_from_its_own_files(demo, tmp_path, capsys):
 def test_the_appropriateness_demo_recovers_what_its_raters_hear(tmp_path):
     """``demo --design appropriateness`` (three conditions): side-by-side clips, raters who
     prefer the half whose motion follows the onsets they hear, and the analysis finds the
-    recorded motion (made for this music) preferred to the same motion made for other music."""
+    recorded motion (made for this music) preferred to the same motion made for other music.
+    Its models are trained with the lively objective (``--objective``)."""
     out = tmp_path / "appropriateness"
-    argv = ["demo", "--out", str(out), "--quick", "--participants", "4"]
+    argv = ["demo", "--out", str(out), "--quick", "--participants", "4", "--objective", "lively"]
     assert main([*argv, "--design", "appropriateness"]) == 0
+    for name in ("model.pt", "model_no_beats.pt"):
+        trained = Checkpoint.load(out / name).history["train_config"]
+        assert trained["objective"] == "lively" and trained["speed_weight"] > 0
+    assert "objective lively" in (out / "README.md").read_text()
     rows = [r for r in read_manifest(out / "stimuli" / "manifest.csv") if r.kind == "stimulus"]
     assert len(rows) == 4 * 3 * 2  # pieces x conditions x both arrangements
     assert {r.condition for r in rows} == {"human", "beats", "no-beats"}

@@ -101,10 +101,23 @@ def test_sliding_windows_are_the_slices_flattened_frame_by_frame():
     assert fm.sliding_windows(motion[:4], 5, 3).shape == (0, 80)
 
 
-def test_energy_is_the_mean_squared_speed():
+def test_energy_is_the_mean_squared_speed_of_the_smoothed_motion():
     poses = turning_motion(60)
     steps = np.diff(poses, axis=0) * FPS
-    np.testing.assert_allclose(fm.energy_per_joint(poses, FPS), (steps**2).sum(-1).mean(0))
+    np.testing.assert_allclose(
+        fm.energy_per_joint(poses, FPS, smoothing_frames=1), (steps**2).sum(-1).mean(0)
+    )
+    smooth = np.stack(
+        [poses[k : k + 7].mean(axis=0) for k in range(len(poses) - 6)]
+    )  # the 7-frame moving average by a loop
+    smooth_steps = np.diff(smooth, axis=0) * FPS
+    np.testing.assert_allclose(fm.energy_per_joint(poses, FPS), (smooth_steps**2).sum(-1).mean(0))
+    # frame-to-frame jitter of 1 unit adds (2 * FPS**2 a coordinate) without the smoothing,
+    # much less with it
+    jitter = np.random.default_rng(0).normal(0.0, 1.0, poses.shape)
+    raw_gain = fm.energy_per_joint(poses + jitter, FPS, 1) - fm.energy_per_joint(poses, FPS, 1)
+    smooth_gain = fm.energy_per_joint(poses + jitter, FPS) - fm.energy_per_joint(poses, FPS)
+    assert np.all(smooth_gain < 0.1 * raw_gain)
     np.testing.assert_allclose(
         fm.energy_per_joint(2 * poses, FPS), 4 * fm.energy_per_joint(poses, FPS)
     )

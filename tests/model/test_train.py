@@ -125,3 +125,24 @@ def test_train_command_writes_checkpoint_and_log(small_data, tmp_path, capsys):
     assert main(["train", str(small_data), "-o", str(out), "--performer", "Z"]) == 2
     assert "no takes of performer 'Z'" in capsys.readouterr().err
     assert main(["train", str(small_data), "-o", str(out), "--hold-out-piece", "P09"]) == 2
+
+
+@pytest.mark.slow
+def test_the_lively_objective_keeps_more_of_the_motion_than_the_papers(loaded):
+    """The point of the motion terms: trained alike, the lively objective's generated motion is
+    nearer the recorded speed (its ratio is higher and nearer 1) than the paper's loss gives."""
+    from m2p_eval.evaluation.evaluate import evaluate_takes
+    from m2p_eval.model.config import with_objective
+
+    train, validation = split_validation(loaded, seed=0)
+    base = TrainConfig(epochs=4, chunk_frames=60, batch_takes=4)
+    ratios = {}
+    for name in ("paper", "lively"):
+        checkpoint = train_model(
+            train, validation, SMALL, with_objective(base, name), progress=False
+        )
+        assert checkpoint.history["train_config"]["objective"] == name
+        summary, _, _ = evaluate_takes(checkpoint, validation)
+        ratios[name] = summary["speed_ratio"]["all"]
+    assert ratios["paper"] < ratios["lively"] <= 1.25
+    assert ratios["lively"] > 1.5 * ratios["paper"]
