@@ -21,8 +21,9 @@ The conventions are :mod:`m2p_eval.evaluation.motion`'s: poses are (n_frames, 8,
   horizontal position and the mean pitch of the notes sounding in its half of the keyboard
   (the right wrist: pitches from ``SPLIT_PITCH``, middle C, up; the left: below), over the
   frames where that half sounds; recorded and generated, and the generated minus the recorded.
-- **Motion energy per joint**: the mean squared speed of each joint (units**2/s**2), generated
-  over recorded.
+- **Motion energy per joint**: the mean squared speed of each joint (units**2/s**2) after the
+  7-frame moving average the speed ratios use (so that a recording's jitter is not energy),
+  generated over recorded.
 """
 
 from __future__ import annotations

@@ -272,7 +272,7 @@ def run_objective_experiment(
         "takes": f"{table.attrs['train_takes']} trained on, {table.attrs['test_takes']} tested",
         "seed": str(options.train.seed),
         "epochs": str(min(options.train.epochs, 4) if options.quick else options.train.epochs),
-        "train_config": str(options.train),
+        "base_train_config": str(options.train),  # each objective sets its weights
         "model_config": str(options.model.to_dict()),
         "goal": GOAL_TEXT,
     }
@@ -305,7 +305,7 @@ def run_objective_experiment(
         out.mkdir(parents=True, exist_ok=True)
         write_atomically(
             out / "objective.csv",
-            header_text(provenance) + table.to_csv(index=False, float_format="%.6f"),
+            header_text(provenance) + table.to_csv(index=False, float_format="%.6g"),
         )
         write_atomically(out / "objective.md", markdown)
     return table, markdown
