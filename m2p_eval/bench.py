@@ -13,6 +13,7 @@ TARGETS = {
     "model": "m2p_eval.model.commands",
     "stimuli": "m2p_eval.stimuli.commands",
     "survey": "m2p_eval.survey.commands",
+    "live": "m2p_eval.live.commands",
 }
 
 
@@ -22,7 +23,8 @@ def add_bench(sub: argparse._SubParsersAction) -> None:
         "bench",
         "measure speed: the model (offline, online, a reference loop), stimulus rendering, the survey under load",
         "m2p-eval bench model\nm2p-eval bench model --checkpoint authors.pt --seconds 60\n"
-        "m2p-eval bench stimuli --clips 32 --jobs 2\nm2p-eval bench survey --participants 100",
+        "m2p-eval bench stimuli --clips 32 --jobs 2\nm2p-eval bench survey --participants 100\n"
+        "m2p-eval bench live",
         lambda args: p.error("name what to measure: " + ", ".join(TARGETS)),
     )
     targets = p.add_subparsers(title="what to measure", metavar="TARGET")

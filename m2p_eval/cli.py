@@ -37,6 +37,8 @@ COMMANDS = {
     "serve": "m2p_eval.survey.commands",
     "export": "m2p_eval.survey.commands",
     "analyze": "m2p_eval.analysis.commands",
+    # live: play a keyboard, watch the pianist
+    "live": "m2p_eval.live.commands",
     # all of it at once, and speed
     "demo": "m2p_eval.demo.commands",
     "bench": "m2p_eval.bench",

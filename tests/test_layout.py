@@ -22,6 +22,7 @@ FLOW = (
     "stimuli",
     "survey",
     "analysis",
+    "live",
     "demo",
 )
 SHARED = ("errors", "files", "provenance", "command", "__init__")

@@ -62,7 +62,7 @@ def add_demo(sub: argparse._SubParsersAction) -> None:
         "--objective",
         choices=list(OBJECTIVES),
         default="paper",
-        help="the training objective of the demo's model(s): paper (the default), velocity or "
+        help="the training objective of the demo's model(s) (default %(default)s: the paper's), velocity or "
         "lively (see m2p-eval experiment objective)",
     )
 

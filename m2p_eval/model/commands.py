@@ -103,7 +103,7 @@ def add_training_options(p: argparse.ArgumentParser) -> None:
         "--objective",
         choices=list(OBJECTIVES),
         default=TRAINING.objective,
-        help="the loss: paper (L1 on positions, the default), velocity (and L1 on the smoothed "
+        help="the loss (default %(default)s): paper (L1 on positions, the paper's), velocity (and L1 on the smoothed "
         "velocities and accelerations) or lively (and each joint's mean speed); see "
         "m2p-eval experiment objective",
     )

@@ -103,6 +103,37 @@ def default_background(width: int = 720, height: int = 480) -> np.ndarray:
     return image
 
 
+#: The lowest pitch of :func:`default_background`'s four octaves of keys (C2; B5 is the highest).
+LOWEST_DRAWN_PITCH = 36
+
+
+def keyboard_keys(width: int = 720, height: int = 480) -> list[dict]:
+    """Where :func:`default_background` draws each key: one dict a key, ``pitch`` (MIDI, C2 to
+    B5), ``black``, and its rectangle ``x0``, ``x1``, ``y0``, ``y1`` in pixels (white keys
+    first, as they are drawn under the black ones)."""
+    top = int(round(height * 0.68))
+    bottom = int(round(height * 0.92))
+    black_bottom = top + int(round((bottom - top) * 0.62))
+    n_white = 28
+    key_w = width / n_white
+    white_steps = (0, 2, 4, 5, 7, 9, 11)  # C D E F G A B above the octave's C
+    keys = []
+    for k in range(n_white):
+        pitch = LOWEST_DRAWN_PITCH + 12 * (k // 7) + white_steps[k % 7]
+        x0, x1 = int(round(k * key_w)), int(round((k + 1) * key_w))
+        keys.append({"pitch": pitch, "black": False, "x0": x0, "x1": x1, "y0": top, "y1": bottom})
+    for k in range(n_white - 1):
+        if k % 7 in (2, 6):
+            continue
+        centre = (k + 1) * key_w
+        pitch = LOWEST_DRAWN_PITCH + 12 * (k // 7) + white_steps[k % 7] + 1
+        x0, x1 = int(round(centre - key_w * 0.3)), int(round(centre + key_w * 0.3))
+        keys.append(
+            {"pitch": pitch, "black": True, "x0": x0, "x1": x1, "y0": top, "y1": black_bottom}
+        )
+    return keys
+
+
 def load_background(path: str | PathLike[str], width: int, height: int) -> np.ndarray:
     """An image file as an RGB uint8 background of ``width`` x ``height`` (resized if needed)."""
     path = Path(path)

@@ -1,0 +1,1 @@
+"""Live: play a keyboard, watch the generated pianist move in the browser."""

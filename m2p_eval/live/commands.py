@@ -1,0 +1,160 @@
+"""``m2p-eval live CKPT`` (play, and watch the pianist move in the browser) and ``m2p-eval bench
+live``."""
+
+from __future__ import annotations
+
+import argparse
+import re
+import threading
+from pathlib import Path
+
+from m2p_eval.command import add_command, add_seed
+from m2p_eval.errors import InputError
+
+
+def add_live(sub: argparse._SubParsersAction) -> None:
+    p = add_command(
+        sub,
+        "live",
+        "play a keyboard and watch the generated pianist move, in the browser",
+        "m2p-eval live authors.pt                 # then open http://127.0.0.1:5050/\n"
+        "m2p-eval live demo/model.pt --tempo 96 --metre 3/4   # a model with beat features\n"
+        "m2p-eval live authors.pt --file performance.mid      # a file played in real time\n"
+        "m2p-eval live authors.pt --port 'Digital Piano MIDI 1'  # a keyboard on the server",
+        live_command,
+        description=(
+            "Serve a page that draws the generated skeleton over the keyboard as the study's "
+            "clips do, lights the keys as they sound and plays them. Play on the picture's keys, "
+            "the computer's keys or a MIDI keyboard plugged into the computer that runs the "
+            "browser (Web MIDI); or from a MIDI port on the server (--port) or a file played in "
+            "real time (--file). The page shows the model's own delay and the measured extra "
+            "delay. 'Save session' writes the notes (MIDI) and the motion (pose CSV) as a take "
+            "under --out."
+        ),
+    )
+    p.add_argument("checkpoint", help="an m2p-eval checkpoint (.pt), e.g. authors.pt")
+    p.add_argument("--file", help="a MIDI file played in real time from the page's first visit")
+    p.add_argument("--port", help="a MIDI input port on this computer ('list' lists them)")
+    p.add_argument("--tempo", type=float, metavar="BPM", help="start a metronome: beats a minute")
+    p.add_argument("--metre", default="4/4", help="the metronome's metre (default %(default)s)")
+    p.add_argument(
+        "--smoothing",
+        type=int,
+        metavar="FRAMES",
+        help="moving-average frames (odd; default the checkpoint's): fewer cut the delay",
+    )
+    p.add_argument("--host", default="127.0.0.1", help="address to serve on (default %(default)s)")
+    p.add_argument(
+        "--http-port", type=int, default=5050, help="port of the page (default %(default)s)"
+    )
+    p.add_argument(
+        "--out", default="live-sessions", help="where saved sessions go (default %(default)s/)"
+    )
+
+
+def metronome_from(tempo: float | None, metre: str):
+    """The metronome of ``--tempo`` and ``--metre`` (None without a tempo)."""
+    from m2p_eval.live.session import Metronome
+
+    if tempo is None:
+        return None
+    if not 20 <= tempo <= 300:
+        raise InputError(f"--tempo {tempo:g}: expected 20-300 beats a minute.")
+    match = re.fullmatch(r"\s*(\d+)\s*/\s*(\d+)\s*", metre)
+    if not match or int(match.group(1)) < 1 or int(match.group(2)) not in (1, 2, 4, 8, 16):
+        raise InputError(f"--metre {metre!r}: expected beats/unit such as 3/4 or 6/8.")
+    numerator, denominator = int(match.group(1)), int(match.group(2))
+    compound = denominator == 8 and numerator % 3 == 0 and numerator > 3
+    beats_per_bar = numerator // 3 if compound else numerator
+    return Metronome(bpm=float(tempo), beats_per_bar=beats_per_bar)
+
+
+def build_session(args: argparse.Namespace):
+    """The checkpoint, the session and its sources from the options; one sentence if wrong."""
+    from m2p_eval.live.session import LiveSession
+    from m2p_eval.live.sources import FileSource
+    from m2p_eval.model.checkpoint import Checkpoint
+
+    checkpoint = Checkpoint.load(args.checkpoint)
+    metronome = metronome_from(args.tempo, args.metre)
+    if checkpoint.config.use_beats and metronome is None:
+        raise InputError(
+            f"{args.checkpoint} uses beat features, which a free player cannot give ahead; start "
+            "a metronome (--tempo BPM --metre 3/4) or use a checkpoint without them (the "
+            "authors' network, or one trained with --no-beat)."
+        )
+    if args.smoothing is not None and (args.smoothing < 1 or args.smoothing % 2 == 0):
+        raise InputError(f"--smoothing {args.smoothing}: expected a positive odd number of frames.")
+    source = FileSource(args.file) if args.file else None
+    session = LiveSession(checkpoint, metronome, args.smoothing, file=source)
+    return checkpoint, session
+
+
+def live_command(args: argparse.Namespace) -> int:
+    from m2p_eval.live.server import LiveServer, create_app
+    from m2p_eval.live.sources import open_input_port, read_port
+
+    if args.port == "list":
+        import mido
+
+        try:
+            names = mido.get_input_names()
+        except Exception as error:  # noqa: BLE001 - the backend's own errors
+            raise InputError(f"no MIDI system to list ports from ({error}).") from None
+        print("MIDI input ports:", ", ".join(names) if names else "none found")
+        return 0
+    _, session = build_session(args)
+    port = open_input_port(args.port) if args.port else None
+    sources = {"file": args.file, "port": args.port}
+    app = create_app(session, args.out, Path(args.checkpoint).name, sources)
+    if not session.checkpoint.config.use_beats and session.metronome is None:
+        print("no metronome: the checkpoint runs without beat features")
+    server = LiveServer(app, session, args.host, args.http_port)
+    stop = threading.Event()
+    with server as url:
+        if port is not None:
+            threading.Thread(target=read_port, args=(port, session, stop), daemon=True).start()
+        print(
+            f"live: {url}/  (model delay {session.delay_s:.2f} s = {session.delay_frames} frames; "
+            "Ctrl-C stops)",
+            flush=True,
+        )
+        try:
+            stop.wait()
+        except KeyboardInterrupt:
+            print("\nstopped")
+        finally:
+            stop.set()
+            if port is not None:
+                port.close()
+    return 0
+
+
+def add_bench(sub: argparse._SubParsersAction) -> None:
+    p = add_command(
+        sub,
+        "live",
+        "the live page's delays: server processing per note and frame, key press to pose drawn",
+        "m2p-eval bench live\nm2p-eval bench live --checkpoint authors.pt --seconds 30",
+        bench_command,
+    )
+    p.add_argument(
+        "--seconds", type=float, default=20.0, help="how long to play (default %(default)s)"
+    )
+    p.add_argument(
+        "--interval", type=float, default=0.25, help="seconds between notes (default %(default)s)"
+    )
+    p.add_argument("--checkpoint", help="checkpoint to time (default: seeded authors' sizes)")
+    add_seed(p, "seed of the notes and weights")
+
+
+def bench_command(args: argparse.Namespace) -> int:
+    from m2p_eval.live.bench import run_live_bench
+
+    if not args.seconds > 0 or not args.interval > 0:
+        raise InputError("--seconds and --interval must be positive numbers of seconds.")
+    run_live_bench(args.checkpoint, args.seconds, args.interval, args.seed)
+    return 0
+
+
+COMMANDS = {"live": add_live}

@@ -1,0 +1,120 @@
+"""A live session saved as a take: the played notes as a MIDI file, the generated motion as a
+pose CSV (pixels, with provenance), a beat file when a metronome ran, listed in the folder's
+takes.csv, so the folder is a data set that ``study init`` and ``render`` read like any other.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import io
+import json
+from pathlib import Path
+
+import mido
+import numpy as np
+import pandas as pd
+
+from m2p_eval.files import write_atomically
+from m2p_eval.pose.pose_file import write_pose_csv
+from m2p_eval.provenance import made_by
+
+TICKS_PER_BEAT = 480
+TEMPO_US = 500_000  # 120 quarter notes a minute: 960 ticks a second
+TAKE_COLUMNS = ["take_id", "performer", "piece", "midi", "pose", "beats", "fps", "source"]
+
+
+def notes_to_midi(notes: np.ndarray, text: str) -> bytes:
+    """(n, 4) onset_s, offset_s, pitch, velocity as a one-track MIDI file (120 bpm, 480 ticks a
+    beat, so a tick is 1/960 s), with ``text`` as a text event."""
+    ticks_per_s = TICKS_PER_BEAT * 1_000_000 / TEMPO_US
+    events = []
+    for onset, offset, pitch, velocity in np.asarray(notes, float).reshape(-1, 4):
+        on, off = round(onset * ticks_per_s), round(offset * ticks_per_s)
+        events.append((on, 1, "note_on", int(pitch), max(1, int(velocity))))
+        events.append((max(off, on + 1), 0, "note_off", int(pitch), 0))
+    events.sort()
+    track = mido.MidiTrack()
+    track.append(mido.MetaMessage("set_tempo", tempo=TEMPO_US, time=0))
+    track.append(mido.MetaMessage("text", text=text, time=0))
+    now = 0
+    for tick, _, kind, pitch, velocity in events:
+        track.append(mido.Message(kind, note=pitch, velocity=velocity, time=tick - now))
+        now = tick
+    track.append(mido.MetaMessage("end_of_track", time=0))
+    midi = mido.MidiFile(type=0, ticks_per_beat=TICKS_PER_BEAT)
+    midi.tracks.append(track)
+    buffer = io.BytesIO()
+    midi.save(file=buffer)
+    return buffer.getvalue()
+
+
+def save_session(session, out_dir: str | Path, checkpoint_name: str) -> dict[str, Path]:
+    """Write the session so far under ``out_dir``; returns the paths written (midi, pose,
+    beats when a metronome ran, takes)."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    take_id = f"live-{stamp}"
+    k = 2
+    while (out / f"{take_id}.mid").exists():
+        take_id, k = f"live-{stamp}-{k}", k + 1
+    with session._lock:  # one consistent picture: the notes and the poses of the same moment
+        pixels = np.array(session.pixels, dtype=np.float64).reshape(-1, 8, 2)
+        end_s = session.now()
+        events = list(session.notes)
+    from m2p_eval.live.session import merge_overlaps, pair_notes
+
+    notes = merge_overlaps(pair_notes(events, end_s))  # what the model heard
+    provenance = {
+        "made_by": made_by("live"),
+        "checkpoint": checkpoint_name,
+        "fps": f"{session.fps:g}",
+        "delay_frames": str(session.delay_frames),
+        "smoothing_frames": str(session.checkpoint.settings.smoothing_frames),
+        "metronome": "none"
+        if session.metronome is None
+        else f"{session.metronome.bpm:g} bpm, {session.metronome.beats_per_bar} a bar",
+        "note": "generated motion of a live session (m2p-eval live), not a recording",
+    }
+    paths: dict[str, Path] = {}
+    paths["midi"] = out / f"{take_id}.mid"
+    write_atomically(
+        paths["midi"], notes_to_midi(notes, "m2p-eval live: " + json.dumps(provenance))
+    )
+    if len(pixels) == 0:
+        pixels = np.full((1, 8, 2), np.nan)  # nothing generated yet: one empty frame
+    paths["pose"] = write_pose_csv(out / f"{take_id}.csv", pixels, session.fps, provenance)
+    beats_name = ""
+    times = np.zeros(0)
+    if session.beats is not None:
+        times = session.beats.times_s[session.beats.times_s <= end_s]
+    if len(times):
+        downbeats = session.beats.is_downbeat[: len(times)]
+        lines = [
+            f"{t:.6f}\t{t:.6f}\t{'db' if d else 'b'}\n"
+            for t, d in zip(times, downbeats, strict=True)
+        ]
+        paths["beats"] = out / f"{take_id}_annotations.txt"
+        write_atomically(paths["beats"], "".join(lines))
+        beats_name = paths["beats"].name
+    takes = out / "takes.csv"
+    row = {
+        "take_id": take_id,
+        "performer": "live",
+        "piece": take_id,
+        "midi": paths["midi"].name,
+        "pose": paths["pose"].name,
+        "beats": beats_name,
+        "fps": f"{session.fps:g}",
+        "source": "generated (m2p-eval live)",
+    }
+    table = (
+        pd.read_csv(takes, dtype=str, keep_default_na=False, comment="#")
+        if takes.exists()
+        else pd.DataFrame(columns=TAKE_COLUMNS)
+    )
+    table = pd.concat([table, pd.DataFrame([row])], ignore_index=True)
+    header = f"# made_by: {made_by('live')}\n# note: sessions of m2p-eval live (generated motion)\n"
+    write_atomically(takes, header + table.to_csv(index=False))
+    paths["takes"] = takes
+    return paths

@@ -1,0 +1,264 @@
+"""The live page's server: the page, its drawing and sound, a WebSocket for notes and poses, and
+the saving of a session.
+
+Routes: ``/`` the page; ``/config.json`` what the page draws with (frame size, the skeleton's
+style and limbs, the keys' rectangles, the model's delay, the metronome); ``/background.png``
+the still the clips are drawn over; ``/sample/PITCH.wav`` one piano note rendered by FluidSynth
+from the SoundFont the clips use (the page plays it on note-on); ``/ws?from=FRAME`` the
+WebSocket (flask-sock): the page sends ``{"type": "note", "kind": "on"|"off", "pitch",
+"velocity", "id"}`` and gets lists of messages: ``hello``, ``ack`` (a note of its own, with the
+session time and frame it was stamped with), ``note`` (every note, whoever played it),
+``poses`` (each with its frame, ``ready`` time, pixels ``xy`` and ``normalized``), ``beat`` and
+``reset``; ``/notes.json`` what was played; ``POST /save`` writes the session as a take;
+``POST /restart`` starts again from frame 0.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import socket
+import threading
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import cv2
+import numpy as np
+from flask import Flask, Response, jsonify, render_template, request
+from flask_sock import Sock
+from simple_websocket import ConnectionClosed
+
+from m2p_eval.live.recording import save_session
+from m2p_eval.live.session import LiveSession
+from m2p_eval.pose.joints import JOINT_NAMES, LIMBS
+from m2p_eval.stimuli.drawing import SkeletonStyle, default_background, keyboard_keys
+
+SAMPLE_RATE = 44100
+SAMPLE_S = 1.6  # seconds of each rendered note (its release is in the page)
+SAMPLE_GAIN = 12.0  # one note peaks at about 0.3 of full scale (the clips' mix peaks at 0.03 a note)
+
+
+def create_app(
+    session: LiveSession,
+    out_dir: str | Path,
+    checkpoint_name: str,
+    sources: dict | None = None,
+    width: int = 720,
+    height: int = 480,
+) -> Flask:
+    """The live page's Flask app over ``session``; saved sessions go to ``out_dir``."""
+    app = Flask(__name__)
+    sock = Sock(app)
+    out_dir = Path(out_dir)
+    samples: dict[int, bytes] = {}
+    samples_lock = threading.Lock()
+    background = _png(default_background(width, height))
+    style = SkeletonStyle()
+    sources = sources or {}
+    file_started = threading.Event()
+
+    @app.get("/")
+    def page():
+        return render_template("live.html", checkpoint=checkpoint_name)
+
+    @app.get("/config.json")
+    def config():
+        settings = session.checkpoint.settings
+        metronome = session.metronome
+        return jsonify(
+            {
+                "fps": session.fps,
+                "width": width,
+                "height": height,
+                "delay_frames": session.delay_frames,
+                "delay_s": session.delay_s,
+                "tau_frames": session.checkpoint.config.window_half,
+                "smoothing_frames": settings.smoothing_frames,
+                "joints": list(JOINT_NAMES),
+                "limbs": [list(limb) for limb in LIMBS],
+                "style": asdict(style),
+                "joint_colors": [style.joint_color(j) for j in range(len(JOINT_NAMES))],
+                "keys": keyboard_keys(width, height),
+                "metronome": None
+                if metronome is None
+                else {"bpm": metronome.bpm, "beats_per_bar": metronome.beats_per_bar},
+                "uses_beats": session.checkpoint.config.use_beats,
+                "checkpoint": checkpoint_name,
+                "sources": sources,
+            }
+        )
+
+    @app.get("/background.png")
+    def background_png():
+        return Response(background, mimetype="image/png")
+
+    @app.get("/sample/<int:pitch>.wav")
+    def sample(pitch: int):
+        if not 21 <= pitch <= 108:
+            return Response("a piano key is MIDI 21-108", status=404)
+        with samples_lock:
+            if pitch not in samples:
+                samples[pitch] = _note_wav(pitch)
+        response = Response(samples[pitch], mimetype="audio/wav")
+        response.headers["Cache-Control"] = "max-age=86400"
+        return response
+
+    @app.get("/notes.json")
+    def notes():
+        played = session.played_notes()
+        return jsonify(
+            {
+                "events": [asdict(e) for e in list(session.notes)],
+                "notes": played.tolist(),
+                "frames": len(session.normalized),
+                "now": session.now(),
+            }
+        )
+
+    @app.post("/save")
+    def save():
+        paths = save_session(session, out_dir, checkpoint_name)
+        return jsonify({key: str(path) for key, path in paths.items()})
+
+    @app.post("/restart")
+    def restart():
+        session.restart()
+        return jsonify({"ok": True})
+
+    @sock.route("/ws")
+    def stream(ws):
+        _no_delay(ws)
+        try:
+            first = max(0, int(request.args.get("from", "0")))
+        except ValueError:
+            first = 0
+        if session.file is not None and not file_started.is_set():
+            file_started.set()  # the file plays from the first visit, so nobody misses its start
+            session.restart()
+            first = 0
+        watcher = session.subscribe(first)
+        watcher.put({"type": "hello", "t": session.now(), "frames": len(session.normalized)})
+        closed = threading.Event()
+
+        def read() -> None:
+            try:
+                while not closed.is_set():
+                    data = ws.receive()
+                    if data is None:
+                        break
+                    _handle(session, watcher, data)
+            except ConnectionClosed:
+                pass
+            finally:
+                closed.set()
+                watcher.put(None)
+
+        reader = threading.Thread(target=read, name="live-reader", daemon=True)
+        reader.start()
+        try:
+            while not closed.is_set():
+                message = watcher.get()
+                if message is None:
+                    break
+                batch = [message]
+                while not watcher.empty():
+                    extra = watcher.get_nowait()
+                    if extra is None:
+                        closed.set()
+                        break
+                    batch.append(extra)
+                ws.send(json.dumps(batch))
+        finally:
+            closed.set()
+            session.unsubscribe(watcher)
+
+    return app
+
+
+def _handle(session: LiveSession, watcher, data: str) -> None:
+    """One message from a page: a note (acknowledged with its session time and frame)."""
+    try:
+        message = json.loads(data)
+        if message.get("type") != "note":
+            return
+        source = f"page:{str(message.get('client', ''))[:16]}"
+        event = session.note(
+            str(message["kind"]), int(message["pitch"]), int(message.get("velocity", 64)), source
+        )
+    except (ValueError, KeyError, TypeError):
+        watcher.put({"type": "error", "text": "a note needs kind on/off and a pitch 0-127"})
+        return
+    watcher.put(
+        {
+            "type": "ack",
+            "id": message.get("id"),
+            "t": event.time_s,
+            "frame": int(event.time_s * session.fps),
+            "server_ms": 1000 * session.times.note_s[-1] if session.times.note_s else None,
+        }
+    )
+
+
+def _no_delay(ws) -> None:
+    """Send each message at once (no Nagle coalescing: it would add up to 40 ms)."""
+    sock = getattr(ws, "sock", None)
+    if sock is not None:
+        with contextlib.suppress(OSError):
+            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+
+
+def _png(image: np.ndarray) -> bytes:
+    ok, data = cv2.imencode(".png", cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
+    if not ok:
+        raise RuntimeError("could not encode the background as PNG")
+    return data.tobytes()
+
+
+def _note_wav(pitch: int) -> bytes:
+    """One note at the clips' fixed velocity, rendered by FluidSynth, as a mono 16-bit WAV."""
+    import wave
+
+    from m2p_eval.stimuli.audio import render_excerpt
+
+    notes = np.array([[0.0, SAMPLE_S - 0.3, pitch, 64]])
+    audio = render_excerpt(notes, np.zeros((0, 3)), 0.0, SAMPLE_S, fade_s=0.0)
+    mono = audio.mean(axis=1) * SAMPLE_GAIN
+    fade = int(0.2 * SAMPLE_RATE)
+    mono[-fade:] *= np.linspace(1.0, 0.0, fade, dtype=np.float32)
+    pcm = np.round(np.clip(mono, -1, 1) * 32767).astype("<i2")
+    buffer = io.BytesIO()
+    with wave.open(buffer, "wb") as writer:
+        writer.setnchannels(1)
+        writer.setsampwidth(2)
+        writer.setframerate(SAMPLE_RATE)
+        writer.writeframes(pcm.tobytes())
+    return buffer.getvalue()
+
+
+class LiveServer:
+    """The app under Werkzeug's threaded server in a thread (one process: the session lives in
+    memory), with the session's ticker; ``with LiveServer(...) as url:``."""
+
+    def __init__(self, app: Flask, session: LiveSession, host: str = "127.0.0.1", port: int = 0):
+        import logging
+
+        from werkzeug.serving import make_server
+
+        logging.getLogger("werkzeug").setLevel(logging.WARNING)  # no line a request
+        self.session = session
+        self.server = make_server(host, port, app, threaded=True)
+        self.url = f"http://{host}:{self.server.server_port}"
+        self._thread = threading.Thread(target=self.server.serve_forever, daemon=True)
+
+    def __enter__(self) -> str:
+        self.session.start()
+        self._thread.start()
+        return self.url
+
+    def __exit__(self, *exc) -> None:
+        self.session.stop()
+        self.server.shutdown()
+        self._thread.join(timeout=5)
+        time.sleep(0)

@@ -1,0 +1,156 @@
+"""The live page in Chromium: notes played on its keys (real pointer input) come back as poses
+equal to offline generation of the same notes, a dropped connection loses none, the skeleton is
+drawn and the keys light, a saved session reads back; a file played in real time equals
+``generate --online``."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+import requests
+
+from m2p_eval.live.server import LiveServer, create_app
+from m2p_eval.live.session import LiveSession
+from m2p_eval.live.sources import FileSource
+from m2p_eval.model.online import OnlineGenerator, collect, stream_notes
+from m2p_eval.music.midi import read_midi
+from m2p_eval.pose.pose_file import read_pose_csv
+from m2p_eval.stimuli.drawing import SkeletonStyle
+from tests.helpers import CHROMIUM, CHROMIUM_FLAGS, random_notes, write_notes_midi
+from tests.live.helpers import offline, small_checkpoint
+
+pytestmark = pytest.mark.slow
+
+
+def open_chromium(playwright, width: int = 1366, height: int = 768):
+    browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_FLAGS)
+    page = browser.new_context(viewport={"width": width, "height": height}).new_page()
+    return browser, page
+
+
+def key_point(page, pitch: int) -> tuple[float, float]:
+    """Where on the screen the page draws the key of ``pitch`` (a point well inside it)."""
+    return page.evaluate(
+        """(pitch) => {
+            const key = live.config.keys.find((k) => k.pitch === pitch);
+            const rect = document.getElementById('view').getBoundingClientRect();
+            const sx = rect.width / live.config.width, sy = rect.height / live.config.height;
+            const y = key.black ? key.y0 + 0.5 * (key.y1 - key.y0) : key.y1 - 6;
+            return [rect.left + sx * (key.x0 + key.x1) / 2, rect.top + sy * y];
+        }""",
+        pitch,
+    )
+
+
+def wait_live(page) -> None:
+    page.wait_for_function("() => live.config && live.socket && live.socket.readyState === 1")
+
+
+def test_keys_played_on_the_page_come_back_as_offline_generation(tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    checkpoint = small_checkpoint()
+    session = LiveSession(checkpoint)
+    app = create_app(session, tmp_path / "sessions", "small.pt")
+    pitches = [60, 64, 67, 72, 61, 66, 55, 70, 62, 48]
+    with LiveServer(app, session) as url, sync_playwright() as playwright:
+        browser, page = open_chromium(playwright)
+        try:
+            page.goto(url + "/")
+            wait_live(page)
+            page.get_by_role("button", name="Sound on").click()  # a gesture lets audio start
+            page.wait_for_function("() => live.sound.buffers.get(60) instanceof AudioBuffer")
+            for k, pitch in enumerate(pitches):
+                x, y = key_point(page, pitch)
+                page.mouse.move(x, y)
+                page.mouse.down()
+                if k == 2:  # the key is lit while it sounds, over the drawn keyboard
+                    page.wait_for_function(f"() => live.lit.get({pitch}) === 1")
+                    time.sleep(0.1)
+                    lit = page.evaluate(
+                        """(pitch) => {
+                            const key = live.config.keys.find((k) => k.pitch === pitch);
+                            const c = document.getElementById('view').getContext('2d');
+                            return Array.from(c.getImageData((key.x0 + key.x1) >> 1,
+                                key.y1 - 6, 1, 1).data);
+                        }""",
+                        pitch,
+                    )
+                    assert lit[0] > 200 and lit[2] < 150  # amber, not the white key
+                time.sleep(0.12 + 0.05 * (k % 3))
+                page.mouse.up()
+                time.sleep(0.15)
+                if k == 4:  # the connection drops in mid-stream, and the page reconnects
+                    page.evaluate("live.socket.close()")
+                    time.sleep(0.3)
+            time.sleep(session.delay_s + 0.4)
+            page.wait_for_function("() => live.connections >= 2")
+            poses = page.evaluate(  # at one moment: the poses keep coming
+                "() => Array.from(live.received.values()).map((p) => [p.frame, p.normalized])"
+            )
+            frames = [frame for frame, _ in poses]
+            received = np.array([normalized for _, normalized in poses])
+            extras = page.evaluate("() => live.extras")
+            last_joint = page.evaluate(  # drawn last, so on top of the others
+                """() => {
+                    const xy = live.latest.xy;
+                    const c = document.getElementById('view').getContext('2d');
+                    return Array.from(c.getImageData(Math.round(xy[14]), Math.round(xy[15]),
+                        1, 1).data);
+                }"""
+            )
+            page.get_by_role("button", name="Save session").click()
+            page.wait_for_function(
+                "() => document.getElementById('saved').textContent.startsWith('Saved')"
+            )
+            saved = page.evaluate("() => live.saved")
+            sounding = page.evaluate("() => live.sound.context.state")
+        finally:
+            browser.close()
+        played = requests.get(url + "/notes.json", timeout=5).json()
+    assert frames == list(range(len(frames))) and len(frames) > 60  # none lost in the reconnect
+    notes = np.array(played["notes"])
+    assert list(notes[:, 2].astype(int)) == pitches
+    expected, _ = offline(checkpoint, notes, len(frames) + session.delay_frames)
+    np.testing.assert_allclose(received, expected[: len(frames)], atol=1e-4)
+    # every key press was measured once its pose was drawn; a negative extra delay would mean
+    # the pose was drawn before the model could have made it
+    assert len(extras) == len(pitches) and min(extras) > -2.0
+    assert tuple(last_joint[:3]) == SkeletonStyle().joint_color(7)  # the left wrist, drawn
+    assert sounding == "running"
+    midi = read_midi(saved["midi"])
+    np.testing.assert_array_equal(midi.notes[:, 2].astype(int), pitches)
+    pose = read_pose_csv(saved["pose"], 30.0)
+    assert pose.n_frames >= len(frames)
+
+
+def test_a_file_played_in_real_time_equals_generate_online(tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    checkpoint = small_checkpoint()
+    notes = random_notes(3.0, seed=8)
+    midi = write_notes_midi(tmp_path / "take.mid", [(a, b, int(p), 64) for a, b, p, _ in notes])
+    source = FileSource(midi)
+    session = LiveSession(checkpoint, file=source)
+    app = create_app(session, tmp_path / "sessions", "small.pt", {"file": "take.mid"})
+    with LiveServer(app, session) as url, sync_playwright() as playwright:
+        browser, page = open_chromium(playwright)
+        try:
+            page.goto(url + "/")  # the file starts with the first visit
+            wait_live(page)
+            time.sleep(source.end_s + session.delay_s + 0.5)
+            received = np.array(
+                page.evaluate("() => Array.from(live.received.values()).map((p) => p.normalized)")
+            )
+            sources = page.locator("#sources").inner_text()
+        finally:
+            browser.close()
+    online, _ = collect(
+        stream_notes(OnlineGenerator(checkpoint), read_midi(midi).notes, end_s=source.end_s)
+    )
+    usable = len(online) - checkpoint.settings.smoothing_frames  # the end is finish()'s own
+    assert len(received) >= usable > 50
+    np.testing.assert_allclose(received[:usable], online[:usable], atol=1e-4)
+    assert "the file take.mid plays in real time" in sources

@@ -1,0 +1,162 @@
+"""The live session on a clock the test moves: notes stamped as they come equal offline
+generation, a file fed at its own times equals ``generate --online``, resumes lose nothing, a
+saved session reads back, a metronome feeds the beat branch."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from m2p_eval.data.takes import load_take, read_takes
+from m2p_eval.live.recording import save_session
+from m2p_eval.live.session import LiveSession, Metronome, merge_overlaps
+from m2p_eval.live.sources import FileSource
+from m2p_eval.model.online import OnlineGenerator, collect, stream_notes
+from m2p_eval.music.beats import metric_features
+from m2p_eval.music.midi import read_midi
+from m2p_eval.music.piano_roll import piano_roll
+from m2p_eval.pose.pose_file import read_pose_csv
+from tests.helpers import random_notes, write_notes_midi
+from tests.live.helpers import offline, small_checkpoint
+
+FPS = 30.0
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.t = 100.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def play(session: LiveSession, clock: Clock, notes: np.ndarray, end_s: float, step_s: float):
+    """Play ``notes`` into the session as a player would: each event when the clock reaches it,
+    the ticker's ticks every ``step_s`` in between."""
+    events = sorted(
+        [(on, 1, int(p), int(v)) for on, _, p, v in notes]
+        + [(off, 0, int(p), 0) for _, off, p, _ in notes]
+    )
+    start = clock.t
+    k = 0
+    for tick in np.arange(step_s, end_s, step_s):
+        while k < len(events) and events[k][0] <= tick:
+            time_s, kind, pitch, velocity = events[k]
+            clock.t = start + time_s
+            session.note("on" if kind else "off", pitch, velocity)
+            k += 1
+        clock.t = start + tick
+        session.tick()
+
+
+def test_notes_stamped_as_they_come_give_offline_generation():
+    checkpoint = small_checkpoint()
+    clock = Clock()
+    session = LiveSession(checkpoint, clock=clock)
+    notes = random_notes(6.0, seed=3)
+    play(session, clock, notes, 8.0, 0.011)  # ticks off the frame grid
+    made = np.array(session.normalized)
+    played = session.played_notes()
+    # the times it stamped are the player's (overlapping notes of a pitch pair up otherwise,
+    # but sound the same)
+    np.testing.assert_array_equal(piano_roll(played, FPS, 240), piano_roll(notes, FPS, 240))
+    expected, expected_px = offline(checkpoint, played, len(made) + session.delay_frames)
+    last_tick = np.arange(0.011, 8.0, 0.011)[-1]  # frames before it are heard
+    assert len(made) == int(last_tick * FPS) - session.delay_frames + 1
+    np.testing.assert_allclose(made, expected[: len(made)], atol=1e-5)
+    np.testing.assert_allclose(np.array(session.pixels), expected_px[: len(made)], atol=1e-3)
+    # each pose left as soon as it was determined: the delay is the model's, no more
+    assert session.ready_s(0) == session.delay_frames / FPS
+
+
+def test_a_file_fed_at_its_own_times_equals_generate_online(tmp_path):
+    checkpoint = small_checkpoint()
+    notes = random_notes(5.0, seed=5)
+    midi = write_notes_midi(tmp_path / "take.mid", [(a, b, int(p), int(v)) for a, b, p, v in notes])
+    source = FileSource(midi)
+    clock = Clock()
+    session = LiveSession(checkpoint, clock=clock, file=source)
+    for tick in np.arange(0.0, source.end_s + 1.0, 0.017):  # a ticker late by anything
+        clock.t = 100.0 + tick
+        session.tick()
+    file_notes = read_midi(midi).notes
+    online, _ = collect(
+        stream_notes(OnlineGenerator(checkpoint), file_notes, end_s=source.end_s + 1.0)
+    )
+    made = np.array(session.normalized)
+    usable = len(made) - checkpoint.settings.smoothing_frames  # the end is finish()'s own
+    assert usable > 100
+    np.testing.assert_array_equal(made[:usable], online[:usable])
+    assert [e.source for e in session.notes] == ["file"] * len(session.notes)
+
+
+def test_a_watcher_resumes_where_it_was_and_another_sees_it_all():
+    checkpoint = small_checkpoint()
+    clock = Clock()
+    session = LiveSession(checkpoint, clock=clock)
+    first = session.subscribe(0)
+    play(session, clock, random_notes(3.0, seed=1), 3.0, 1 / FPS)
+    got = []
+    while not first.empty():
+        message = first.get_nowait()
+        if message["type"] == "poses":
+            got += [p["frame"] for p in message["poses"]]
+    assert got == list(range(len(session.normalized)))
+    resumed = session.subscribe(40).get_nowait()
+    assert [p["frame"] for p in resumed["poses"]] == list(range(40, len(session.normalized)))
+    assert resumed["poses"][0]["normalized"] == [float(v) for v in session.normalized[40]]
+    session.restart()
+    assert session.normalized == [] and session.notes == [] and session.now() == 0.0
+
+
+def test_a_saved_session_reads_back_as_a_take(tmp_path):
+    checkpoint = small_checkpoint()
+    clock = Clock()
+    session = LiveSession(checkpoint, clock=clock)
+    notes = random_notes(4.0, seed=2)
+    play(session, clock, notes, 5.0, 1 / FPS)
+    paths = save_session(session, tmp_path, "small.pt")
+    midi = read_midi(paths["midi"])
+    played = merge_overlaps(session.played_notes())  # as the model heard them
+    assert len(played) < len(session.played_notes())  # this one has overlapping notes
+    for column in (0, 1):  # each pitch's onsets and offsets (however overlapping ones pair up)
+        saved = sorted(zip(midi.notes[:, 2], midi.notes[:, column], strict=True))
+        wanted = sorted(zip(played[:, 2], played[:, column], strict=True))
+        np.testing.assert_array_equal([p for p, _ in saved], [p for p, _ in wanted])
+        np.testing.assert_allclose([t for _, t in saved], [t for _, t in wanted], atol=1 / 1900)
+    pose = read_pose_csv(paths["pose"], FPS)
+    np.testing.assert_allclose(pose.xy, np.array(session.pixels), atol=1e-3)
+    assert pose.provenance["checkpoint"] == "small.pt"
+    (take,) = read_takes(tmp_path)
+    assert take.performer == "live" and take.pose == paths["pose"].resolve()
+    assert load_take(take).n_frames == len(session.pixels)
+    again = save_session(session, tmp_path, "small.pt")
+    assert len(read_takes(tmp_path)) == 2 and again["midi"] != paths["midi"]
+
+
+def test_a_metronome_feeds_the_beat_branch_and_is_needed_by_it():
+    checkpoint = small_checkpoint(use_beats=True)
+    with pytest.raises(ValueError, match="metronome"):
+        LiveSession(checkpoint)
+    clock = Clock()
+    metronome = Metronome(bpm=90.0, beats_per_bar=3)
+    session = LiveSession(checkpoint, metronome, clock=clock)
+    watcher = session.subscribe(0)
+    notes = random_notes(5.0, seed=4)
+    play(session, clock, notes, 6.0, 1 / FPS)
+    made = np.array(session.normalized)
+    metric = metric_features(metronome.beats(10.0), len(made) + session.delay_frames, FPS)
+    expected, _ = offline(checkpoint, session.played_notes(), len(made) + 13, metric)
+    np.testing.assert_allclose(made, expected[: len(made)], atol=1e-5)
+    messages = []
+    while not watcher.empty():
+        messages.append(watcher.get_nowait())
+    beats = [m for m in messages if m["type"] == "beat"]
+    assert [b["t"] for b in beats] == pytest.approx(list(1.0 + np.arange(8) * 60 / 90))
+    assert [b["downbeat"] for b in beats] == [True, False, False] * 2 + [True, False]
+
+
+def test_smoothing_can_be_cut_to_lower_the_delay():
+    checkpoint = small_checkpoint()
+    assert LiveSession(checkpoint).delay_frames == 13
+    assert LiveSession(checkpoint, smoothing_frames=3).delay_frames == 11
