@@ -37,7 +37,9 @@ from m2p_eval.stimuli.drawing import SkeletonStyle, default_background, keyboard
 
 SAMPLE_RATE = 44100
 SAMPLE_S = 1.6  # seconds of each rendered note (its release is in the page)
-SAMPLE_GAIN = 12.0  # one note peaks at about 0.3 of full scale (the clips' mix peaks at 0.03 a note)
+SAMPLE_GAIN = (
+    12.0  # one note peaks at about 0.3 of full scale (the clips' mix peaks at 0.03 a note)
+)
 
 
 def create_app(
