@@ -67,6 +67,9 @@ def run_live_bench(checkpoint_path: str | None, seconds: float, interval_s: floa
             page.wait_for_function(
                 "() => live.config && live.socket && live.socket.readyState === 1"
             )
+            page.click("#sound")  # the notes sound as a player hears them
+            page.wait_for_function("() => live.sound.buffers.get(60) instanceof AudioBuffer")
+            audio_ms = page.evaluate("() => live.audioLatencyMs")
             started = time.perf_counter()
             for k, pitch in enumerate(pitches):
                 while time.perf_counter() < started + k * interval_s:
@@ -95,4 +98,15 @@ def run_live_bench(checkpoint_path: str | None, seconds: float, interval_s: floa
             continue
         p50, p99 = np.percentile(values, [50, 99])
         print(f"{name:34s}{p50:9.2f}{p99:9.2f}{p99 / delay_ms:20.4f}")
-    return {"note_ms": note_ms, "frame_ms": frame_ms, "extra_ms": extras, "delay_ms": delay_ms}
+    print(f"extra delays measured: {len(extras)} of {n_notes} notes")
+    print(
+        f"sound: played in the browser from the SoundFont's samples, its output latency "
+        f"{audio_ms:.1f} ms as the browser reports it (AudioContext base + output latency)"
+    )
+    return {
+        "audio_ms": audio_ms,
+        "note_ms": note_ms,
+        "frame_ms": frame_ms,
+        "extra_ms": extras,
+        "delay_ms": delay_ms,
+    }

@@ -154,3 +154,68 @@ def test_a_file_played_in_real_time_equals_generate_online(tmp_path):
     assert len(received) >= usable > 50
     np.testing.assert_allclose(received[:usable], online[:usable], atol=1e-4)
     assert "the file take.mid plays in real time" in sources
+
+
+WEB_MIDI_SHIM = """
+// A MIDI keyboard plugged into this computer, as the Web MIDI API shows one: the page's own
+// code lists it, attaches to it and hears its messages; the test plays it through press().
+(() => {
+  const input = { id: "test-keyboard", name: "Test keyboard", onmidimessage: null };
+  const access = { inputs: new Map([[input.id, input]]), onstatechange: null };
+  navigator.requestMIDIAccess = () => Promise.resolve(access);
+  window.__keyboard = {
+    press: (status, pitch, velocity) => {
+      if (input.onmidimessage) input.onmidimessage({ data: new Uint8Array([status, pitch, velocity]) });
+    },
+  };
+})();
+"""
+
+
+def test_a_web_midi_keyboard_plays_and_a_second_page_watches_the_same_session(tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    checkpoint = small_checkpoint()
+    session = LiveSession(checkpoint)
+    app = create_app(session, tmp_path / "sessions", "small.pt")
+    with LiveServer(app, session) as url, sync_playwright() as playwright:
+        browser, player = open_chromium(playwright)
+        try:
+            player.context.add_init_script(WEB_MIDI_SHIM)
+            player.goto(url + "/")
+            wait_live(player)
+            watcher = browser.new_context(viewport={"width": 390, "height": 844}).new_page()
+            watcher.goto(url + "/")
+            wait_live(watcher)
+            assert player.locator("#midi-input").input_value() == "test-keyboard"
+            assert "MIDI keyboard: Test keyboard" in player.locator("#midi-input").inner_text()
+            for pitch in (60, 62, 64, 65, 67):
+                player.evaluate(f"__keyboard.press(0x90, {pitch}, 90)")
+                if pitch == 64:  # the watching page lights the key too
+                    watcher.wait_for_function("() => live.lit.get(64) === 1")
+                time.sleep(0.2)
+                player.evaluate(f"__keyboard.press(0x80, {pitch}, 0)")
+                time.sleep(0.1)
+            time.sleep(session.delay_s + 0.3)
+            mine = player.evaluate(
+                "() => Array.from(live.received.values()).map((p) => [p.frame, p.normalized])"
+            )
+            theirs = dict(
+                watcher.evaluate(
+                    "() => Array.from(live.received.values()).map((p) => [p.frame, p.normalized])"
+                )
+            )
+        finally:
+            browser.close()
+        played = requests.get(url + "/notes.json", timeout=5).json()
+    events = played["events"]
+    assert [(e["kind"], e["pitch"]) for e in events] == [
+        (kind, pitch) for pitch in (60, 62, 64, 65, 67) for kind in ("on", "off")
+    ]
+    assert all(e["source"].startswith("page:") for e in events)
+    assert events[0]["velocity"] == 90
+    common = [frame for frame, _ in mine if frame in theirs]
+    assert len(common) > 30
+    for frame, normalized in mine:
+        if frame in theirs:
+            assert theirs[frame] == normalized  # one session, the same poses to every watcher
