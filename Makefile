@@ -24,8 +24,10 @@ $(VENV)/.installed: pyproject.toml scripts/install-system-packages.sh
 demo: setup
 	$(BIN)/m2p-eval demo --out $(DEMO)
 
+# Two workers (pytest-xdist), a test file each at a time: the suite spends much of its time
+# waiting on browsers, servers and clips played in real time, so two run in less time than one.
 test: setup lint
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n 2 --dist loadfile
 
 # The quick lane while you work: every module but the slow tests (the demo, the survey under load,
 # the browser, the paper's experiments); make test remains the whole suite, what CI runs.
