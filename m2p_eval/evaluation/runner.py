@@ -233,13 +233,7 @@ def run_experiment(
         provenance["data_note"] = "synthetic data (m2p-eval virtual pianist): not real pianists"
     markdown = to_markdown(results, f"Experiment: {name}", provenance)
     if out_dir is not None:
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        write_atomically(
-            out / "results.csv",
-            header_text(provenance) + results.to_csv(index=False, float_format="%.6f"),
-        )
-        write_atomically(out / "results.md", markdown)
+        _write_outputs(Path(out_dir) / "results", results, provenance, markdown, "%.6f")
     return results, markdown
 
 
@@ -301,14 +295,18 @@ def run_objective_experiment(
         )
     markdown = "\n".join(lines) + "\n"
     if out_dir is not None:
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        write_atomically(
-            out / "objective.csv",
-            header_text(provenance) + table.to_csv(index=False, float_format="%.6g"),
-        )
-        write_atomically(out / "objective.md", markdown)
+        _write_outputs(Path(out_dir) / "objective", table, provenance, markdown, "%.6g")
     return table, markdown
+
+
+def _write_outputs(
+    stem: Path, table: pd.DataFrame, provenance: dict, markdown: str, float_format: str
+) -> None:
+    """STEM.csv (the table after its provenance) and STEM.md, atomically."""
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    csv_text = header_text(provenance) + table.to_csv(index=False, float_format=float_format)
+    write_atomically(stem.with_suffix(".csv"), csv_text)
+    write_atomically(stem.with_suffix(".md"), markdown)
 
 
 def _is_synthetic(data_dir: str | Path) -> bool:

@@ -92,19 +92,14 @@ def build_session(args: argparse.Namespace):
 
 def live_command(args: argparse.Namespace) -> int:
     from m2p_eval.live.server import LiveServer, create_app
-    from m2p_eval.live.sources import open_input_port, read_port
+    from m2p_eval.live.sources import read_port
+    from m2p_eval.model.live import open_port
 
     if args.port == "list":
-        import mido
-
-        try:
-            names = mido.get_input_names()
-        except Exception as error:  # noqa: BLE001 - the backend's own errors
-            raise InputError(f"no MIDI system to list ports from ({error}).") from None
-        print("MIDI input ports:", ", ".join(names) if names else "none found")
+        open_port("list")  # prints the ports
         return 0
     _, session = build_session(args)
-    port = open_input_port(args.port) if args.port else None
+    port = open_port(args.port) if args.port else None
     sources = {"file": args.file, "port": args.port}
     app = create_app(session, args.out, Path(args.checkpoint).name, sources)
     if not session.checkpoint.config.use_beats and session.metronome is None:

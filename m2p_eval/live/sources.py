@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from m2p_eval.errors import InputError
+from m2p_eval.model.live import pending_notes
 from m2p_eval.music.midi import read_midi
 
 
@@ -52,29 +52,9 @@ class FileSource:
         return self._next >= len(self.events)
 
 
-def open_input_port(name: str):
-    """A mido input port of python-rtmidi by name; one clear sentence when it cannot be had."""
-    try:
-        import mido
-
-        names = mido.get_input_names()
-    except Exception as error:  # noqa: BLE001 - the backend raises ImportError or its own errors
-        raise InputError(
-            "a MIDI input port needs the python-rtmidi backend and a MIDI system "
-            f"(pip install 'm2p-eval[live]'); it failed with: {error}."
-        ) from None
-    if name not in names:
-        found = ", ".join(names) if names else "none"
-        raise InputError(f"--port {name!r}: no such MIDI input port; ports found: {found}.")
-    return mido.open_input(name)
-
-
 def read_port(port, session, stop: threading.Event) -> None:
     """Feed a mido input port's note messages to ``session`` until ``stop`` is set."""
     while not stop.is_set():
-        for message in port.iter_pending():
-            if message.type == "note_on" and message.velocity > 0:
-                session.note("on", message.note, message.velocity, source="port")
-            elif message.type in ("note_off", "note_on"):
-                session.note("off", message.note, 0, source="port")
+        for kind, pitch, velocity in pending_notes(port):
+            session.note(kind, pitch, velocity, source="port")
         stop.wait(0.001)

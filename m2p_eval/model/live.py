@@ -16,7 +16,18 @@ from m2p_eval.model.online import OnlineGenerator
 from m2p_eval.pose.joints import POSE_COLUMNS
 
 
-def _open_port(name: str):
+def pending_notes(port):
+    """The note messages a mido input port has waiting, as ("on" | "off", pitch, velocity)."""
+    for message in port.iter_pending():
+        if message.type == "note_on" and message.velocity > 0:
+            yield "on", message.note, message.velocity
+        elif message.type in ("note_off", "note_on"):
+            yield "off", message.note, 0
+
+
+def open_port(name: str):
+    """A MIDI input port by name (python-rtmidi through mido); ``"list"`` prints the ports and
+    gives None. One sentence when there is no backend or no such port."""
     try:
         import mido
 
@@ -42,7 +53,7 @@ def run_live(checkpoint: Checkpoint, port_name: str, output: str, normalized: bo
             "this checkpoint uses beat features, which a live input cannot give ahead; "
             "use a checkpoint trained with --no-beat, or the authors' network."
         )
-    port = _open_port(port_name)
+    port = open_port(port_name)
     if port is None:
         return 0
     generator = OnlineGenerator(checkpoint)
@@ -52,11 +63,11 @@ def run_live(checkpoint: Checkpoint, port_name: str, output: str, normalized: bo
         out.write("frame," + ",".join(POSE_COLUMNS) + "\n")
         while True:
             now = time.monotonic() - started
-            for message in port.iter_pending():
-                if message.type == "note_on" and message.velocity > 0:
-                    generator.note_on(message.note, now)
-                elif message.type in ("note_off", "note_on"):
-                    generator.note_off(message.note, now)
+            for kind, pitch, _ in pending_notes(port):
+                if kind == "on":
+                    generator.note_on(pitch, now)
+                else:
+                    generator.note_off(pitch, now)
             for pose in generator.advance(now):
                 values = pose.normalized if normalized else pose.pixels.reshape(-1)
                 out.write(f"{pose.frame}," + ",".join(f"{float(v):.3f}" for v in values) + "\n")
