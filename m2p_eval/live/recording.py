@@ -20,16 +20,29 @@ from m2p_eval.provenance import made_by
 
 TICKS_PER_BEAT = 480
 TEMPO_US = 500_000  # 120 quarter notes a minute: 960 ticks a second
+TICKS_PER_S = TICKS_PER_BEAT * 1_000_000 / TEMPO_US
 TAKE_COLUMNS = ["take_id", "performer", "piece", "midi", "pose", "beats", "fps", "source"]
 
 
-def notes_to_midi(notes: np.ndarray, text: str) -> bytes:
+def _tick(time_s: float, fps: float) -> int:
+    """The tick nearest ``time_s`` that reads back in the same frame (``int(t / (1 / fps))``,
+    the generator's quantisation), so a saved session regenerates the motion it saved."""
+    hop = 1 / fps
+    frame = int(time_s / hop)
+    tick = round(time_s * TICKS_PER_S)
+    for candidate in (tick, tick + 1, tick - 1, tick + 2, tick - 2):
+        if candidate >= 0 and int((candidate / TICKS_PER_S) / hop) == frame:
+            return candidate
+    return tick
+
+
+def notes_to_midi(notes: np.ndarray, text: str, fps: float = 30.0) -> bytes:
     """(n, 4) onset_s, offset_s, pitch, velocity as a one-track MIDI file (120 bpm, 480 ticks a
-    beat, so a tick is 1/960 s), with ``text`` as a text event."""
-    ticks_per_s = TICKS_PER_BEAT * 1_000_000 / TEMPO_US
+    beat, so a tick is 1/960 s; each time in the frame at ``fps`` that it was in), with ``text``
+    as a text event."""
     events = []
     for onset, offset, pitch, velocity in np.asarray(notes, float).reshape(-1, 4):
-        on, off = round(onset * ticks_per_s), round(offset * ticks_per_s)
+        on, off = _tick(onset, fps), _tick(offset, fps)
         events.append((on, 1, "note_on", int(pitch), max(1, int(velocity))))
         events.append((max(off, on + 1), 0, "note_off", int(pitch), 0))
     events.sort()
@@ -59,9 +72,10 @@ def save_session(session, out_dir: str | Path, checkpoint_name: str) -> dict[str
     while (out / f"{take_id}.mid").exists():
         take_id, k = f"live-{stamp}-{k}", k + 1
     with session._lock:  # one consistent picture: the notes and the poses of the same moment
-        pixels = np.array(session.pixels, dtype=np.float64).reshape(-1, 8, 2)
+        pixels_list = list(session.pixels)  # references only; the array is made outside
         end_s = session.now()
         events = list(session.notes)
+    pixels = np.array(pixels_list, dtype=np.float64).reshape(-1, 8, 2)
     from m2p_eval.live.session import merge_overlaps, pair_notes
 
     notes = merge_overlaps(pair_notes(events, end_s))  # what the model heard
@@ -78,9 +92,8 @@ def save_session(session, out_dir: str | Path, checkpoint_name: str) -> dict[str
     }
     paths: dict[str, Path] = {}
     paths["midi"] = out / f"{take_id}.mid"
-    write_atomically(
-        paths["midi"], notes_to_midi(notes, "m2p-eval live: " + json.dumps(provenance))
-    )
+    text = "m2p-eval live: " + json.dumps(provenance)
+    write_atomically(paths["midi"], notes_to_midi(notes, text, session.fps))
     if len(pixels) == 0:
         pixels = np.full((1, 8, 2), np.nan)  # nothing generated yet: one empty frame
     paths["pose"] = write_pose_csv(out / f"{take_id}.csv", pixels, session.fps, provenance)

@@ -31,7 +31,7 @@ from flask_sock import Sock
 from simple_websocket import ConnectionClosed
 
 from m2p_eval.live.recording import save_session
-from m2p_eval.live.session import LiveSession
+from m2p_eval.live.session import LiveSession, expand
 from m2p_eval.pose.joints import JOINT_NAMES, LIMBS
 from m2p_eval.stimuli.drawing import SkeletonStyle, default_background, keyboard_keys
 
@@ -52,6 +52,7 @@ def create_app(
 ) -> Flask:
     """The live page's Flask app over ``session``; saved sessions go to ``out_dir``."""
     app = Flask(__name__)
+    app.config["SOCK_SERVER_OPTIONS"] = {"ping_interval": 10}  # a page gone quiet is let go
     sock = Sock(app)
     out_dir = Path(out_dir)
     samples: dict[int, bytes] = {}
@@ -60,6 +61,7 @@ def create_app(
     style = SkeletonStyle()
     sources = sources or {}
     file_started = threading.Event()
+    save_lock = threading.Lock()
 
     @app.get("/")
     def page():
@@ -121,7 +123,8 @@ def create_app(
 
     @app.post("/save")
     def save():
-        paths = save_session(session, out_dir, checkpoint_name)
+        with save_lock:  # one save at a time: takes.csv is read, then written
+            paths = save_session(session, out_dir, checkpoint_name)
         return jsonify({key: str(path) for key, path in paths.items()})
 
     @app.post("/restart")
@@ -132,17 +135,15 @@ def create_app(
     @sock.route("/ws")
     def stream(ws):
         _no_delay(ws)
-        try:
-            first = max(0, int(request.args.get("from", "0")))
-        except ValueError:
-            first = 0
+        first = _whole(request.args.get("from"), 0)
+        epoch = _whole(request.args.get("epoch"), None)
         if session.file is not None and not file_started.is_set():
             file_started.set()  # the file plays from the first visit, so nobody misses its start
             session.restart()
             first = 0
-        watcher = session.subscribe(first)
-        watcher.put({"type": "hello", "t": session.now(), "frames": len(session.normalized)})
+        watcher = session.subscribe(first, epoch)
         closed = threading.Event()
+        held: dict[int, int] = {}  # pitch -> notes this page holds down
 
         def read() -> None:
             try:
@@ -150,7 +151,7 @@ def create_app(
                     data = ws.receive()
                     if data is None:
                         break
-                    _handle(session, watcher, data)
+                    _handle(session, watcher, data, held)
             except ConnectionClosed:
                 pass
             finally:
@@ -164,41 +165,63 @@ def create_app(
                 message = watcher.get()
                 if message is None:
                     break
-                batch = [message]
-                while not watcher.empty():
+                batch = expand(message)
+                while not watcher.empty() and len(batch) < 64:
                     extra = watcher.get_nowait()
                     if extra is None:
                         closed.set()
                         break
-                    batch.append(extra)
+                    batch += expand(extra)
                 ws.send(json.dumps(batch))
         finally:
             closed.set()
             session.unsubscribe(watcher)
+            for pitch, count in held.items():  # keys still down when the page went away
+                for _ in range(count):
+                    session.note("off", pitch, 0, source="page (disconnected)")
 
     return app
 
 
-def _handle(session: LiveSession, watcher, data: str) -> None:
-    """One message from a page: a note (acknowledged with its session time and frame)."""
+def _whole(text: str | None, default: int | None) -> int | None:
+    """A query parameter as a whole number >= 0, else ``default``."""
+    try:
+        return max(0, int(text)) if text is not None else default
+    except ValueError:
+        return default
+
+
+def _handle(session: LiveSession, watcher, data: str, held: dict[int, int]) -> None:
+    """One message from a page: a note, acknowledged with its session time and frame; the
+    pitches the page holds down are counted in ``held``."""
     try:
         message = json.loads(data)
-        if message.get("type") != "note":
+        if not isinstance(message, dict) or message.get("type") != "note":
             return
         source = f"page:{str(message.get('client', ''))[:16]}"
-        event = session.note(
-            str(message["kind"]), int(message["pitch"]), int(message.get("velocity", 64)), source
-        )
-    except (ValueError, KeyError, TypeError):
+        kind, pitch = str(message["kind"]), int(message["pitch"])
+        velocity = int(message.get("velocity", 64))
+        if kind == "on" and velocity <= 0:
+            kind = "off"  # MIDI's note-on at velocity 0
+        if kind == "off" and not held.get(pitch):
+            return  # a key this page never pressed (or released already)
+        event = session.note(kind, pitch, velocity, source)
+    except (ValueError, KeyError, TypeError, OverflowError):
         watcher.put({"type": "error", "text": "a note needs kind on/off and a pitch 0-127"})
         return
+    if event.kind == "on":
+        held[pitch] = held.get(pitch, 0) + 1
+    else:
+        held[pitch] -= 1
+        if not held[pitch]:
+            del held[pitch]
     watcher.put(
         {
             "type": "ack",
             "id": message.get("id"),
             "t": event.time_s,
             "frame": int(event.time_s * session.fps),
-            "server_ms": 1000 * session.times.note_s[-1] if session.times.note_s else None,
+            "server_ms": 1000 * event.processing_s,
         }
     )
 
@@ -260,7 +283,7 @@ class LiveServer:
         return self.url
 
     def __exit__(self, *exc) -> None:
+        self.server.shutdown()  # no new watcher after this
         self.session.stop()
-        self.server.shutdown()
         self._thread.join(timeout=5)
         time.sleep(0)

@@ -28,6 +28,10 @@ from m2p_eval.music.beats import Beats, metric_features
 
 #: How far ahead the metronome's beats are laid out, seconds (a session may run this long).
 METRONOME_HORIZON_S = 4 * 3600.0
+#: Messages a watcher may leave unread (about 100 s of poses) before it is dropped.
+MAX_BACKLOG = 3000
+#: Poses a replay message carries at most.
+REPLAY_CHUNK = 300
 
 
 @dataclass(frozen=True)
@@ -58,6 +62,7 @@ class NoteEvent:
     velocity: int
     time_s: float
     source: str
+    processing_s: float = 0.0  # the server's time to take it, seconds
 
 
 @dataclass
@@ -113,6 +118,7 @@ class LiveSession:
         self._stop = threading.Event()
         self._ticker: threading.Thread | None = None
         self._next_beat = 0
+        self.epoch = 0  # one more at every restart
 
     # -- the clock -----------------------------------------------------------------------------
     def now(self) -> float:
@@ -136,10 +142,12 @@ class LiveSession:
         pitch = int(pitch)
         if not 0 <= pitch <= 127:
             raise ValueError(f"a MIDI pitch is 0-127, not {pitch}")
+        velocity = min(max(int(velocity), 0), 127)
         started = time.perf_counter()
         with self._lock:
-            event = self._feed(kind, pitch, int(velocity), self.now(), source)
-            self.times.note_s.append(time.perf_counter() - started)
+            event = self._feed(kind, pitch, velocity, self.now(), source)
+            event.processing_s = time.perf_counter() - started
+            self.times.note_s.append(event.processing_s)
         return event
 
     def _feed(self, kind: str, pitch: int, velocity: int, time_s: float, source: str) -> NoteEvent:
@@ -173,9 +181,10 @@ class LiveSession:
             self.notes, self.normalized, self.pixels = [], [], []
             self.times = SessionTimes()
             self._next_beat = 0
+            self.epoch += 1
             if self.file is not None:
                 self.file.restart()
-            self._publish({"type": "reset"})
+            self._publish({"type": "reset", "epoch": self.epoch})
 
     # -- output --------------------------------------------------------------------------------
     def tick(self) -> int:
@@ -239,24 +248,31 @@ class LiveSession:
                 watcher.put(None)
 
     # -- watchers ------------------------------------------------------------------------------
-    def subscribe(self, first_frame: int = 0) -> queue.Queue:
-        """A queue of every message from now on, after the poses from ``first_frame`` made so
-        far (a reconnecting watcher's resume)."""
+    def subscribe(self, first_frame: int = 0, epoch: int | None = None) -> queue.Queue:
+        """A queue of every message from now on: first ``hello`` (the session's epoch, its
+        frames so far and the pitches sounding), then a :class:`Replay` of the poses from
+        ``first_frame`` (a reconnecting watcher's resume; from 0 when ``epoch`` is not the
+        session's, for the session was restarted meanwhile), then the live messages."""
         watcher: queue.Queue = queue.Queue()
         with self._lock:
             first = max(0, int(first_frame))
-            if first < len(self.normalized):
-                watcher.put(
-                    {
-                        "type": "poses",
-                        "poses": [
-                            _pose_values(f, self.normalized[f], self.pixels[f], self.ready_s(f))
-                            for f in range(first, len(self.normalized))
-                        ],
-                        "t": self.now(),
-                    }
-                )
-            self._watchers.append(watcher)
+            if epoch is not None and epoch != self.epoch:
+                first = 0
+            watcher.put(
+                {
+                    "type": "hello",
+                    "epoch": self.epoch,
+                    "frames": len(self.normalized),
+                    "sounding": sorted(self._generator.sounding),
+                    "t": self.now(),
+                }
+            )
+            # list slices only (references): the poses become messages outside the lock
+            watcher.put(Replay(first, self.normalized[first:], self.pixels[first:], self))
+            if self._stop.is_set():
+                watcher.put(None)
+            else:
+                self._watchers.append(watcher)
         return watcher
 
     def unsubscribe(self, watcher: queue.Queue) -> None:
@@ -269,8 +285,12 @@ class LiveSession:
             return len(self._watchers)
 
     def _publish(self, message: dict) -> None:
-        for watcher in self._watchers:
-            watcher.put(message)
+        for watcher in list(self._watchers):
+            if watcher.qsize() > MAX_BACKLOG:  # a watcher that stopped reading: let it go
+                self._watchers.remove(watcher)
+                watcher.put(None)
+            else:
+                watcher.put(message)
 
     # -- what was played -----------------------------------------------------------------------
     def played_notes(self) -> np.ndarray:
@@ -280,6 +300,42 @@ class LiveSession:
             events = list(self.notes)
             end_s = self.now()
         return pair_notes(events, end_s)
+
+
+@dataclass
+class Replay:
+    """Poses made before a watcher (re)joined, from ``first``; :meth:`messages` turns them into
+    ``poses`` messages of at most REPLAY_CHUNK each (outside the session's lock)."""
+
+    first: int
+    normalized: list
+    pixels: list
+    session: LiveSession
+
+    def messages(self) -> list[dict]:
+        out = []
+        for start in range(0, len(self.normalized), REPLAY_CHUNK):
+            frames = range(start, min(start + REPLAY_CHUNK, len(self.normalized)))
+            out.append(
+                {
+                    "type": "poses",
+                    "poses": [
+                        _pose_values(
+                            self.first + k,
+                            self.normalized[k],
+                            self.pixels[k],
+                            self.session.ready_s(self.first + k),
+                        )
+                        for k in frames
+                    ],
+                }
+            )
+        return out
+
+
+def expand(message) -> list[dict]:
+    """A queued message as the dicts it stands for (a :class:`Replay` becomes its chunks)."""
+    return message.messages() if isinstance(message, Replay) else [message]
 
 
 def pair_notes(events: list[NoteEvent], end_s: float) -> np.ndarray:

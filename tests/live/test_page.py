@@ -205,9 +205,12 @@ def test_a_web_midi_keyboard_plays_and_a_second_page_watches_the_same_session(tm
                     "() => Array.from(live.received.values()).map((p) => [p.frame, p.normalized])"
                 )
             )
+            played = requests.get(url + "/notes.json", timeout=5).json()
+            # Start again on one page starts every page again, from frame 0
+            player.get_by_role("button", name="Start again").click()
+            watcher.wait_for_function("() => live.epoch === 1 && live.nextFrame < 30")
         finally:
             browser.close()
-        played = requests.get(url + "/notes.json", timeout=5).json()
     events = played["events"]
     assert [(e["kind"], e["pitch"]) for e in events] == [
         (kind, pitch) for pitch in (60, 62, 64, 65, 67) for kind in ("on", "off")

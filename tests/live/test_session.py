@@ -9,7 +9,7 @@ import pytest
 
 from m2p_eval.data.takes import load_take, read_takes
 from m2p_eval.live.recording import save_session
-from m2p_eval.live.session import LiveSession, Metronome, merge_overlaps
+from m2p_eval.live.session import LiveSession, Metronome, expand, merge_overlaps
 from m2p_eval.live.sources import FileSource
 from m2p_eval.model.online import OnlineGenerator, collect, stream_notes
 from m2p_eval.music.beats import metric_features
@@ -90,23 +90,40 @@ def test_a_file_fed_at_its_own_times_equals_generate_online(tmp_path):
     assert [e.source for e in session.notes] == ["file"] * len(session.notes)
 
 
+def drain(watcher) -> list[dict]:
+    messages = []
+    while not watcher.empty():
+        messages += expand(watcher.get_nowait())
+    return messages
+
+
 def test_a_watcher_resumes_where_it_was_and_another_sees_it_all():
     checkpoint = small_checkpoint()
     clock = Clock()
     session = LiveSession(checkpoint, clock=clock)
     first = session.subscribe(0)
     play(session, clock, random_notes(3.0, seed=1), 3.0, 1 / FPS)
-    got = []
-    while not first.empty():
-        message = first.get_nowait()
-        if message["type"] == "poses":
-            got += [p["frame"] for p in message["poses"]]
+    messages = drain(first)
+    assert messages[0]["type"] == "hello" and messages[0]["frames"] == 0
+    got = [p["frame"] for m in messages if m["type"] == "poses" for p in m["poses"]]
     assert got == list(range(len(session.normalized)))
-    resumed = session.subscribe(40).get_nowait()
-    assert [p["frame"] for p in resumed["poses"]] == list(range(40, len(session.normalized)))
-    assert resumed["poses"][0]["normalized"] == [float(v) for v in session.normalized[40]]
+    made = len(session.normalized)
+    resumed = drain(session.subscribe(40, epoch=session.epoch))
+    assert resumed[0] == {**resumed[0], "type": "hello", "frames": made, "epoch": 0}
+    frames = [p["frame"] for m in resumed[1:] for p in m["poses"]]
+    assert frames == list(range(40, made))  # in chunks of at most 300
+    assert resumed[1]["poses"][0]["normalized"] == [float(v) for v in session.normalized[40]]
+    # a held key is in the hello, so a page that joins lights it
+    session.note("on", 61)
+    assert drain(session.subscribe(made))[0]["sounding"] == [61]
     session.restart()
     assert session.normalized == [] and session.notes == [] and session.now() == 0.0
+    assert session.epoch == 1
+    play(session, clock, random_notes(2.0, seed=2), 2.0, 1 / FPS)
+    # a page from before the restart asks to resume at frame 40: it is given the new frame 0 on
+    again = drain(session.subscribe(40, epoch=0))
+    assert again[0]["epoch"] == 1
+    assert [p["frame"] for m in again[1:] for p in m["poses"]][:1] == [0]
 
 
 def test_a_saved_session_reads_back_as_a_take(tmp_path):
@@ -123,7 +140,9 @@ def test_a_saved_session_reads_back_as_a_take(tmp_path):
         saved = sorted(zip(midi.notes[:, 2], midi.notes[:, column], strict=True))
         wanted = sorted(zip(played[:, 2], played[:, column], strict=True))
         np.testing.assert_array_equal([p for p, _ in saved], [p for p, _ in wanted])
-        np.testing.assert_allclose([t for _, t in saved], [t for _, t in wanted], atol=1 / 1900)
+        np.testing.assert_allclose([t for _, t in saved], [t for _, t in wanted], atol=1 / 480)
+    # the saved notes sound in the frames the model heard them in: the motion regenerates
+    assert np.array_equal(piano_roll(midi.notes, FPS, 150), piano_roll(played, FPS, 150))
     pose = read_pose_csv(paths["pose"], FPS)
     np.testing.assert_allclose(pose.xy, np.array(session.pixels), atol=1e-3)
     assert pose.provenance["checkpoint"] == "small.pt"
@@ -148,10 +167,7 @@ def test_a_metronome_feeds_the_beat_branch_and_is_needed_by_it():
     metric = metric_features(metronome.beats(10.0), len(made) + session.delay_frames, FPS)
     expected, _ = offline(checkpoint, session.played_notes(), len(made) + 13, metric)
     np.testing.assert_allclose(made, expected[: len(made)], atol=1e-5)
-    messages = []
-    while not watcher.empty():
-        messages.append(watcher.get_nowait())
-    beats = [m for m in messages if m["type"] == "beat"]
+    beats = [m for m in drain(watcher) if m["type"] == "beat"]
     assert [b["t"] for b in beats] == pytest.approx(list(1.0 + np.arange(8) * 60 / 90))
     assert [b["downbeat"] for b in beats] == [True, False, False] * 2 + [True, False]
 
@@ -160,3 +176,18 @@ def test_smoothing_can_be_cut_to_lower_the_delay():
     checkpoint = small_checkpoint()
     assert LiveSession(checkpoint).delay_frames == 13
     assert LiveSession(checkpoint, smoothing_frames=3).delay_frames == 11
+
+
+def test_saved_times_stay_in_their_frames_even_just_before_a_boundary(tmp_path):
+    from m2p_eval.live.recording import notes_to_midi
+
+    # 0.3 ms before a frame boundary: the nearest 1/960 s tick is in the next frame
+    onsets = np.arange(1, 21) / FPS - 0.0003
+    notes = np.column_stack([onsets, onsets + 0.5, np.arange(50, 70), np.full(20, 64)])
+    path = tmp_path / "edges.mid"
+    path.write_bytes(notes_to_midi(notes, "test"))
+    read = read_midi(path).notes
+    np.testing.assert_array_equal(
+        (read[:, 0] / (1 / FPS)).astype(int), (notes[:, 0] / (1 / FPS)).astype(int)
+    )
+    np.testing.assert_array_equal(piano_roll(read, FPS, 40), piano_roll(notes, FPS, 40))

@@ -17,7 +17,9 @@
     lit: new Map(), // pitch -> notes sounding
     latest: null,
     dirty: true,
+    epoch: null, // the session's; another after a restart
   };
+  const KEEP_FRAMES = 3000; // poses kept on the page (100 s at 30 fps), for the tests and a look back
   window.live = live;
   let background = null;
   let noteId = 0;
@@ -26,7 +28,8 @@
   // ---------------------------------------------------------------- the connection
   function connect() {
     const scheme = location.protocol === "https:" ? "wss" : "ws";
-    const socket = new WebSocket(`${scheme}://${location.host}/ws?from=${live.nextFrame}`);
+    const epoch = live.epoch === null ? "" : `&epoch=${live.epoch}`;
+    const socket = new WebSocket(`${scheme}://${location.host}/ws?from=${live.nextFrame}${epoch}`);
     live.socket = socket;
     socket.onopen = () => {
       live.connections += 1;
@@ -48,11 +51,29 @@
     badge.textContent = text;
   }
 
+  function clear() {
+    live.received.clear();
+    live.nextFrame = 0;
+    live.latest = null;
+    live.lit.clear();
+    live.sent.clear();
+    live.dirty = true;
+  }
+
   function handle(message) {
-    if (message.type === "poses") {
+    if (message.type === "hello") {
+      // a restart while away, or a server started again: begin from its frame 0
+      if (live.epoch !== message.epoch || message.frames < live.nextFrame) clear();
+      live.epoch = message.epoch;
+      live.lit.clear();
+      for (const pitch of message.sounding) live.lit.set(pitch, 1);
+      for (const [id, note] of live.sent) if (note.frame === undefined) live.sent.delete(id);
+      live.dirty = true;
+    } else if (message.type === "poses") {
       for (const pose of message.poses) {
         if (pose.frame < live.nextFrame) continue; // already had it (a resume overlaps)
         live.received.set(pose.frame, pose);
+        live.received.delete(pose.frame - KEEP_FRAMES);
         live.nextFrame = pose.frame + 1;
         live.latest = pose;
       }
@@ -72,12 +93,8 @@
     } else if (message.type === "beat") {
       flashBeat(message.downbeat);
     } else if (message.type === "reset") {
-      live.received.clear();
-      live.nextFrame = 0;
-      live.latest = null;
-      live.lit.clear();
-      live.sent.clear();
-      live.dirty = true;
+      clear();
+      live.epoch = message.epoch;
     }
   }
 
@@ -94,6 +111,7 @@
   live.noteOff = (pitch) => send("off", pitch, 0);
 
   function keyAt(x, y) {
+    if (!live.config) return null;
     const keys = live.config.keys;
     for (const black of [true, false]) {
       for (const key of keys) {
@@ -125,7 +143,7 @@
   }
 
   const KEYS = "awsedftgyhujk"; // C to C, white and black as on a piano
-  const held = new Set();
+  const held = new Map(); // key code -> the pitch it started (the octave may change meanwhile)
   window.addEventListener("keydown", (event) => {
     if (event.repeat || event.ctrlKey || event.metaKey || event.altKey) return;
     if (event.target instanceof HTMLSelectElement) return;
@@ -139,17 +157,24 @@
     const step = KEYS.indexOf(key);
     if (step < 0) return;
     const pitch = 60 + 12 * octave + step;
-    if (held.has(pitch)) return;
-    held.add(pitch);
+    if (held.has(event.code)) return;
+    held.set(event.code, pitch);
     live.noteOn(pitch);
   });
   window.addEventListener("keyup", (event) => {
-    const step = KEYS.indexOf(event.key.toLowerCase());
-    if (step < 0) return;
-    const pitch = 60 + 12 * octave + step;
-    if (!held.delete(pitch)) return;
+    const pitch = held.get(event.code);
+    if (pitch === undefined) return;
+    held.delete(event.code);
     live.noteOff(pitch);
   });
+  function releaseAll() {  // the window lost the keys and the pointer: nothing stays down
+    for (const pitch of held.values()) live.noteOff(pitch);
+    held.clear();
+    for (const pitch of pointers.values()) live.noteOff(pitch);
+    pointers.clear();
+  }
+  window.addEventListener("blur", releaseAll);
+  document.addEventListener("visibilitychange", () => document.hidden && releaseAll());
 
   // Web MIDI: a keyboard plugged into this computer
   let midiInputs = [];
@@ -340,13 +365,22 @@
   }
 
   // ---------------------------------------------------------------- the session
-  document.getElementById("save").addEventListener("click", async () => {
+  document.getElementById("save").addEventListener("click", async (event) => {
+    const button = event.currentTarget;
     const saved = document.getElementById("saved");
+    button.disabled = true;
     saved.textContent = "saving…";
-    const response = await fetch("save", { method: "POST" });
-    const paths = await response.json();
-    live.saved = paths;
-    saved.textContent = `Saved: ${paths.midi} (the notes) and ${paths.pose} (the motion), listed in ${paths.takes}.`;
+    try {
+      const response = await fetch("save", { method: "POST" });
+      if (!response.ok) throw new Error(`the server answered ${response.status}`);
+      const paths = await response.json();
+      live.saved = paths;
+      saved.textContent = `Saved: ${paths.midi} (the notes) and ${paths.pose} (the motion), listed in ${paths.takes}.`;
+    } catch (error) {
+      saved.textContent = `Not saved: ${error.message}.`;
+    } finally {
+      button.disabled = false;
+    }
   });
   document.getElementById("restart").addEventListener("click", () =>
     fetch("restart", { method: "POST" }),
