@@ -37,6 +37,7 @@ from scipy.spatial.distance import pdist
 
 from m2p_eval.errors import InputError
 from m2p_eval.evaluation.kinematics import (
+    SMOOTHING_FRAMES,
     _derivative_magnitudes,
     _moving_average,
     _per_joint,
@@ -166,7 +167,9 @@ def wrist_keyboard(poses: np.ndarray, piano_roll: np.ndarray) -> dict[str, float
     return result
 
 
-def energy_per_joint(poses: np.ndarray, fps: float, smoothing_frames: int = 7) -> np.ndarray:
+def energy_per_joint(
+    poses: np.ndarray, fps: float, smoothing_frames: int = SMOOTHING_FRAMES
+) -> np.ndarray:
     """Each joint's mean squared speed (units**2/s**2), 8 values, after the centred moving
     average of ``smoothing_frames`` frames that the speed ratios use (7, as generation smooths;
     1 = none), so that a recording's frame-to-frame jitter does not count as energy."""

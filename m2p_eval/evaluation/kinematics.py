@@ -6,9 +6,13 @@ import math
 
 import numpy as np
 
+from m2p_eval.model.config import GenerationSettings
 from m2p_eval.pose.joints import JOINT_NAMES
 
 ALL = "all"
+#: The moving average both sequences get before speeds and energies (generation's own, 7 frames),
+#: so that a recording's frame-to-frame jitter does not pass for motion.
+SMOOTHING_FRAMES = GenerationSettings().smoothing_frames
 
 
 def _ratio(numerator: float, denominator: float) -> float:

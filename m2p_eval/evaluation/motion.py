@@ -29,6 +29,7 @@ import pandas as pd
 from m2p_eval.errors import InputError
 from m2p_eval.evaluation.kinematics import (
     ALL,
+    SMOOTHING_FRAMES,
     _derivative_magnitudes,
     _moving_average,
     _per_joint,
@@ -157,7 +158,10 @@ def _check_fps(fps: float) -> float:
 
 
 def derivative_ratios(
-    recorded: np.ndarray, generated: np.ndarray, fps: float, smoothing_frames: int = 7
+    recorded: np.ndarray,
+    generated: np.ndarray,
+    fps: float,
+    smoothing_frames: int = SMOOTHING_FRAMES,
 ) -> dict[str, dict[str, float]]:
     """Generated over recorded mean speed, acceleration and jerk, per joint and ``"all"``.
 

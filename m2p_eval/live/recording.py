@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from m2p_eval.files import write_atomically
+from m2p_eval.music.beats import Beats, beat_annotations_text
 from m2p_eval.pose.pose_file import write_pose_csv
 from m2p_eval.provenance import made_by
 
@@ -98,17 +99,12 @@ def save_session(session, out_dir: str | Path, checkpoint_name: str) -> dict[str
         pixels = np.full((1, 8, 2), np.nan)  # nothing generated yet: one empty frame
     paths["pose"] = write_pose_csv(out / f"{take_id}.csv", pixels, session.fps, provenance)
     beats_name = ""
-    times = np.zeros(0)
-    if session.beats is not None:
-        times = session.beats.times_s[session.beats.times_s <= end_s]
-    if len(times):
-        downbeats = session.beats.is_downbeat[: len(times)]
-        lines = [
-            f"{t:.6f}\t{t:.6f}\t{'db' if d else 'b'}\n"
-            for t, d in zip(times, downbeats, strict=True)
-        ]
+    if session.beats is not None and session.beats.times_s[0] <= end_s:
+        played = session.beats.times_s <= end_s
+        beats = Beats(session.beats.times_s[played], session.beats.is_downbeat[played], "live")
         paths["beats"] = out / f"{take_id}_annotations.txt"
-        write_atomically(paths["beats"], "".join(lines))
+        comment = f"the metronome of m2p-eval live ({provenance['metronome']})"
+        write_atomically(paths["beats"], beat_annotations_text(beats, (comment,)))
         beats_name = paths["beats"].name
     takes = out / "takes.csv"
     row = {

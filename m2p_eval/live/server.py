@@ -16,7 +16,6 @@ session time and frame it was stamped with), ``note`` (every note, whoever playe
 from __future__ import annotations
 
 import contextlib
-import io
 import json
 import socket
 import threading
@@ -243,23 +242,16 @@ def _png(image: np.ndarray) -> bytes:
 
 def _note_wav(pitch: int) -> bytes:
     """One note at the clips' fixed velocity, rendered by FluidSynth, as a mono 16-bit WAV."""
-    import wave
-
-    from m2p_eval.stimuli.audio import render_excerpt
+    from m2p_eval.stimuli.audio import render_excerpt, wav_bytes
 
     notes = np.array([[0.0, SAMPLE_S - 0.3, pitch, 64]])
-    audio = render_excerpt(notes, np.zeros((0, 3)), 0.0, SAMPLE_S, fade_s=0.0)
+    audio = render_excerpt(
+        notes, np.zeros((0, 3)), 0.0, SAMPLE_S, sample_rate=SAMPLE_RATE, fade_s=0.0
+    )
     mono = audio.mean(axis=1) * SAMPLE_GAIN
     fade = int(0.2 * SAMPLE_RATE)
     mono[-fade:] *= np.linspace(1.0, 0.0, fade, dtype=np.float32)
-    pcm = np.round(np.clip(mono, -1, 1) * 32767).astype("<i2")
-    buffer = io.BytesIO()
-    with wave.open(buffer, "wb") as writer:
-        writer.setnchannels(1)
-        writer.setsampwidth(2)
-        writer.setframerate(SAMPLE_RATE)
-        writer.writeframes(pcm.tobytes())
-    return buffer.getvalue()
+    return wav_bytes(mono, SAMPLE_RATE)
 
 
 class LiveServer:

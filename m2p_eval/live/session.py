@@ -16,6 +16,7 @@ import math
 import queue
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
@@ -32,6 +33,8 @@ METRONOME_HORIZON_S = 4 * 3600.0
 MAX_BACKLOG = 3000
 #: Poses a replay message carries at most.
 REPLAY_CHUNK = 300
+#: Processing times kept (the latest), per note and per frame, for the benchmark.
+TIMES_KEPT = 100_000
 
 
 @dataclass(frozen=True)
@@ -69,8 +72,8 @@ class NoteEvent:
 class SessionTimes:
     """Server processing, seconds: per note event and per frame (advance + publish)."""
 
-    note_s: list[float] = field(default_factory=list)
-    frame_s: list[float] = field(default_factory=list)
+    note_s: deque[float] = field(default_factory=lambda: deque(maxlen=TIMES_KEPT))
+    frame_s: deque[float] = field(default_factory=lambda: deque(maxlen=TIMES_KEPT))
 
 
 class LiveSession:
@@ -202,7 +205,8 @@ class LiveSession:
             for pose in made:
                 self.normalized.append(pose.normalized)
                 self.pixels.append(pose.pixels)
-                messages.append(_pose_message(pose, self.ready_s(pose.frame)))
+                ready_s = self.ready_s(pose.frame)
+                messages.append(_pose_values(pose.frame, pose.normalized, pose.pixels, ready_s))
             if messages:
                 self._publish({"type": "poses", "poses": messages, "t": now})
             if self.beats is not None:
@@ -279,10 +283,6 @@ class LiveSession:
         with self._lock:
             if watcher in self._watchers:
                 self._watchers.remove(watcher)
-
-    def watchers(self) -> int:
-        with self._lock:
-            return len(self._watchers)
 
     def _publish(self, message: dict) -> None:
         for watcher in list(self._watchers):
@@ -378,7 +378,3 @@ def _pose_values(frame: int, normalized: np.ndarray, pixels: np.ndarray, ready_s
         "xy": [float(v) for v in np.asarray(pixels, np.float64).reshape(-1)],
         "normalized": [float(v) for v in np.asarray(normalized, np.float64)],
     }
-
-
-def _pose_message(pose, ready_s: float) -> dict:
-    return _pose_values(pose.frame, pose.normalized, pose.pixels, ready_s)

@@ -82,13 +82,14 @@ def mean_absolute_error(
     return total / max(count, 1)
 
 
-SMOOTHING_FRAMES = 7  # the moving average of generation, applied before the motion terms
+#: The moving average of the checkpoint's generation (below), applied before the motion terms.
+SMOOTHING_FRAMES = GenerationSettings().smoothing_frames
 SPEED_FLOOR = 1e-4  # normalised units/s added to mean speeds before their logarithm
 
 
 def _smoothed(values: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """The centred 7-frame moving average over time of (B, T, C) values, where the window is
-    whole and inside the take: (B, T - 6, C) and its mask (B, T - 6, 1)."""
+    """The centred SMOOTHING_FRAMES-frame (7) moving average over time of (B, T, C) values, where
+    the window is whole and inside the take: (B, T - 6, C) and its mask (B, T - 6, 1)."""
     frames = SMOOTHING_FRAMES
     channels = values.shape[-1]
     kernel = torch.full((channels, 1, frames), 1.0 / frames, dtype=values.dtype)
@@ -186,7 +187,9 @@ def train_model(
     model = MIDI2Pose(model_config).to(device)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
     scheduler = torch.optim.lr_scheduler.ExponentialLR(optimizer, gamma=config.lr_decay)
-    settings = GenerationSettings(smoothing_frames=7, edge="silence", truncate_pixels=False)
+    settings = GenerationSettings(
+        smoothing_frames=SMOOTHING_FRAMES, edge="silence", truncate_pixels=False
+    )
     tau = model_config.window_half
     history: list[dict[str, float]] = []
     best_state, best_score, best_epoch = None, float("inf"), 0

@@ -35,6 +35,15 @@ class Beats:
     source: str
 
 
+def beat_annotations_text(beats: Beats, comments: tuple[str, ...] = ()) -> str:
+    """``beats`` as an ASAP beat file (what :func:`read_beat_annotations` reads): ``# `` comment
+    lines, then ``time_s<TAB>time_s<TAB>db|b`` a beat, times to the microsecond."""
+    lines = [f"# {comment}" for comment in comments]
+    for time_s, downbeat in zip(beats.times_s, beats.is_downbeat, strict=True):
+        lines.append(f"{time_s:.6f}\t{time_s:.6f}\t{'db' if downbeat else 'b'}")
+    return "\n".join(lines) + "\n"
+
+
 def read_beat_annotations(path: str | PathLike[str]) -> Beats:
     """Read an ASAP beat file: ``time_s<TAB>time_s<TAB>label`` a line, label ``db`` or ``b``.
 

@@ -209,6 +209,14 @@ def write_wav(path: str | PathLike[str], audio: np.ndarray, sample_rate: int) ->
         raise InputError(
             f"Audio for {path} must be (n,) or (n, channels); got shape {audio.shape}.", path
         )
+    write_atomically(path, wav_bytes(audio, sample_rate))
+
+
+def wav_bytes(audio: np.ndarray, sample_rate: int) -> bytes:
+    """Float audio in [-1, 1], (n,) mono or (n, channels), as the bytes of a 16-bit PCM WAV."""
+    audio = np.asarray(audio, dtype=np.float64)
+    if audio.ndim == 1:
+        audio = audio[:, None]
     pcm = np.round(np.clip(audio, -1.0, 1.0) * 32767.0).astype("<i2")
     buffer = io.BytesIO()
     with wave.open(buffer, "wb") as writer:
@@ -216,4 +224,4 @@ def write_wav(path: str | PathLike[str], audio: np.ndarray, sample_rate: int) ->
         writer.setsampwidth(2)
         writer.setframerate(int(sample_rate))
         writer.writeframes(pcm.tobytes())
-    write_atomically(path, buffer.getvalue())
+    return buffer.getvalue()

@@ -77,56 +77,54 @@ class SkeletonStyle:
 
 
 def default_background(width: int = 720, height: int = 480) -> np.ndarray:
-    """A plain wall above a piano keyboard seen from above, drawn by code; always the same image."""
+    """A plain wall above a piano keyboard seen from above, drawn by code; always the same image.
+    Its keys are where :func:`keyboard_keys` says."""
     if width <= 0 or height <= 0:
         raise ValueError(f"background size must be positive, got {width}x{height}")
     image = np.empty((height, width, 3), np.uint8)
     image[:] = (214, 206, 190)  # wall
-    top = int(round(height * 0.68))  # keyboard's far edge
-    bottom = int(round(height * 0.92))  # keys' near edge
+    top, bottom = _keyboard_rows(height)
     image[top - max(2, height // 60) : top] = (70, 45, 30)  # the case's fallboard rim
     image[bottom:] = (60, 38, 25)  # the case below the keys
     image[top:bottom] = (246, 246, 240)  # white keys
-    n_white = 28  # four octaves
-    key_w = width / n_white
-    black_bottom = top + int(round((bottom - top) * 0.62))
-    for k in range(1, n_white):
-        x = int(round(k * key_w))
-        image[top:bottom, x] = (120, 120, 120)  # gap between white keys
-    for k in range(n_white - 1):
-        if k % 7 in (2, 6):  # no black key between E-F and B-C
-            continue
-        centre = (k + 1) * key_w
-        x0 = int(round(centre - key_w * 0.3))
-        x1 = int(round(centre + key_w * 0.3))
-        image[top:black_bottom, x0:x1] = (20, 20, 22)
+    keys = keyboard_keys(width, height)
+    for key in keys[1:]:
+        if not key["black"]:
+            image[key["y0"] : key["y1"], key["x0"]] = (120, 120, 120)  # gap between white keys
+    for key in keys:
+        if key["black"]:
+            image[key["y0"] : key["y1"], key["x0"] : key["x1"]] = (20, 20, 22)
     return image
 
 
 #: The lowest pitch of :func:`default_background`'s four octaves of keys (C2; B5 is the highest).
 LOWEST_DRAWN_PITCH = 36
+_WHITE_KEYS = 28  # four octaves
+_WHITE_STEPS = (0, 2, 4, 5, 7, 9, 11)  # C D E F G A B above the octave's C
+
+
+def _keyboard_rows(height: int) -> tuple[int, int]:
+    """The keyboard's far edge and the keys' near edge, pixel rows."""
+    return int(round(height * 0.68)), int(round(height * 0.92))
 
 
 def keyboard_keys(width: int = 720, height: int = 480) -> list[dict]:
     """Where :func:`default_background` draws each key: one dict a key, ``pitch`` (MIDI, C2 to
     B5), ``black``, and its rectangle ``x0``, ``x1``, ``y0``, ``y1`` in pixels (white keys
-    first, as they are drawn under the black ones)."""
-    top = int(round(height * 0.68))
-    bottom = int(round(height * 0.92))
+    first, in pitch order, as they are drawn under the black ones)."""
+    top, bottom = _keyboard_rows(height)
     black_bottom = top + int(round((bottom - top) * 0.62))
-    n_white = 28
-    key_w = width / n_white
-    white_steps = (0, 2, 4, 5, 7, 9, 11)  # C D E F G A B above the octave's C
+    key_w = width / _WHITE_KEYS
     keys = []
-    for k in range(n_white):
-        pitch = LOWEST_DRAWN_PITCH + 12 * (k // 7) + white_steps[k % 7]
+    for k in range(_WHITE_KEYS):
+        pitch = LOWEST_DRAWN_PITCH + 12 * (k // 7) + _WHITE_STEPS[k % 7]
         x0, x1 = int(round(k * key_w)), int(round((k + 1) * key_w))
         keys.append({"pitch": pitch, "black": False, "x0": x0, "x1": x1, "y0": top, "y1": bottom})
-    for k in range(n_white - 1):
-        if k % 7 in (2, 6):
+    for k in range(_WHITE_KEYS - 1):
+        if k % 7 in (2, 6):  # no black key between E-F and B-C
             continue
         centre = (k + 1) * key_w
-        pitch = LOWEST_DRAWN_PITCH + 12 * (k // 7) + white_steps[k % 7] + 1
+        pitch = LOWEST_DRAWN_PITCH + 12 * (k // 7) + _WHITE_STEPS[k % 7] + 1
         x0, x1 = int(round(centre - key_w * 0.3)), int(round(centre + key_w * 0.3))
         keys.append(
             {"pitch": pitch, "black": True, "x0": x0, "x1": x1, "y0": top, "y1": black_bottom}

@@ -12,7 +12,7 @@ from m2p_eval.live.recording import save_session
 from m2p_eval.live.session import LiveSession, Metronome, expand, merge_overlaps
 from m2p_eval.live.sources import FileSource
 from m2p_eval.model.online import OnlineGenerator, collect, stream_notes
-from m2p_eval.music.beats import metric_features
+from m2p_eval.music.beats import metric_features, read_beat_annotations
 from m2p_eval.music.midi import read_midi
 from m2p_eval.music.piano_roll import piano_roll
 from m2p_eval.pose.pose_file import read_pose_csv
@@ -153,7 +153,7 @@ def test_a_saved_session_reads_back_as_a_take(tmp_path):
     assert len(read_takes(tmp_path)) == 2 and again["midi"] != paths["midi"]
 
 
-def test_a_metronome_feeds_the_beat_branch_and_is_needed_by_it():
+def test_a_metronome_feeds_the_beat_branch_and_is_needed_by_it(tmp_path):
     checkpoint = small_checkpoint(use_beats=True)
     with pytest.raises(ValueError, match="metronome"):
         LiveSession(checkpoint)
@@ -168,6 +168,9 @@ def test_a_metronome_feeds_the_beat_branch_and_is_needed_by_it():
     expected, _ = offline(checkpoint, session.played_notes(), len(made) + 13, metric)
     np.testing.assert_allclose(made, expected[: len(made)], atol=1e-5)
     beats = [m for m in drain(watcher) if m["type"] == "beat"]
+    saved = read_beat_annotations(save_session(session, tmp_path, "beats.pt")["beats"])
+    np.testing.assert_allclose(saved.times_s, [b["t"] for b in beats], atol=1e-6)
+    assert list(saved.is_downbeat) == [b["downbeat"] for b in beats]
     assert [b["t"] for b in beats] == pytest.approx(list(1.0 + np.arange(8) * 60 / 90))
     assert [b["downbeat"] for b in beats] == [True, False, False] * 2 + [True, False]
 
