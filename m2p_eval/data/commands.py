@@ -22,7 +22,7 @@ def add_synth_data(sub: argparse._SubParsersAction) -> None:
             "Write a synthetic data set shaped like the paper's: performers x pieces x takes, each "
             "take a MIDI performance, its beat annotations and the virtual pianist's motion (pose "
             "CSV in pixels of a 720x480 frame, 30 fps). Every file says it is synthetic. See "
-            "m2p_eval/data/virtual_pianist.py for the generative model."
+            "m2p_eval/data/virtual_pianist/ for the generative model."
         ),
     )
     p.add_argument("output", help="folder to write (takes.csv, midi/, beats/, poses/)")
