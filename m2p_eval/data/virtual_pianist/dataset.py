@@ -49,43 +49,19 @@ def synthesize_dataset(
     label = _label(config)
     styles = performer_styles(config)
     pieces = [compose_piece(config, j) for j in range(config.pieces)]
-    plan = []
-    for p, style in enumerate(styles):
-        for j, piece in enumerate(pieces):
-            rng = np.random.default_rng([config.seed, STREAM_TAKES, p, j])
-            n_takes = int(rng.integers(config.takes_min, config.takes_max + 1))
-            plan.extend((p, style, piece, number) for number in range(1, n_takes + 1))
-
     rows, take_summaries = [], []
     total_frames = 0
     for p, style, piece, number in tqdm(
-        plan, desc="virtual pianist", unit="take", disable=not progress
+        _take_plan(config, styles, pieces),
+        desc="virtual pianist",
+        unit="take",
+        disable=not progress,
     ):
         take = perform(piece, style, config, p, number)
         xy = take_motion(take, config)
         total_frames += len(xy)
-        midi_rel = f"midi/{take.take_id}.mid"
-        beats_rel = f"beats/{take.take_id}_annotations.txt"
-        pose_rel = f"poses/{take.take_id}.csv"
-        write_atomically(out / midi_rel, _midi_bytes(take, label))
-        write_atomically(out / beats_rel, _beat_text(take, label).encode("utf-8"))
-        write_pose_csv(out / pose_rel, xy, config.fps, provenance=_pose_provenance(take, config))
-        rows.append(
-            [take.take_id, style.name, piece.piece_id, midi_rel, pose_rel, beats_rel]
-            + [repr(float(config.fps)), label]
-        )
-        take_summaries.append(
-            {
-                "take_id": take.take_id,
-                "performer": style.name,
-                "piece": piece.piece_id,
-                "take": number,
-                "frames": len(xy),
-                "duration_s": round(len(xy) / config.fps, 3),
-                "notes": len(take.pitches),
-                **{key: _rounded(value) for key, value in take.nuances.items()},
-            }
-        )
+        rows.append(_write_take(out, take, xy, config, label))
+        take_summaries.append(_take_summary(take, len(xy), config))
 
     description = {
         "synthetic": True,
@@ -103,6 +79,55 @@ def synthesize_dataset(
         out / "dataset.json", (json.dumps(description, indent=2) + "\n").encode("utf-8")
     )
     write_atomically(out / "README.md", _readme(config, styles, pieces, rows, total_frames))
+    takes_csv = out / "takes.csv"
+    write_atomically(takes_csv, _takes_table(config, rows))
+    return takes_csv
+
+
+def _take_plan(
+    config: SynthConfig, styles: list[PerformerStyle], pieces: list[Piece]
+) -> list[tuple[int, PerformerStyle, Piece, int]]:
+    """(performer index, style, piece, take number) of every take, a seeded number of takes
+    for each performer and piece."""
+    plan = []
+    for p, style in enumerate(styles):
+        for j, piece in enumerate(pieces):
+            rng = np.random.default_rng([config.seed, STREAM_TAKES, p, j])
+            n_takes = int(rng.integers(config.takes_min, config.takes_max + 1))
+            plan.extend((p, style, piece, number) for number in range(1, n_takes + 1))
+    return plan
+
+
+def _write_take(
+    out: Path, take: Take, xy: np.ndarray, config: SynthConfig, label: str
+) -> list[str]:
+    """Write the take's MIDI, beat and pose files; returns its row of takes.csv."""
+    midi_rel = f"midi/{take.take_id}.mid"
+    beats_rel = f"beats/{take.take_id}_annotations.txt"
+    pose_rel = f"poses/{take.take_id}.csv"
+    write_atomically(out / midi_rel, _midi_bytes(take, label))
+    write_atomically(out / beats_rel, _beat_text(take, label).encode("utf-8"))
+    write_pose_csv(out / pose_rel, xy, config.fps, provenance=_pose_provenance(take, config))
+    take_fields = [take.take_id, take.performer.name, take.piece.piece_id]
+    return [*take_fields, midi_rel, pose_rel, beats_rel, repr(float(config.fps)), label]
+
+
+def _take_summary(take: Take, n_frames: int, config: SynthConfig) -> dict:
+    """The take's entry in dataset.json: its size and its nuances."""
+    return {
+        "take_id": take.take_id,
+        "performer": take.performer.name,
+        "piece": take.piece.piece_id,
+        "take": take.number,
+        "frames": n_frames,
+        "duration_s": round(n_frames / config.fps, 3),
+        "notes": len(take.pitches),
+        **{key: _rounded(value) for key, value in take.nuances.items()},
+    }
+
+
+def _takes_table(config: SynthConfig, rows: list[list[str]]) -> bytes:
+    """takes.csv: its provenance, then a row a take."""
     table = io.StringIO()
     table.write(
         header_text(
@@ -117,9 +142,7 @@ def synthesize_dataset(
     writer = csv.writer(table, lineterminator="\n")
     writer.writerow(TAKES_COLUMNS)
     writer.writerows(rows)
-    takes_csv = out / "takes.csv"
-    write_atomically(takes_csv, table.getvalue().encode("utf-8"))
-    return takes_csv
+    return table.getvalue().encode("utf-8")
 
 
 def _label(config: SynthConfig) -> str:

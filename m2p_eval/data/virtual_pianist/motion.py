@@ -39,17 +39,48 @@ def _frame_map(width: int, height: int) -> tuple[float, float, float]:
 
 def take_motion(take: Take, config: SynthConfig) -> np.ndarray:
     """The take's upper-body motion: float64 (n_frames, 8, 2), pixels of the config's frame."""
-    style, piece, nuances = take.performer, take.piece, take.nuances
+    style, piece, intensity = take.performer, take.piece, take.nuances["intensity"]
     rng = np.random.default_rng(
         [config.seed, STREAM_MOTION, take.performer_index, piece.index, take.number]
     )
     fps = config.fps
     n_frames = int(math.ceil((float(take.offset_s.max()) + TAIL_S) * fps)) + 1
     t = np.arange(n_frames) / fps
-    intensity = nuances["intensity"]
     scale = style.body_scale
-    bpb = piece.beats_per_bar
 
+    nod, lean, sway_px = _metre_motion(take, t)
+    head, neck, r_shoulder, l_shoulder = _torso(style, sway_px, nod, lean)
+    # The draws in this order: the torso's drift, each wrist's drift, the measurement jitter.
+    drift = _drift(rng, t, 2, 1.2)
+    for joint in (head, neck, r_shoulder, l_shoulder):
+        joint += drift
+
+    xy = np.zeros((n_frames, N_JOINTS, 2))
+    for hand, wrist_joint, shoulder, outward in (
+        (0, R_WRIST, r_shoulder, 1.0),
+        (1, L_WRIST, l_shoulder, -1.0),
+    ):
+        onset, x_target, velocity = _hand_events(take, hand)
+        wrist = _wrist_path(t, onset, x_target, velocity, style, intensity)
+        wrist += _drift(rng, t, 2, 0.8)
+        xy[:, wrist_joint] = wrist
+        elbow = _elbows(
+            shoulder, wrist, style.upper_arm_px * scale, style.forearm_px * scale, outward
+        )
+        xy[:, wrist_joint - 1] = elbow
+    xy[:, HEAD], xy[:, NECK] = head, neck
+    xy[:, R_SHOULDER], xy[:, L_SHOULDER] = r_shoulder, l_shoulder
+    xy += rng.normal(0.0, 1.0, xy.shape)
+
+    frame_scale, x0, y0 = _frame_map(config.width, config.height)
+    return xy * frame_scale + np.array([x0, y0])
+
+
+def _metre_motion(take: Take, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The nod (px down), the phrase lean (px down) and the sideways sway (px at the neck) at
+    times ``t`` (s), at the take's expressive intensity."""
+    style, piece, intensity = take.performer, take.piece, take.nuances["intensity"]
+    bpb = piece.beats_per_bar
     # Metre: a nod at each downbeat, a lift on each bar's last beat (sd 0.3 beat), both lagged.
     beat_times = take.beat_times_s
     beat_s = np.diff(beat_times)
@@ -81,8 +112,15 @@ def take_motion(take: Take, config: SynthConfig) -> np.ndarray:
     sway_px = (intensity * style.sway_px) * np.sin(
         2 * np.pi * bar_position / style.sway_period_bars + sway_phase
     )
+    return nod, lean, sway_px
 
-    xy = np.zeros((n_frames, N_JOINTS, 2))
+
+def _torso(
+    style: PerformerStyle, sway_px: np.ndarray, nod: np.ndarray, lean: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Head, neck, right and left shoulder (each (n_frames, 2), px of the reference frame): a rod
+    from the seat, tilted and swaying, brought towards the keyboard by the nod and lean."""
+    scale = style.body_scale
     torso = style.torso_px * scale
     seat = np.array([MIDDLE_C_X_PX + style.seat_x_px, 330.0 + style.seat_y_px])
     angle = np.deg2rad(style.torso_tilt_deg) + sway_px / torso
@@ -98,28 +136,7 @@ def take_motion(take: Take, config: SynthConfig) -> np.ndarray:
     neck[:, 1] += 0.5 * nod + 0.7 * lean
     r_shoulder[:, 1] += 0.35 * nod + 0.6 * lean
     l_shoulder[:, 1] += 0.35 * nod + 0.6 * lean
-    drift = _drift(rng, t, 2, 1.2)
-    for joint in (head, neck, r_shoulder, l_shoulder):
-        joint += drift
-
-    for hand, wrist_joint, shoulder, outward in (
-        (0, R_WRIST, r_shoulder, 1.0),
-        (1, L_WRIST, l_shoulder, -1.0),
-    ):
-        onset, x_target, velocity = _hand_events(take, hand)
-        wrist = _wrist_path(t, onset, x_target, velocity, style, intensity)
-        wrist += _drift(rng, t, 2, 0.8)
-        xy[:, wrist_joint] = wrist
-        elbow = _elbows(
-            shoulder, wrist, style.upper_arm_px * scale, style.forearm_px * scale, outward
-        )
-        xy[:, wrist_joint - 1] = elbow
-    xy[:, HEAD], xy[:, NECK] = head, neck
-    xy[:, R_SHOULDER], xy[:, L_SHOULDER] = r_shoulder, l_shoulder
-    xy += rng.normal(0.0, 1.0, xy.shape)
-
-    frame_scale, x0, y0 = _frame_map(config.width, config.height)
-    return xy * frame_scale + np.array([x0, y0])
+    return head, neck, r_shoulder, l_shoulder
 
 
 def _hand_events(take: Take, hand: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

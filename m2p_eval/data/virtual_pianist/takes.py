@@ -42,7 +42,33 @@ def perform(
 ) -> Take:
     """Perform ``piece`` once (take number ``take``, from 1): tempo, rubato, dynamics, timing."""
     rng = np.random.default_rng([config.seed, STREAM_PERFORMANCE, performer, piece.index, take])
-    nuances = {
+    # The draws in this order: nuances, onset jitter, note lengths, velocities.
+    nuances = _draw_nuances(rng)
+    tempo_us, seconds_per_tick, beat_times_s = _tempo_map(piece, nuances)
+    on_ticks, off_ticks = _note_ticks(piece, nuances, seconds_per_tick, rng)
+    beat_ticks = piece.beat_ticks
+    return Take(
+        take_id=f"{style.name}_{piece.piece_id}_t{take}",
+        performer=style,
+        performer_index=performer,
+        piece=piece,
+        number=take,
+        nuances=nuances,
+        tempo_us=tempo_us,
+        beat_times_s=beat_times_s,
+        on_ticks=on_ticks,
+        off_ticks=off_ticks,
+        onset_s=_ticks_to_seconds(on_ticks, beat_ticks, seconds_per_tick, beat_times_s),
+        offset_s=_ticks_to_seconds(off_ticks, beat_ticks, seconds_per_tick, beat_times_s),
+        pitches=piece.pitches,
+        velocities=_velocities(piece, nuances, rng),
+        hands=piece.hands,
+    )
+
+
+def _draw_nuances(rng: np.random.Generator) -> dict:
+    """A take's nuances: tempo factor, rubato, ritardando, dynamics, articulation, intensity."""
+    return {
         "tempo_factor": float(rng.uniform(0.9, 1.1)),
         "rubato_depth": [float(a) for a in rng.uniform(0.01, 0.04, 3)],
         "rubato_period_beats": [float(p) for p in rng.uniform(5.0, 23.0, 3)],
@@ -54,9 +80,13 @@ def perform(
         "jitter_sd_s": 0.010,
         "intensity": float(rng.uniform(0.75, 1.25)),
     }
-    bpb, beat_ticks, n_beats = piece.beats_per_bar, piece.beat_ticks, piece.n_beats
 
-    beats = np.arange(n_beats)
+
+def _tempo_map(piece: Piece, nuances: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One tempo a beat (us a quarter), the seconds a tick of each beat, and the beat times (s,
+    the final barline last): the nominal tempo with rubato and phrase-final ritardando."""
+    bpb, beat_ticks = piece.beats_per_bar, piece.beat_ticks
+    beats = np.arange(piece.n_beats)
     curve = 1.0 + sum(
         depth * np.sin(2 * np.pi * (beats + 0.5) / period + phase)
         for depth, period, phase in zip(
@@ -76,9 +106,15 @@ def perform(
     # Seconds a tick per beat, as pretty_midi (and so read_midi) computes them.
     seconds_per_tick = 60.0 / ((6e7 / tempo_us) * TICKS_PER_QUARTER)
     beat_times_s = np.concatenate([[0.0], np.cumsum(seconds_per_tick * beat_ticks)])
+    return tempo_us, seconds_per_tick, beat_times_s
 
-    n_notes = len(piece.pitches)
-    on_beat = np.minimum(piece.onset_ticks // beat_ticks, n_beats - 1)
+
+def _note_ticks(
+    piece: Piece, nuances: dict, seconds_per_tick: np.ndarray, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """Performed note-on and note-off ticks: onset jitter, articulation, a little length noise."""
+    beat_ticks, n_notes = piece.beat_ticks, len(piece.pitches)
+    on_beat = np.minimum(piece.onset_ticks // beat_ticks, piece.n_beats - 1)
     jitter_s = np.clip(rng.normal(0.0, nuances["jitter_sd_s"], n_notes), -0.025, 0.025)
     jitter_ticks = np.rint(jitter_s / seconds_per_tick[on_beat]).astype(np.int64)
     on_ticks = np.maximum(piece.onset_ticks + jitter_ticks, 0)
@@ -93,7 +129,13 @@ def perform(
         same_key, np.minimum(off_sorted[:-1], on_ticks[by_key][1:]), off_sorted[:-1]
     )
     off_ticks[by_key] = off_sorted
+    return on_ticks, off_ticks
 
+
+def _velocities(piece: Piece, nuances: dict, rng: np.random.Generator) -> np.ndarray:
+    """Each note's velocity: the take's level, a hairpin a phrase, a downbeat accent, the melody
+    above the accompaniment, and noise (sd 4)."""
+    bpb, beat_ticks = piece.beats_per_bar, piece.beat_ticks
     in_phrase = (piece.onset_ticks / beat_ticks / (bpb * PHRASE_BARS)) % 1.0
     downbeat = piece.onset_ticks % (beat_ticks * bpb) == 0
     velocity = (
@@ -101,27 +143,9 @@ def perform(
         + nuances["crescendo"] * (np.sin(np.pi * in_phrase) - 0.5)
         + 6.0 * downbeat
         + np.where(piece.hands == 0, 4.0, -8.0)
-        + rng.normal(0.0, 4.0, n_notes)
+        + rng.normal(0.0, 4.0, len(piece.pitches))
     )
-    velocities = np.clip(np.rint(velocity), 15, 120).astype(np.int64)
-
-    return Take(
-        take_id=f"{style.name}_{piece.piece_id}_t{take}",
-        performer=style,
-        performer_index=performer,
-        piece=piece,
-        number=take,
-        nuances=nuances,
-        tempo_us=tempo_us,
-        beat_times_s=beat_times_s,
-        on_ticks=on_ticks,
-        off_ticks=off_ticks,
-        onset_s=_ticks_to_seconds(on_ticks, beat_ticks, seconds_per_tick, beat_times_s),
-        offset_s=_ticks_to_seconds(off_ticks, beat_ticks, seconds_per_tick, beat_times_s),
-        pitches=piece.pitches,
-        velocities=velocities,
-        hands=piece.hands,
-    )
+    return np.clip(np.rint(velocity), 15, 120).astype(np.int64)
 
 
 def _ticks_to_seconds(
