@@ -6,7 +6,6 @@ takes.csv, so the folder is a data set that ``study init`` and ``render`` read l
 from __future__ import annotations
 
 import datetime as _dt
-import io
 import json
 from pathlib import Path
 
@@ -16,6 +15,7 @@ import pandas as pd
 
 from m2p_eval.files import write_atomically
 from m2p_eval.music.beats import Beats, beat_annotations_text
+from m2p_eval.music.midi import midi_file_bytes
 from m2p_eval.pose.pose_file import write_pose_csv
 from m2p_eval.provenance import made_by
 
@@ -41,25 +41,19 @@ def notes_to_midi(notes: np.ndarray, text: str, fps: float = 30.0) -> bytes:
     """(n, 4) onset_s, offset_s, pitch, velocity as a one-track MIDI file (120 bpm, 480 ticks a
     beat, so a tick is 1/960 s; each time in the frame at ``fps`` that it was in), with ``text``
     as a text event."""
-    events = []
+    events = [
+        (0, (-1,), mido.MetaMessage("set_tempo", tempo=TEMPO_US)),
+        (0, (-1,), mido.MetaMessage("text", text=text)),
+    ]
+    # At one tick: note-offs first, then by pitch and velocity.
     for onset, offset, pitch, velocity in np.asarray(notes, float).reshape(-1, 4):
         on, off = _tick(onset, fps), _tick(offset, fps)
-        events.append((on, 1, "note_on", int(pitch), max(1, int(velocity))))
-        events.append((max(off, on + 1), 0, "note_off", int(pitch), 0))
-    events.sort()
-    track = mido.MidiTrack()
-    track.append(mido.MetaMessage("set_tempo", tempo=TEMPO_US, time=0))
-    track.append(mido.MetaMessage("text", text=text, time=0))
-    now = 0
-    for tick, _, kind, pitch, velocity in events:
-        track.append(mido.Message(kind, note=pitch, velocity=velocity, time=tick - now))
-        now = tick
-    track.append(mido.MetaMessage("end_of_track", time=0))
-    midi = mido.MidiFile(type=0, ticks_per_beat=TICKS_PER_BEAT)
-    midi.tracks.append(track)
-    buffer = io.BytesIO()
-    midi.save(file=buffer)
-    return buffer.getvalue()
+        key, loudness = int(pitch), max(1, int(velocity))
+        note_on = mido.Message("note_on", note=key, velocity=loudness)
+        events.append((on, (1, key, loudness), note_on))
+        note_off = mido.Message("note_off", note=key, velocity=0)
+        events.append((max(off, on + 1), (0, key, 0), note_off))
+    return midi_file_bytes([events], TICKS_PER_BEAT, midi_type=0)
 
 
 def save_session(session, out_dir: str | Path, checkpoint_name: str) -> dict[str, Path]:

@@ -1,4 +1,4 @@
-"""Read a MIDI performance into note, pedal, tempo and metre arrays.
+"""Read a MIDI performance into note, pedal, tempo and metre arrays, and write MIDI files.
 
 Conventions: times are in seconds from the file's tick 0; pitches and velocities are MIDI numbers
 (0-127). Tick-to-second conversion repeats pretty_midi's float arithmetic step for step (tick scale
@@ -15,10 +15,16 @@ sounding note there and starts a new one. pretty_midi instead lets both notes ru
 note-off; the union of sounding time per key, and so the piano roll, is the same, but our notes
 never overlap. Notes still sounding at the end of the file end at its last event; notes of zero
 length are dropped.
+
+Writing (:func:`midi_file_bytes`): every file the project writes (the virtual pianist's takes,
+the live page's saved sessions) goes through one writer, given each track's events at absolute
+ticks with an order within a tick, so a note-off can come before a note-on at the same tick.
 """
 
 from __future__ import annotations
 
+import io
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from os import PathLike
@@ -242,3 +248,26 @@ def read_midi(path: str | PathLike[str]) -> MidiPerformance:
         time_signatures=_time_signatures(events),
         end_s=float(_ticks_to_seconds(end_tick, segments)),
     )
+
+
+#: One event of a track to write: (absolute tick, order within its tick, message).
+TrackEvent = tuple[int, tuple[int, ...], mido.Message | mido.MetaMessage]
+
+
+def midi_file_bytes(
+    tracks: Sequence[Sequence[TrackEvent]], ticks_per_beat: int, midi_type: int = 1
+) -> bytes:
+    """A Standard MIDI File (type 0 or 1) of ``tracks``, each written in (tick, order) order
+    (events alike in both keep the order given) with delta times and an end-of-track event."""
+    midi = mido.MidiFile(type=midi_type, ticks_per_beat=ticks_per_beat)
+    for events in tracks:
+        track = mido.MidiTrack()
+        tick = 0
+        for at, _, message in sorted(events, key=lambda event: (event[0], event[1])):
+            track.append(message.copy(time=at - tick))
+            tick = at
+        track.append(mido.MetaMessage("end_of_track", time=0))
+        midi.tracks.append(track)
+    buffer = io.BytesIO()
+    midi.save(file=buffer)
+    return buffer.getvalue()

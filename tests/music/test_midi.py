@@ -11,7 +11,7 @@ import pretty_midi
 import pytest
 
 from m2p_eval.errors import InputError
-from m2p_eval.music.midi import read_midi
+from m2p_eval.music.midi import midi_file_bytes, read_midi
 from m2p_eval.music.piano_roll import piano_roll
 
 TPB = 480
@@ -317,3 +317,57 @@ def test_midi_file_without_notes(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="no notes") as error:
         read_midi(path)
     assert str(path) in str(error.value)
+
+
+# --- writing ---------------------------------------------------------------------------------
+
+
+def absolute_events(midi: mido.MidiFile) -> list[list[tuple[int, str]]]:
+    """Each track as (absolute tick, message as text without its delta time)."""
+    tracks = []
+    for track in midi.tracks:
+        tick, events = 0, []
+        for message in track:
+            tick += message.time
+            events.append((tick, str(message.copy(time=0))))
+        tracks.append(events)
+    return tracks
+
+
+def test_written_tracks_are_in_tick_then_order_order_with_ties_as_given(tmp_path: Path) -> None:
+    a_on = mido.Message("note_on", note=60, velocity=90)
+    a_off = mido.Message("note_off", note=60, velocity=0)
+    b_on = mido.Message("note_on", note=64, velocity=70, channel=1)
+    text = mido.MetaMessage("text", text="first")
+    name = mido.MetaMessage("track_name", name="second")
+    conductor = [(480, (0,), mido.MetaMessage("set_tempo", tempo=400_000)), (0, (0,), text)]
+    conductor.append((0, (0,), name))  # ties keep the order given: text, then name
+    notes = [(480, (1,), a_on), (960, (0,), a_off), (480, (0,), a_off), (0, (1,), a_on)]
+    notes.append((0, (0, 5), b_on))  # (0, 5) sorts after (0,) and before (1,)
+    path = tmp_path / "written.mid"
+    path.write_bytes(midi_file_bytes([conductor, notes], ticks_per_beat=240, midi_type=1))
+
+    midi = mido.MidiFile(path)
+    assert (midi.type, midi.ticks_per_beat) == (1, 240)
+    end = "MetaMessage('end_of_track', time=0)"
+    assert absolute_events(midi) == [
+        [(0, str(text)), (0, str(name)), (480, "MetaMessage('set_tempo', tempo=400000, time=0)")]
+        + [(480, end)],
+        [(0, str(b_on)), (0, str(a_on)), (480, str(a_off)), (480, str(a_on)), (960, str(a_off))]
+        + [(960, end)],
+    ]
+
+
+def test_a_written_restrike_reads_back_as_two_notes_as_pretty_midi_reads_it(
+    tmp_path: Path,
+) -> None:
+    """A note-off before a note-on at one tick (order 0, then 1): two notes of the key."""
+    struck = [mido.Message("note_on", note=67, velocity=v) for v in (50, 80)]
+    released = mido.Message("note_off", note=67, velocity=0)
+    events = [(480, (1,), struck[1]), (480, (0,), released), (0, (1,), struck[0])]
+    events.append((960, (0,), released))
+    path = tmp_path / "restrike.mid"
+    path.write_bytes(midi_file_bytes([events], ticks_per_beat=TPB, midi_type=0))
+    # 120 bpm (the default tempo), 480 ticks a quarter: a tick is 1/960 s
+    assert_close(read_midi(path).notes, [[0.0, 0.5, 67, 50], [0.5, 1.0, 67, 80]])
+    assert_close(pretty_midi_notes(path), [[0.0, 0.5, 67, 50], [0.5, 1.0, 67, 80]])

@@ -26,6 +26,7 @@ from m2p_eval.data.virtual_pianist.performers import PerformerStyle, performer_s
 from m2p_eval.data.virtual_pianist.pieces import TICKS_PER_QUARTER, Piece, compose_piece
 from m2p_eval.data.virtual_pianist.takes import Take, perform
 from m2p_eval.files import write_atomically
+from m2p_eval.music.midi import midi_file_bytes
 from m2p_eval.pose.joints import JOINT_NAMES
 from m2p_eval.pose.pose_file import write_pose_csv
 from m2p_eval.provenance import header_text, made_by
@@ -161,42 +162,38 @@ def _midi_bytes(take: Take, label: str) -> bytes:
     """A type-1 MIDI file: a conductor track (text, metre, key, one tempo a beat), then a track
     a hand (right on channel 0, left on channel 1)."""
     piece = take.piece
+    text = f"{label}; take {take.take_id}; not a human performance"
     conductor = [
-        (0, 0, mido.MetaMessage("track_name", name="virtual pianist (synthetic)")),
+        (0, (0,), mido.MetaMessage("track_name", name="virtual pianist (synthetic)")),
+        (0, (0,), mido.MetaMessage("text", text=text)),
         (
             0,
-            0,
-            mido.MetaMessage("text", text=f"{label}; take {take.take_id}; not a human performance"),
-        ),
-        (
-            0,
-            0,
+            (0,),
             mido.MetaMessage(
                 "time_signature", numerator=piece.numerator, denominator=piece.denominator
             ),
         ),
-        (0, 0, mido.MetaMessage("key_signature", key=piece.key_signature)),
+        (0, (0,), mido.MetaMessage("key_signature", key=piece.key_signature)),
     ]
     conductor += [
-        (beat * piece.beat_ticks, 1, mido.MetaMessage("set_tempo", tempo=int(tempo)))
+        (beat * piece.beat_ticks, (1,), mido.MetaMessage("set_tempo", tempo=int(tempo)))
         for beat, tempo in enumerate(take.tempo_us)
     ]
-    midi = mido.MidiFile(type=1, ticks_per_beat=TICKS_PER_QUARTER)
-    midi.tracks.append(_track(conductor))
+    tracks = [conductor]
     for hand, channel, name in (
         (0, RIGHT_HAND_CHANNEL, "right hand (melody)"),
         (1, LEFT_HAND_CHANNEL, "left hand (accompaniment)"),
     ):
         mine = np.flatnonzero(take.hands == hand)
         events = [
-            (0, 0, mido.MetaMessage("track_name", name=name)),
-            (0, 0, mido.Message("program_change", program=0, channel=channel)),
+            (0, (0,), mido.MetaMessage("track_name", name=name)),
+            (0, (0,), mido.Message("program_change", program=0, channel=channel)),
         ]
         # note-offs before note-ons at one tick, so a re-struck key ends, then sounds again
         events += [
             (
                 int(take.off_ticks[i]),
-                1,
+                (1,),
                 mido.Message("note_off", note=int(take.pitches[i]), velocity=0, channel=channel),
             )
             for i in mine
@@ -204,7 +201,7 @@ def _midi_bytes(take: Take, label: str) -> bytes:
         events += [
             (
                 int(take.on_ticks[i]),
-                2,
+                (2,),
                 mido.Message(
                     "note_on",
                     note=int(take.pitches[i]),
@@ -214,21 +211,8 @@ def _midi_bytes(take: Take, label: str) -> bytes:
             )
             for i in mine
         ]
-        midi.tracks.append(_track(events))
-    buffer = io.BytesIO()
-    midi.save(file=buffer)
-    return buffer.getvalue()
-
-
-def _track(events: list[tuple[int, int, mido.Message]]) -> mido.MidiTrack:
-    """A track from (absolute tick, order within a tick, message), with delta times."""
-    track = mido.MidiTrack()
-    tick = 0
-    for at, _, message in sorted(events, key=lambda event: (event[0], event[1])):
-        track.append(message.copy(time=at - tick))
-        tick = at
-    track.append(mido.MetaMessage("end_of_track", time=0))
-    return track
+        tracks.append(events)
+    return midi_file_bytes(tracks, TICKS_PER_QUARTER, midi_type=1)
 
 
 def _beat_text(take: Take, label: str) -> str:
