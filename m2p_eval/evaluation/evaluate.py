@@ -19,7 +19,7 @@ from m2p_eval.errors import InputError
 from m2p_eval.evaluation import motion
 from m2p_eval.files import write_atomically
 from m2p_eval.model.checkpoint import Checkpoint
-from m2p_eval.model.generate import generate_normalized
+from m2p_eval.model.offline import generate_normalized
 from m2p_eval.provenance import header_text, made_by
 
 

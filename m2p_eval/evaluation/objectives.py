@@ -29,7 +29,7 @@ from m2p_eval.errors import InputError
 from m2p_eval.evaluation.evaluate import evaluate_takes
 from m2p_eval.evaluation.field_measures import ALIGN_FIELDS
 from m2p_eval.model.config import MOTION_TERMS, OBJECTIVES, with_objective
-from m2p_eval.model.generate import generate_normalized
+from m2p_eval.model.offline import generate_normalized
 from m2p_eval.model.train import split_validation, train_model
 
 SPEED_JOINTS = ("head", "r_wrist", "l_wrist")

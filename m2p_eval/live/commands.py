@@ -93,7 +93,7 @@ def build_session(args: argparse.Namespace):
 def live_command(args: argparse.Namespace) -> int:
     from m2p_eval.live.server import LiveServer, create_app
     from m2p_eval.live.sources import read_port
-    from m2p_eval.model.live import open_port
+    from m2p_eval.model.midi_port import open_port
 
     if args.port == "list":
         open_port("list")  # prints the ports

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from m2p_eval.model.live import pending_notes
+from m2p_eval.model.midi_port import pending_notes
 from m2p_eval.music.midi import read_midi
 
 

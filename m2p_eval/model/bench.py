@@ -3,7 +3,7 @@
 All figures come from one run on the same input, a seeded synthetic performance (a melody over
 broken chords, about 8 notes a second), so the speed-ups are ratios measured on this machine:
 
-- offline: :func:`m2p_eval.model.generate.generate_normalized` (each convolution once per input
+- offline: :func:`m2p_eval.model.offline.generate_normalized` (each convolution once per input
   column, one LSTM pass over the whole sequence);
 - online: :class:`m2p_eval.model.online.OnlineGenerator`, the clock advanced one frame at a
   time, latency of each frame's call;
@@ -20,8 +20,8 @@ import torch
 from tqdm import tqdm
 
 from m2p_eval.model.checkpoint import Checkpoint
-from m2p_eval.model.generate import generate_normalized, pad_for_windows, raw_poses
 from m2p_eval.model.network import GenerationSettings, MIDI2Pose, ModelConfig
+from m2p_eval.model.offline import generate_normalized, pad_for_windows, raw_poses
 from m2p_eval.model.online import OnlineGenerator
 from m2p_eval.music.piano_roll import piano_roll
 from m2p_eval.pose.normalization import Normalization

@@ -289,7 +289,7 @@ def add_generate(sub: argparse._SubParsersAction) -> None:
 
 
 def generate_command(args: argparse.Namespace) -> int:
-    from m2p_eval.model.generation import generate_command as generate
+    from m2p_eval.model.generate_command import generate_command as generate
 
     return generate(args)
 

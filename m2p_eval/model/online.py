@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from m2p_eval.model.checkpoint import Checkpoint
-from m2p_eval.model.generate import to_pixels
+from m2p_eval.model.offline import to_pixels
 from m2p_eval.model.streaming import StreamingNetwork
 
 

@@ -41,8 +41,8 @@ from m2p_eval.errors import InputError
 from m2p_eval.files import write_atomically
 from m2p_eval.model.checkpoint import Checkpoint
 from m2p_eval.model.config import TrainConfig
-from m2p_eval.model.generate import generate_normalized, pad_for_windows
 from m2p_eval.model.network import GenerationSettings, MIDI2Pose, ModelConfig
+from m2p_eval.model.offline import generate_normalized, pad_for_windows
 from m2p_eval.provenance import header_text, made_by
 
 __all__ = [

@@ -22,7 +22,7 @@ from tqdm import tqdm
 from m2p_eval import __version__
 from m2p_eval.errors import InputError
 from m2p_eval.model.checkpoint import Checkpoint
-from m2p_eval.model.generate import generate_normalized, to_pixels
+from m2p_eval.model.offline import generate_normalized, to_pixels
 from m2p_eval.music.beats import Beats, beats_from_midi, metric_features, read_beat_annotations
 from m2p_eval.music.midi import read_midi
 from m2p_eval.music.piano_roll import piano_roll

@@ -8,8 +8,8 @@ import numpy as np
 import torch
 
 from m2p_eval.model.checkpoint import Checkpoint
-from m2p_eval.model.generate import generate_normalized, to_pixels
 from m2p_eval.model.network import GenerationSettings, MIDI2Pose
+from m2p_eval.model.offline import generate_normalized, to_pixels
 from m2p_eval.music.piano_roll import piano_roll
 from m2p_eval.pose.normalization import Normalization
 from tests.helpers import SMALL_MODEL

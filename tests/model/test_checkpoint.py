@@ -8,8 +8,8 @@ import torch
 
 from m2p_eval.errors import InputError
 from m2p_eval.model.checkpoint import Checkpoint
-from m2p_eval.model.generate import generate_normalized
 from m2p_eval.model.network import GenerationSettings, MIDI2Pose, ModelConfig
+from m2p_eval.model.offline import generate_normalized
 from m2p_eval.pose.normalization import Normalization
 
 

@@ -13,8 +13,8 @@ import torch
 from m2p_eval.cli import main
 from m2p_eval.model.authors_weights import import_authors_weights
 from m2p_eval.model.checkpoint import Checkpoint
-from m2p_eval.model.generate import generate_normalized, to_pixels
 from m2p_eval.model.network import GenerationSettings, MIDI2Pose, ModelConfig
+from m2p_eval.model.offline import generate_normalized, to_pixels
 from m2p_eval.model.online import OnlineGenerator, collect, delay_frames, stream_notes
 from m2p_eval.music.beats import Beats, metric_features
 from m2p_eval.music.piano_roll import piano_roll

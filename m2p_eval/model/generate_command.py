@@ -13,7 +13,7 @@ import numpy as np
 
 from m2p_eval.errors import InputError
 from m2p_eval.model.checkpoint import Checkpoint
-from m2p_eval.model.generate import generate_normalized, to_pixels
+from m2p_eval.model.offline import generate_normalized, to_pixels
 from m2p_eval.model.online import OnlineGenerator, OnlinePose, collect, delay_frames, stream_notes
 from m2p_eval.music.beats import Beats, beats_from_midi, metric_features, read_beat_annotations
 from m2p_eval.music.midi import MidiPerformance, read_midi
@@ -129,7 +129,7 @@ def generate_command(args: argparse.Namespace) -> int:
     if args.port is not None:
         if not args.online:
             raise InputError("--port reads a live MIDI input, which needs --online.")
-        from m2p_eval.model.live import run_live
+        from m2p_eval.model.midi_port import run_live
 
         return run_live(checkpoint, args.port, args.output, args.normalized)
     if args.midi is None:

@@ -6,7 +6,7 @@ import pytest
 
 from m2p_eval.errors import InputError
 from m2p_eval.model.checkpoint import Checkpoint
-from m2p_eval.model.live import run_live
+from m2p_eval.model.midi_port import run_live
 from m2p_eval.model.network import GenerationSettings, MIDI2Pose, ModelConfig
 from m2p_eval.pose.normalization import Normalization
 

@@ -10,8 +10,8 @@ import torch
 
 from m2p_eval.cli import main
 from m2p_eval.model.authors_weights import import_authors_weights
-from m2p_eval.model.generate import generate_normalized, raw_poses, smooth, to_pixels
 from m2p_eval.model.network import GenerationSettings
+from m2p_eval.model.offline import generate_normalized, raw_poses, smooth, to_pixels
 from m2p_eval.music.midi import read_midi
 from m2p_eval.music.piano_roll import piano_roll
 
