@@ -27,27 +27,17 @@ def _chromium() -> str:
 
 
 def run_live_bench(checkpoint_path: str | None, seconds: float, interval_s: float, seed: int):
+    """Play the notes in a headless Chromium, print the delays; returns them (ms)."""
     from m2p_eval.live.server import LiveServer, create_app
     from m2p_eval.live.session import LiveSession
-    from m2p_eval.model.checkpoint import Checkpoint
+    from m2p_eval.model.bench import bench_checkpoint
+    from m2p_eval.pose.normalization import Normalization
 
     try:
-        from playwright.sync_api import sync_playwright
+        import playwright.sync_api  # noqa: F401 - only whether it is installed
     except ImportError:
         raise InputError("bench live needs Playwright (pip install 'm2p-eval[test]').") from None
-    if checkpoint_path:
-        checkpoint = Checkpoint.load(checkpoint_path)
-        label = checkpoint_path
-    else:
-        import torch
-
-        from m2p_eval.model.network import GenerationSettings, MIDI2Pose, ModelConfig
-        from m2p_eval.pose.normalization import Normalization
-
-        torch.manual_seed(seed)
-        model = MIDI2Pose(ModelConfig(use_beats=False)).eval()
-        checkpoint = Checkpoint(model, Normalization(360.0, 260.0, 60.0), GenerationSettings())
-        label = "the authors' architecture, seeded random weights"
+    checkpoint, label = bench_checkpoint(checkpoint_path, seed, Normalization(360.0, 260.0, 60.0))
     if checkpoint.config.use_beats:
         raise InputError("bench live times a checkpoint without beat features.")
     session = LiveSession(checkpoint)
@@ -56,31 +46,8 @@ def run_live_bench(checkpoint_path: str | None, seconds: float, interval_s: floa
     n_notes = max(1, int(seconds / interval_s))
     pitches = rng.integers(48, 84, n_notes)
     chromium = _chromium()
-    with LiveServer(app, session) as url, sync_playwright() as playwright:
-        browser = playwright.chromium.launch(
-            executable_path=chromium,
-            args=["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run"],
-        )
-        try:
-            page = browser.new_page(viewport={"width": 1366, "height": 768})
-            page.goto(url + "/")
-            page.wait_for_function(
-                "() => live.config && live.socket && live.socket.readyState === 1"
-            )
-            page.click("#sound")  # the notes sound as a player hears them
-            page.wait_for_function("() => live.sound.buffers.get(60) instanceof AudioBuffer")
-            audio_ms = page.evaluate("() => live.audioLatencyMs")
-            started = time.perf_counter()
-            for k, pitch in enumerate(pitches):
-                while time.perf_counter() < started + k * interval_s:
-                    time.sleep(0.001)
-                page.evaluate(f"live.noteOn({int(pitch)})")
-                time.sleep(min(0.08, interval_s / 2))
-                page.evaluate(f"live.noteOff({int(pitch)})")
-            page.wait_for_timeout(1000 * (session.delay_s + 0.5))
-            extras = np.array(page.evaluate("() => live.extras"), dtype=float)
-        finally:
-            browser.close()
+    with LiveServer(app, session) as url:
+        audio_ms, extras = _play(url, chromium, pitches, interval_s, session.delay_s)
     note_ms = 1000 * np.array(session.times.note_s)
     frame_ms = 1000 * np.array(session.times.frame_s)
     delay_ms = 1000 * session.delay_s
@@ -110,3 +77,39 @@ def run_live_bench(checkpoint_path: str | None, seconds: float, interval_s: floa
         "extra_ms": extras,
         "delay_ms": delay_ms,
     }
+
+
+def _play(
+    url: str, chromium: str, pitches: np.ndarray, interval_s: float, delay_s: float
+) -> tuple[float, np.ndarray]:
+    """Open the live page at ``url`` and play ``pitches`` through its own input path, one every
+    ``interval_s``; returns the browser's audio output latency (ms) and each note's extra
+    delay (ms), measured by the page."""
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as playwright:
+        browser = playwright.chromium.launch(
+            executable_path=chromium,
+            args=["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run"],
+        )
+        try:
+            page = browser.new_page(viewport={"width": 1366, "height": 768})
+            page.goto(url + "/")
+            page.wait_for_function(
+                "() => live.config && live.socket && live.socket.readyState === 1"
+            )
+            page.click("#sound")  # the notes sound as a player hears them
+            page.wait_for_function("() => live.sound.buffers.get(60) instanceof AudioBuffer")
+            audio_ms = page.evaluate("() => live.audioLatencyMs")
+            started = time.perf_counter()
+            for k, pitch in enumerate(pitches):
+                while time.perf_counter() < started + k * interval_s:
+                    time.sleep(0.001)
+                page.evaluate(f"live.noteOn({int(pitch)})")
+                time.sleep(min(0.08, interval_s / 2))
+                page.evaluate(f"live.noteOff({int(pitch)})")
+            page.wait_for_timeout(1000 * (delay_s + 0.5))
+            extras = np.array(page.evaluate("() => live.extras"), dtype=float)
+        finally:
+            browser.close()
+    return audio_ms, extras

@@ -98,18 +98,25 @@ def _online_latencies(
     return np.array(latencies)
 
 
+def bench_checkpoint(
+    checkpoint_path: str | None, seed: int, normalization: Normalization
+) -> tuple[Checkpoint, str]:
+    """The checkpoint a benchmark times and its label: the file at ``checkpoint_path``, or the
+    authors' architecture (no beat branch) with weights seeded by ``seed`` and ``normalization``."""
+    if checkpoint_path:
+        return Checkpoint.load(checkpoint_path), checkpoint_path
+    torch.manual_seed(seed)
+    model = MIDI2Pose(ModelConfig(use_beats=False)).eval()
+    checkpoint = Checkpoint(model, normalization, GenerationSettings())
+    return checkpoint, "the authors' architecture, seeded random weights"
+
+
 def run_benchmark(
     seconds: float = 300.0, checkpoint_path: str | None = None, seed: int = 0
 ) -> dict[str, float]:
     """Measure and print; returns the figures."""
     torch.manual_seed(seed)
-    if checkpoint_path:
-        checkpoint = Checkpoint.load(checkpoint_path)
-        label = checkpoint_path
-    else:
-        model = MIDI2Pose(ModelConfig(use_beats=False)).eval()
-        checkpoint = Checkpoint(model, Normalization(0.0, 0.0, 1.0), GenerationSettings())
-        label = "the authors' architecture, seeded random weights"
+    checkpoint, label = bench_checkpoint(checkpoint_path, seed, Normalization(0.0, 0.0, 1.0))
     model, settings = checkpoint.model, _with_silence_edges(checkpoint.settings)
     fps = checkpoint.config.fps
     notes = synthetic_performance(seconds, seed)
@@ -154,6 +161,12 @@ def run_benchmark(
         "online_p99_ms": 1e3 * float(np.percentile(online_s, 99)),
         "offline_vs_reference_max_abs_diff": agreement,
     }
+    _print_figures(figures)
+    return figures
+
+
+def _print_figures(figures: dict[str, float]) -> None:
+    """The benchmark's table and its ratios, on the console."""
     rows = [
         (
             "offline (m2p-eval)",
@@ -187,8 +200,8 @@ def run_benchmark(
         f"online p99 latency vs the reference loop's p99: "
         f"{figures['online_p99_ms'] / figures['reference_p99_ms']:.2f}x"
     )
+    agreement = figures["offline_vs_reference_max_abs_diff"]
     print(f"offline and reference outputs agree to {agreement:.1e} (normalised units)")
-    return figures
 
 
 def _with_silence_edges(settings: GenerationSettings) -> GenerationSettings:

@@ -190,59 +190,23 @@ def train_model(
     settings = GenerationSettings(
         smoothing_frames=SMOOTHING_FRAMES, edge="silence", truncate_pixels=False
     )
-    tau = model_config.window_half
     history: list[dict[str, float]] = []
     best_state, best_score, best_epoch = None, float("inf"), 0
     orders = [rng.permutation(len(train_data)) for _ in range(config.epochs)]
+    epochs = [_batches(train_data, order, config.batch_takes) for order in orders]
     total_chunks = sum(
-        -(
-            -max(train_data[j].n_frames for j in order[i : i + config.batch_takes])
-            // config.chunk_frames
-        )
-        for order in orders
-        for i in range(0, len(order), config.batch_takes)
+        -(-max(item.n_frames for item in batch) // config.chunk_frames)
+        for batches in epochs
+        for batch in batches
     )
     bar = tqdm(
         total=total_chunks, desc=description, unit="chunk", disable=not progress, leave=False
     )
-    for epoch, order in enumerate(orders, start=1):
+    for epoch, batches in enumerate(epochs, start=1):
         started = time.perf_counter()
-        model.train()
-        loss_sum, frame_sum = 0.0, 0.0
-        for first in range(0, len(order), config.batch_takes):
-            batch = [train_data[i] for i in order[first : first + config.batch_takes]]
-            rolls, metrics, targets, masks, longest = _batch_tensors(batch, tau, device)
-            state = None
-            for start in range(0, longest, config.chunk_frames):
-                stop = min(longest, start + config.chunk_frames)
-                window = slice(start, stop + 2 * tau - 1)
-                features = model.encode_sequence(
-                    rolls[..., window], metrics[..., window] if model_config.use_beats else None
-                )
-                out, state = model.decode(features, state)
-                state = [(h.detach(), c.detach()) for h, c in state]
-                mask = masks[:, start:stop]
-                frames = float(mask.sum())
-                if frames == 0:
-                    continue
-                l1 = (F.l1_loss(out, targets[:, start:stop], reduction="none") * mask).sum()
-                l1 = l1 / (frames * out.shape[-1])
-                penalty = sum((p**2).sum() for p in model.parameters())
-                loss = (
-                    l1
-                    + config.beta * penalty
-                    + motion_terms(out, targets[:, start:stop], mask, model_config.fps, config)
-                )
-                optimizer.zero_grad(set_to_none=True)
-                loss.backward()
-                optimizer.step()
-                loss_sum += float(l1.detach()) * frames
-                frame_sum += frames
-                bar.update(1)
-                bar.set_postfix(epoch=epoch, l1=f"{loss_sum / frame_sum:.4f}")
+        train_l1 = _train_epoch(model, optimizer, batches, config, bar, epoch)
         scheduler.step()
         model.eval()
-        train_l1 = loss_sum / max(frame_sum, 1.0)
         validation_mae = (
             mean_absolute_error(model, settings, validation_data)
             if validation_data
@@ -263,15 +227,7 @@ def train_model(
             }
         )
         if log_path is not None:
-            _write_log(
-                log_path,
-                history,
-                {
-                    "made_by": made_by("train"),
-                    "train_config": json.dumps(asdict(config)),
-                    "model_config": json.dumps(model_config.to_dict()),
-                },
-            )
+            _write_log(log_path, history, _log_provenance(config, model_config))
     bar.close()
     if best_state is None:
         raise InputError(
@@ -292,6 +248,83 @@ def train_model(
             "train_config": asdict(config),
         },
     )
+
+
+def _batches(data: Sequence[TakeData], order: np.ndarray, batch_takes: int) -> list[list[TakeData]]:
+    """The takes of one epoch in ``order``, ``batch_takes`` a batch (the last may be smaller)."""
+    return [
+        [data[i] for i in order[first : first + batch_takes]]
+        for first in range(0, len(order), batch_takes)
+    ]
+
+
+def _train_epoch(
+    model: MIDI2Pose,
+    optimizer: torch.optim.Optimizer,
+    batches: list[list[TakeData]],
+    config: TrainConfig,
+    bar: tqdm,
+    epoch: int,
+) -> float:
+    """One epoch of truncated back-propagation; returns its mean L1 a frame and coordinate.
+
+    The LSTM state runs through each batch's takes chunk by chunk; its gradient stops at the
+    chunk's start.
+    """
+    model.train()
+    device = next(model.parameters()).device
+    tau = model.config.window_half
+    loss_sum, frame_sum = 0.0, 0.0
+    for batch in batches:
+        rolls, metrics, targets, masks, longest = _batch_tensors(batch, tau, device)
+        state = None
+        for start in range(0, longest, config.chunk_frames):
+            stop = min(longest, start + config.chunk_frames)
+            window = slice(start, stop + 2 * tau - 1)
+            features = model.encode_sequence(
+                rolls[..., window], metrics[..., window] if model.config.use_beats else None
+            )
+            out, state = model.decode(features, state)
+            state = [(h.detach(), c.detach()) for h, c in state]
+            mask = masks[:, start:stop]
+            frames = float(mask.sum())
+            if frames == 0:
+                continue
+            l1 = _step(model, optimizer, out, targets[:, start:stop], mask, frames, config)
+            loss_sum += l1 * frames
+            frame_sum += frames
+            bar.update(1)
+            bar.set_postfix(epoch=epoch, l1=f"{loss_sum / frame_sum:.4f}")
+    return loss_sum / max(frame_sum, 1.0)
+
+
+def _step(
+    model: MIDI2Pose,
+    optimizer: torch.optim.Optimizer,
+    out: torch.Tensor,
+    target: torch.Tensor,
+    mask: torch.Tensor,
+    frames: float,
+    config: TrainConfig,
+) -> float:
+    """One optimiser step on a chunk's loss (L1 + beta |theta|^2 + the motion terms); returns
+    the chunk's L1 a frame and coordinate."""
+    l1 = (F.l1_loss(out, target, reduction="none") * mask).sum()
+    l1 = l1 / (frames * out.shape[-1])
+    penalty = sum((p**2).sum() for p in model.parameters())
+    loss = l1 + config.beta * penalty + motion_terms(out, target, mask, model.config.fps, config)
+    optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    optimizer.step()
+    return float(l1.detach())
+
+
+def _log_provenance(config: TrainConfig, model_config: ModelConfig) -> dict[str, object]:
+    return {
+        "made_by": made_by("train"),
+        "train_config": json.dumps(asdict(config)),
+        "model_config": json.dumps(model_config.to_dict()),
+    }
 
 
 def _write_log(

@@ -1,0 +1,120 @@
+"""The live page's WebSocket, ``/ws?from=FRAME&epoch=N``: notes in, poses, beats and notes out
+(the messages are listed in :mod:`m2p_eval.live.server`)."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import socket
+import threading
+
+from flask import Blueprint, request
+from flask_sock import Sock
+from simple_websocket import ConnectionClosed
+
+from m2p_eval.live.app_state import app_state
+from m2p_eval.live.session import LiveSession, expand
+
+bp = Blueprint("stream", __name__)
+sock = Sock()  # its routes go on the blueprint; the app reads SOCK_SERVER_OPTIONS
+
+
+@sock.route("/ws", bp=bp)
+def stream(ws):
+    session, file_started = app_state().session, app_state().file_started
+    _no_delay(ws)
+    first = _whole(request.args.get("from"), 0)
+    epoch = _whole(request.args.get("epoch"), None)
+    if session.file is not None and not file_started.is_set():
+        file_started.set()  # the file plays from the first visit, so nobody misses its start
+        session.restart()
+        first = 0
+    watcher = session.subscribe(first, epoch)
+    closed = threading.Event()
+    held: dict[int, int] = {}  # pitch -> notes this page holds down
+
+    def read() -> None:
+        try:
+            while not closed.is_set():
+                data = ws.receive()
+                if data is None:
+                    break
+                _handle(session, watcher, data, held)
+        except ConnectionClosed:
+            pass
+        finally:
+            closed.set()
+            watcher.put(None)
+
+    reader = threading.Thread(target=read, name="live-reader", daemon=True)
+    reader.start()
+    try:
+        while not closed.is_set():
+            message = watcher.get()
+            if message is None:
+                break
+            batch = expand(message)
+            while not watcher.empty() and len(batch) < 64:
+                extra = watcher.get_nowait()
+                if extra is None:
+                    closed.set()
+                    break
+                batch += expand(extra)
+            ws.send(json.dumps(batch))
+    finally:
+        closed.set()
+        session.unsubscribe(watcher)
+        for pitch, count in held.items():  # keys still down when the page went away
+            for _ in range(count):
+                session.note("off", pitch, 0, source="page (disconnected)")
+
+
+def _whole(text: str | None, default: int | None) -> int | None:
+    """A query parameter as a whole number >= 0, else ``default``."""
+    try:
+        return max(0, int(text)) if text is not None else default
+    except ValueError:
+        return default
+
+
+def _handle(session: LiveSession, watcher, data: str, held: dict[int, int]) -> None:
+    """One message from a page: a note, acknowledged with its session time and frame; the
+    pitches the page holds down are counted in ``held``."""
+    try:
+        message = json.loads(data)
+        if not isinstance(message, dict) or message.get("type") != "note":
+            return
+        source = f"page:{str(message.get('client', ''))[:16]}"
+        kind, pitch = str(message["kind"]), int(message["pitch"])
+        velocity = int(message.get("velocity", 64))
+        if kind == "on" and velocity <= 0:
+            kind = "off"  # MIDI's note-on at velocity 0
+        if kind == "off" and not held.get(pitch):
+            return  # a key this page never pressed (or released already)
+        event = session.note(kind, pitch, velocity, source)
+    except (ValueError, KeyError, TypeError, OverflowError):
+        watcher.put({"type": "error", "text": "a note needs kind on/off and a pitch 0-127"})
+        return
+    if event.kind == "on":
+        held[pitch] = held.get(pitch, 0) + 1
+    else:
+        held[pitch] -= 1
+        if not held[pitch]:
+            del held[pitch]
+    watcher.put(
+        {
+            "type": "ack",
+            "id": message.get("id"),
+            "t": event.time_s,
+            "frame": int(event.time_s * session.fps),
+            "server_ms": 1000 * event.processing_s,
+        }
+    )
+
+
+def _no_delay(ws) -> None:
+    """Send each message at once (no Nagle coalescing: it would add up to 40 ms)."""
+    connection = getattr(ws, "sock", None)
+    if connection is not None:
+        with contextlib.suppress(OSError):
+            connection.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
