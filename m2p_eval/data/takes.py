@@ -27,6 +27,8 @@ from m2p_eval.pose.normalization import Normalization, fit_normalization, normal
 from m2p_eval.pose.pose_file import read_pose_csv
 
 TAKE_COLUMNS = ("take_id", "performer", "piece", "midi", "pose", "beats", "fps")
+#: The columns the project writes in takes.csv (synth-data, live): those read, then the source.
+TAKES_CSV_COLUMNS = (*TAKE_COLUMNS, "source")
 # A pose file may end a little before the last note-off (the camera stopped) or run on after it.
 POSE_SHORTFALL_LIMIT_S = 1.0
 

@@ -13,6 +13,7 @@ import mido
 import numpy as np
 import pandas as pd
 
+from m2p_eval.data.takes import TAKES_CSV_COLUMNS
 from m2p_eval.files import write_atomically
 from m2p_eval.music.beats import Beats, beat_annotations_text
 from m2p_eval.music.midi import midi_file_bytes
@@ -22,7 +23,6 @@ from m2p_eval.provenance import made_by
 TICKS_PER_BEAT = 480
 TEMPO_US = 500_000  # 120 quarter notes a minute: 960 ticks a second
 TICKS_PER_S = TICKS_PER_BEAT * 1_000_000 / TEMPO_US
-TAKE_COLUMNS = ["take_id", "performer", "piece", "midi", "pose", "beats", "fps", "source"]
 
 
 def _tick(time_s: float, fps: float) -> int:
@@ -114,7 +114,7 @@ def save_session(session, out_dir: str | Path, checkpoint_name: str) -> dict[str
     table = (
         pd.read_csv(takes, dtype=str, keep_default_na=False, comment="#")
         if takes.exists()
-        else pd.DataFrame(columns=TAKE_COLUMNS)
+        else pd.DataFrame(columns=TAKES_CSV_COLUMNS)
     )
     table = pd.concat([table, pd.DataFrame([row])], ignore_index=True)
     header = f"# made_by: {made_by('live')}\n# note: sessions of m2p-eval live (generated motion)\n"

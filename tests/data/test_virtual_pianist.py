@@ -15,7 +15,6 @@ import numpy as np
 import pytest
 
 from m2p_eval.data.virtual_pianist import (
-    TAKES_COLUMNS,
     SynthConfig,
     key_x_px,
     performer_name,
@@ -78,7 +77,8 @@ def test_takes_csv_lists_every_take_with_the_exact_columns(dataset: Path) -> Non
         reader = csv.reader(line for line in stream if not line.startswith("#"))
         header = next(reader)
         rows = list(reader)
-    assert tuple(header) == TAKES_COLUMNS
+    expected = ["take_id", "performer", "piece", "midi", "pose", "beats", "fps", "source"]
+    assert header == expected
     assert [row[0] for row in rows] == [
         f"{performer}_P{piece:02d}_t{take}"
         for performer in "AB"

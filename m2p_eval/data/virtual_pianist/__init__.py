@@ -62,7 +62,7 @@ so a configuration always writes the same bytes.
 """
 
 from m2p_eval.data.virtual_pianist.config import GENERATOR, SynthConfig
-from m2p_eval.data.virtual_pianist.dataset import TAKES_COLUMNS, synthesize_dataset
+from m2p_eval.data.virtual_pianist.dataset import synthesize_dataset
 from m2p_eval.data.virtual_pianist.motion import key_x_px, take_motion
 from m2p_eval.data.virtual_pianist.performers import (
     PERFORMER_A,
@@ -78,7 +78,6 @@ __all__ = [
     "GENERATOR",
     "PERFORMER_A",
     "PERFORMER_B",
-    "TAKES_COLUMNS",
     "PerformerStyle",
     "Piece",
     "SynthConfig",

@@ -15,6 +15,7 @@ import numpy as np
 from tqdm import tqdm
 
 from m2p_eval import __version__
+from m2p_eval.data.takes import TAKES_CSV_COLUMNS
 from m2p_eval.data.virtual_pianist.config import (
     DEFAULT_CONFIG,
     GENERATOR,
@@ -31,7 +32,6 @@ from m2p_eval.pose.joints import JOINT_NAMES
 from m2p_eval.pose.pose_file import write_pose_csv
 from m2p_eval.provenance import header_text, made_by
 
-TAKES_COLUMNS = ("take_id", "performer", "piece", "midi", "pose", "beats", "fps", "source")
 RIGHT_HAND_CHANNEL, LEFT_HAND_CHANNEL = 0, 1
 
 
@@ -141,7 +141,7 @@ def _takes_table(config: SynthConfig, rows: list[list[str]]) -> bytes:
         )
     )
     writer = csv.writer(table, lineterminator="\n")
-    writer.writerow(TAKES_COLUMNS)
+    writer.writerow(TAKES_CSV_COLUMNS)
     writer.writerows(rows)
     return table.getvalue().encode("utf-8")
 
@@ -282,7 +282,7 @@ performers differ in body proportions, posture, timing and amplitude.
 
 ## Files
 
-- `takes.csv`: `{", ".join(TAKES_COLUMNS)}` (paths relative to this folder).
+- `takes.csv`: `{", ".join(TAKES_CSV_COLUMNS)}` (paths relative to this folder).
 - `midi/<take_id>.mid`: type 1; track 0 holds a `synthetic` text event, the time signature, the
   key and one tempo a beat (so the file's own beats are the performed beats); track 1 the right
   hand (melody, channel 0), track 2 the left hand (accompaniment, channel 1).
