@@ -40,8 +40,9 @@ DEFAULT_TIME_SIGNATURE = (4, 4)
 SUSTAIN_PEDAL_CONTROL = 64
 
 
-def _tick_scale(tempo_us: int, ticks_per_beat: int) -> float:
-    """Seconds per tick at a tempo in microseconds per quarter note, as pretty_midi computes it."""
+def tick_seconds(tempo_us: int | np.ndarray, ticks_per_beat: int) -> float | np.ndarray:
+    """Seconds per tick at a tempo in microseconds per quarter note, as pretty_midi computes it
+    (so a writer's times read back bit for bit); element-wise for an array of tempi."""
     return 60.0 / ((6e7 / tempo_us) * ticks_per_beat)
 
 
@@ -80,7 +81,7 @@ def _tempo_segments(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Start tick, seconds per tick and start time (s) of each tempo segment."""
     starts = np.array([tick for tick, _ in tempo_changes], dtype=np.int64)
-    scales = np.array([_tick_scale(tempo, ticks_per_beat) for _, tempo in tempo_changes])
+    scales = np.array([tick_seconds(tempo, ticks_per_beat) for _, tempo in tempo_changes])
     start_times = np.zeros(len(starts))
     last_end_time = 0.0
     for i in range(1, len(starts)):
@@ -152,7 +153,7 @@ def _tempo_changes(
             changes = [(0, message.tempo)]
         # pretty_midi skips a tempo equal to the one in force; keeping it would start a new
         # segment and change the float sums after it.
-        elif _tick_scale(message.tempo, ticks_per_beat) != _tick_scale(
+        elif tick_seconds(message.tempo, ticks_per_beat) != tick_seconds(
             changes[-1][1], ticks_per_beat
         ):
             changes.append((tick, message.tempo))

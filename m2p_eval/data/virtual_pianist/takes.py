@@ -10,6 +10,7 @@ import numpy as np
 from m2p_eval.data.virtual_pianist.config import STREAM_PERFORMANCE, SynthConfig
 from m2p_eval.data.virtual_pianist.performers import PerformerStyle
 from m2p_eval.data.virtual_pianist.pieces import PHRASE_BARS, TICKS_PER_QUARTER, Piece
+from m2p_eval.music.midi import tick_seconds
 
 
 @dataclass(frozen=True, eq=False)
@@ -104,7 +105,7 @@ def _tempo_map(piece: Piece, nuances: dict) -> tuple[np.ndarray, np.ndarray, np.
     beat_s = 60.0 / (piece.tempo_bpm * nuances["tempo_factor"]) * curve * ritardando
     tempo_us = np.rint(beat_s / (beat_ticks / TICKS_PER_QUARTER) * 1e6).astype(np.int64)
     # Seconds a tick per beat, as pretty_midi (and so read_midi) computes them.
-    seconds_per_tick = 60.0 / ((6e7 / tempo_us) * TICKS_PER_QUARTER)
+    seconds_per_tick = tick_seconds(tempo_us, TICKS_PER_QUARTER)
     beat_times_s = np.concatenate([[0.0], np.cumsum(seconds_per_tick * beat_ticks)])
     return tempo_us, seconds_per_tick, beat_times_s
 
