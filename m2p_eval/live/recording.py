@@ -17,6 +17,7 @@ from m2p_eval.data.takes import TAKES_CSV_COLUMNS
 from m2p_eval.files import write_atomically
 from m2p_eval.music.beats import Beats, beat_annotations_text
 from m2p_eval.music.midi import midi_file_bytes
+from m2p_eval.music.piano_roll import frame_index
 from m2p_eval.pose.pose_file import write_pose_csv
 from m2p_eval.provenance import made_by
 
@@ -28,11 +29,10 @@ TICKS_PER_S = TICKS_PER_BEAT * 1_000_000 / TEMPO_US
 def _tick(time_s: float, fps: float) -> int:
     """The tick nearest ``time_s`` that reads back in the same frame (``int(t / (1 / fps))``,
     the generator's quantisation), so a saved session regenerates the motion it saved."""
-    hop = 1 / fps
-    frame = int(time_s / hop)
+    frame = frame_index(time_s, fps)
     tick = round(time_s * TICKS_PER_S)
     for candidate in (tick, tick + 1, tick - 1, tick + 2, tick - 2):
-        if candidate >= 0 and int((candidate / TICKS_PER_S) / hop) == frame:
+        if candidate >= 0 and frame_index(candidate / TICKS_PER_S, fps) == frame:
             return candidate
     return tick
 

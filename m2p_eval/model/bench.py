@@ -23,7 +23,7 @@ from m2p_eval.model.checkpoint import Checkpoint
 from m2p_eval.model.network import GenerationSettings, MIDI2Pose, ModelConfig
 from m2p_eval.model.offline import generate_normalized, pad_for_windows, raw_poses
 from m2p_eval.model.online import OnlineGenerator
-from m2p_eval.music.piano_roll import piano_roll
+from m2p_eval.music.piano_roll import frame_index, piano_roll
 from m2p_eval.pose.normalization import Normalization
 
 
@@ -86,7 +86,7 @@ def _online_latencies(
     i = 0
     for frame in tqdm(range(1, n_frames + 1), desc="online", unit="frame", leave=False):
         now = (frame + 0.01) * hop_s  # just past the end of frame - 1
-        while i < len(events) and int(events[i][0] / hop_s) < frame:
+        while i < len(events) and frame_index(events[i][0], checkpoint.config.fps) < frame:
             time_s, kind, pitch = events[i]
             (generator.note_on if kind else generator.note_off)(pitch, time_s)
             i += 1

@@ -17,7 +17,7 @@ from m2p_eval.model.offline import generate_normalized, to_pixels
 from m2p_eval.model.online import OnlineGenerator, OnlinePose, collect, delay_frames, stream_notes
 from m2p_eval.music.beats import Beats, beats_from_midi, metric_features, read_beat_annotations
 from m2p_eval.music.midi import MidiPerformance, read_midi
-from m2p_eval.music.piano_roll import piano_roll
+from m2p_eval.music.piano_roll import frame_index, piano_roll
 from m2p_eval.pose.joints import POSE_COLUMNS
 from m2p_eval.pose.normalization import fit_normalization
 from m2p_eval.pose.pose_file import read_pose_csv, write_pose_csv
@@ -47,7 +47,6 @@ def prepare_input(
     The performance lasts until its last note ends (the authors' convention), or ``duration_s``.
     """
     fps = checkpoint.config.fps
-    hop_s = 1 / fps
     notes = performance.notes
     if duration_s is not None:
         if not duration_s > 0:
@@ -62,7 +61,7 @@ def prepare_input(
         end_s = float(duration_s)
     else:
         end_s = float(notes[:, 1].max())
-    n_frames = int(end_s / hop_s)
+    n_frames = frame_index(end_s, fps)
     roll = piano_roll(notes, fps, n_frames)
     metric = None
     source = "not used (the model has no beat branch)"

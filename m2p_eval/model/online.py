@@ -18,6 +18,7 @@ import numpy as np
 from m2p_eval.model.checkpoint import Checkpoint
 from m2p_eval.model.offline import to_pixels
 from m2p_eval.model.streaming import StreamingNetwork
+from m2p_eval.music.piano_roll import frame_index
 
 
 @dataclass(frozen=True)
@@ -48,7 +49,6 @@ class OnlineGenerator:
         self.settings = checkpoint.settings
         config = checkpoint.config
         self.fps = config.fps
-        self.hop_s = 1 / config.fps  # the authors' quantisation divides by this
         self.tau = config.window_half
         self.half = self.settings.smoothing_frames // 2
         self.kernel = np.ones(self.settings.smoothing_frames) / self.settings.smoothing_frames
@@ -73,7 +73,7 @@ class OnlineGenerator:
 
     # -- input ---------------------------------------------------------------------------------
     def _frame(self, time_s: float) -> int:
-        return int(time_s / self.hop_s)
+        return frame_index(time_s, self.fps)
 
     def _ensure(self, frames: int) -> None:
         if frames > self.roll.shape[1]:

@@ -13,6 +13,15 @@ import numpy as np
 N_PITCHES = 128
 
 
+def frame_index(time_s: float | np.ndarray, fps: float) -> int | np.ndarray:
+    """The frame holding ``time_s`` (s): ``int(time_s / (1 / fps))``, the authors' quantisation;
+    int64 element-wise for an array (truncated toward zero, as ``int`` does)."""
+    hop = 1 / fps
+    if np.ndim(time_s):
+        return (np.asarray(time_s, dtype=np.float64) / hop).astype(np.int64)
+    return int(time_s / hop)
+
+
 def piano_roll(notes: np.ndarray, fps: float = 30.0, n_frames: int | None = None) -> np.ndarray:
     """float32 (128, n_frames): 1 where a pitch sounds, from notes (onset_s, offset_s, pitch, ...).
 
@@ -22,12 +31,11 @@ def piano_roll(notes: np.ndarray, fps: float = 30.0, n_frames: int | None = None
     notes = np.asarray(notes, dtype=np.float64)
     if notes.ndim != 2 or notes.shape[1] < 3:
         raise ValueError(f"notes must be (n, >=3): onset_s, offset_s, pitch; got {notes.shape}")
-    hop = 1 / fps
-    starts = (notes[:, 0] / hop).astype(np.int64)  # truncation toward zero, as int() does
-    ends = (notes[:, 1] / hop).astype(np.int64)
+    starts = frame_index(notes[:, 0], fps)
+    ends = frame_index(notes[:, 1], fps)
     pitches = notes[:, 2].astype(np.int64)
     if n_frames is None:
-        n_frames = int(notes[:, 1].max() / hop) if len(notes) else 0
+        n_frames = frame_index(notes[:, 1].max(), fps) if len(notes) else 0
     starts = np.clip(starts, 0, n_frames)
     ends = np.clip(ends, 0, n_frames)
     keep = ends > starts

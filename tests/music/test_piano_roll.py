@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from m2p_eval.music.midi import read_midi
-from m2p_eval.music.piano_roll import piano_roll
+from m2p_eval.music.piano_roll import frame_index, piano_roll
 
 
 def reference(reference_dir: Path, name: str) -> dict[str, np.ndarray]:
@@ -128,3 +128,17 @@ def test_vectorised_roll_equals_the_rule_written_out(fps: float) -> None:
     roll = piano_roll(notes, fps)
     assert roll.shape == (128, n_frames)
     assert np.array_equal(roll, roll_by_loop(notes, fps, n_frames))
+
+
+def test_frame_index_divides_by_the_hop_for_one_time_or_many() -> None:
+    """3.6999999999999997 s (111 hops of 1/30 s, summed as floats) is frame 111 by the hop,
+    ``t / (1/30) = 111.0``, though ``t * 30`` is 110.99999999999999; an array gives the same
+    frames as each time alone."""
+    t = 111 * (1 / 30)
+    assert t == 3.6999999999999997 and int(t * 30) == 110
+    assert frame_index(t, 30.0) == 111
+    times = np.array([0.0, 1 / 30 - 1e-12, 1 / 30, t, 99.99])
+    frames = frame_index(times, 30.0)
+    assert frames.dtype == np.int64
+    assert frames.tolist() == [0, 0, 1, 111, 2999]
+    assert frames.tolist() == [frame_index(float(time_s), 30.0) for time_s in times]
