@@ -3,14 +3,17 @@
 from __future__ import annotations
 
 import io
+import json
+import time
 import wave
 
 import numpy as np
 import pytest
+from simple_websocket import Client
 
 from m2p_eval.cli import main
 from m2p_eval.live.commands import metronome_from
-from m2p_eval.live.server import create_app
+from m2p_eval.live.server import LiveServer, create_app
 from m2p_eval.live.session import LiveSession
 from m2p_eval.stimuli.drawing import default_background, keyboard_keys
 from tests.live.helpers import small_checkpoint
@@ -84,3 +87,33 @@ def test_a_beat_model_needs_a_metronome(tmp_path, capsys):
     small_checkpoint(use_beats=True).save(tmp_path / "beats.pt")
     assert main(["live", str(tmp_path / "beats.pt")]) == 2
     assert "uses beat features" in capsys.readouterr().err
+
+
+def test_the_websocket_greets_acknowledges_a_note_and_answers_a_bad_message(tmp_path):
+    """Without a browser: /ws says hello, acknowledges a note with its frame, sends poses, and
+    answers a note without a pitch with an error."""
+    session = LiveSession(small_checkpoint())
+    app = create_app(session, tmp_path / "sessions", "small.pt")
+    received: list[dict] = []
+    with LiveServer(app, session) as url:
+        ws = Client.connect(url.replace("http://", "ws://") + "/ws?from=0")
+        try:
+            ws.send(
+                json.dumps({"type": "note", "kind": "on", "pitch": 60, "velocity": 80, "id": 7})
+            )
+            ws.send(json.dumps({"type": "note", "kind": "on"}))
+            deadline = time.monotonic() + 10
+            while time.monotonic() < deadline and not {"ack", "error", "poses"} <= {
+                m["type"] for m in received
+            }:
+                data = ws.receive(timeout=0.5)
+                if data:
+                    received += json.loads(data)
+        finally:
+            ws.close()
+    assert received[0]["type"] == "hello"
+    (ack,) = [m for m in received if m["type"] == "ack"]
+    assert ack["id"] == 7 and 0 <= ack["t"] * 30.0 - ack["frame"] < 1  # the frame it fell in
+    (error,) = [m for m in received if m["type"] == "error"]
+    assert "pitch" in error["text"]
+    assert any(m["type"] == "poses" for m in received)

@@ -59,6 +59,9 @@ Performers
 
 Every random draw comes from ``np.random.default_rng([seed, stream, performer, piece, take])``,
 so a configuration always writes the same bytes.
+
+Modules, in the order a take is made: ``config`` (:class:`SynthConfig`, the random streams),
+``performers``, ``pieces``, ``takes``, ``motion`` and ``dataset`` (the files written).
 """
 
 from m2p_eval.data.virtual_pianist.config import GENERATOR, SynthConfig
