@@ -6,6 +6,7 @@ import re
 
 import sqlalchemy as sa
 
+from m2p_eval.survey.state import survey_state
 from m2p_eval.survey.storage import participants, ratings
 
 
@@ -65,7 +66,7 @@ class Participant:
 
 def snapshot(app) -> tuple[list, list]:
     """Every rating and every participant's place: what a refused request must not change."""
-    engine = app.extensions["m2p_survey"]["store"].engine
+    engine = survey_state(app).store.engine
     with engine.connect() as conn:
         stored = conn.execute(
             sa.select(ratings).order_by(ratings.c.participant_id, ratings.c.position)

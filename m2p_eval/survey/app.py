@@ -28,9 +28,10 @@ from flask_wtf.csrf import CSRFProtect
 
 from m2p_eval.errors import InputError
 from m2p_eval.study import Workspace
+from m2p_eval.survey import admin, media, participant, web
 from m2p_eval.survey.config import read_survey_config
-from m2p_eval.survey.storage import Store, make_engine
-from m2p_eval.survey.views import register
+from m2p_eval.survey.state import EXTENSION, SurveyState
+from m2p_eval.survey.storage import Clock, Store, make_engine, system_clock
 
 
 def create_app(
@@ -41,14 +42,17 @@ def create_app(
     secret_key: str | None = None,
     announce: bool = True,
     show_means: bool | None = None,
+    clock: Clock = system_clock,
 ) -> Flask:
-    """The survey for one study; raises InputError for a bad study, manifest or database URL."""
+    """The survey for one study; raises InputError for a bad study, manifest or database URL.
+
+    ``clock`` times every rule of the store (the wall clock; a test passes a ManualClock)."""
     study = study or os.environ.get("M2P_STUDY")
     if not study:
         raise InputError("no study given; pass study.toml or set M2P_STUDY.")
     config = read_survey_config(study, stimuli or os.environ.get("M2P_STIMULI") or None)
     url = db or os.environ.get("M2P_DB") or Workspace.of(config.study_path).database_url
-    store = Store(make_engine(url))
+    store = Store(make_engine(url), clock)
     store.create(config)
     token = admin_token or os.environ.get("M2P_ADMIN_TOKEN")
     if not token:
@@ -77,17 +81,21 @@ def create_app(
         from werkzeug.middleware.proxy_fix import ProxyFix
 
         app.wsgi_app = ProxyFix(app.wsgi_app, x_for=hops, x_proto=hops, x_host=hops)
-    app.extensions["m2p_survey"] = {
-        "config": config,
-        "store": store,
-        "admin_token": token,
-        "database": store.engine.url.render_as_string(hide_password=True),
-        "show_means": show_means
+    state = SurveyState(
+        config=config,
+        store=store,
+        admin_token=token,
+        database=store.engine.url.render_as_string(hide_password=True),
+        show_means=show_means
         if show_means is not None
         else os.environ.get("M2P_SHOW_MEANS", "") not in ("", "0"),
-    }
-    register(app)  # first: its language hook runs before CSRF's check, so errors speak it too
+    )
+    app.extensions[EXTENSION] = state
+    web.init_app(app)  # first: its language hook runs before CSRF's check, so errors speak it too
+    app.register_blueprint(participant.bp)
+    app.register_blueprint(media.bp)
+    app.register_blueprint(admin.bp)
     CSRFProtect(app)
-    if app.extensions["m2p_survey"]["show_means"]:
+    if state.show_means:
         store.log_admin("show_means_flag")  # every worker that starts with it: on the record
     return app

@@ -136,6 +136,7 @@ def serve_command(args: argparse.Namespace) -> int:
 
     from m2p_eval.study import Workspace
     from m2p_eval.survey.app import create_app
+    from m2p_eval.survey.state import survey_state
 
     try:
         app = create_app(
@@ -143,8 +144,8 @@ def serve_command(args: argparse.Namespace) -> int:
         )
     except sa.exc.OperationalError as error:
         raise _database_error(args.db or "sqlite://", error) from None
-    survey = app.extensions["m2p_survey"]
-    config = survey["config"]
+    survey = survey_state(app)
+    config = survey.config
     host = args.host if ":" not in args.host else f"[{args.host}]"
     base = f"http://{host}:{args.port}"
     subset = f" of {len(config.cells)}, a balanced subset" if config.clips_per_participant else ""
@@ -153,18 +154,18 @@ def serve_command(args: argparse.Namespace) -> int:
         f"m2p-eval survey {config.study_name!r}: {config.n_trials} clips a participant "
         f"({config.n_practice} practice, {config.n_stimuli} stimuli{subset}{design}, "
         f"{len(config.of_kind('check'))} attention checks"
-        f"{', after a sound check' if config.sound_check else ''}); database {survey['database']}"
+        f"{', after a sound check' if config.sound_check else ''}); database {survey.database}"
     )
     print(
         f"  participants:  {base}/   (Prolific: {base}/?PROLIFIC_PID={{{{%PROLIFIC_PID%}}}}&STUDY_ID={{{{%STUDY_ID%}}}}&SESSION_ID={{{{%SESSION_ID%}}}})"
     )
-    print(f"  experimenter:  {base}/admin   admin token: {survey['admin_token']}")
-    print(f"  results:       m2p-eval export --db '{survey['database']}' -o results.csv")
+    print(f"  experimenter:  {base}/admin   admin token: {survey.admin_token}")
+    print(f"  results:       m2p-eval export --db '{survey.database}' -o results.csv")
     print("  stop with Ctrl-C", flush=True)
     environment = {
         "M2P_STUDY": str(Path(args.study).resolve()),
         "M2P_DB": args.db or Workspace.of(config.study_path).database_url,
-        "M2P_ADMIN_TOKEN": survey["admin_token"],
+        "M2P_ADMIN_TOKEN": survey.admin_token,
         "M2P_SECRET_KEY": app.config["SECRET_KEY"],
     }
     if args.stimuli:

@@ -11,6 +11,7 @@ import csv
 import io
 import json
 from collections import defaultdict
+from dataclasses import dataclass
 from pathlib import Path
 
 from m2p_eval.files import write_atomically
@@ -83,13 +84,19 @@ def _number(text: str) -> bool:
     return True
 
 
-def results_csv(
-    store: Store, completed_only: bool = False, note: str = ""
-) -> tuple[str, dict[str, int]]:
-    """The text of results.csv and its counts (rows, participants, completed); ``note`` (one
-    line, e.g. "simulated raters") is written among the leading ``#`` lines."""
-    rows = list(store.rating_rows())
-    replays = store.read_setting("replays") or ""
+@dataclass
+class _Facts:
+    """What each row of a participant repeats, gathered once from the store."""
+
+    about: dict[str, dict[str, str]]  # each participant's answers, parsed once
+    questions: list[str]  # questions beyond the documented ones, in first-seen order
+    checks: dict[str, list[bool]]  # each attention check: passed?
+    reported: dict[str, int]  # "the video does not play" reports
+    paused: dict[tuple[str, int], float]  # seconds of the pause before (participant, position)
+    paused_total: dict[str, float]  # seconds of all of a participant's pauses
+
+
+def _facts(store: Store, rows: list) -> _Facts:
     paused = store.break_seconds()
     paused_total: dict[str, float] = defaultdict(float)
     for (participant, _position), seconds in paused.items():
@@ -100,7 +107,7 @@ def results_csv(
         reported[report.participant_id] += 1
         if report.kind == "check":  # reporting cannot skip a check: it counts as failed
             checks[report.participant_id].append(False)
-    about: dict[str, dict[str, str]] = {}  # each participant's answers, parsed once
+    about: dict[str, dict[str, str]] = {}
     questions: list[str] = []
     for row in rows:
         if row.kind == "check":
@@ -110,17 +117,107 @@ def results_csv(
             for key in about[row.participant_id]:
                 if key not in FIRST and key not in LAST and key not in questions:
                     questions.append(key)
+    return _Facts(about, questions, checks, reported, paused, paused_total)
+
+
+def _columns(questions: list[str], side_by_side: bool) -> list[str]:
     columns = list(FIRST) + questions + list(LAST)
-    side_by_side = any(row.right_condition for row in rows if row.kind == "trial")
     if side_by_side:
         at = columns.index("condition") + 1
         columns[at:at] = SIDES
+    return columns
+
+
+def _record(
+    row, trial_index: int, facts: _Facts, labels: dict, replays: str, side_by_side: bool
+) -> dict[str, object]:
+    """The row of results.csv of one rating."""
+    outcome = facts.checks.get(row.participant_id, [])
+    record = {
+        "participant_id": row.participant_id,
+        "stimulus_id": row.clip_id,
+        "piece": row.piece,
+        "condition": row.condition,
+        "rating": row.rating,
+        "rating_label": labels[row.rating],
+        "trial_index": trial_index,
+        "presented_at": row.presented_at or "",
+        "rated_at": row.rated_at,
+        "response_ms": "" if row.response_ms is None else row.response_ms,
+        "plays": row.plays,
+        "watched_s": "" if row.watched_s is None else f"{row.watched_s:.3f}",
+        "language": row.language,
+        "clip_s": f"{row.clip_s:.3f}" if row.clip_s else "",
+        "replays_allowed": replays,
+        "page_loads": row.page_loads,
+        "clip_downloads": row.clip_downloads,
+        "clip_first_requested_at": row.clip_first_requested_at or "",
+        "server_watch_s": ""
+        if row.presented_at is None
+        else f"{seconds_between(row.presented_at, row.rated_at):.3f}",
+        "early_ratings": row.early_ratings,
+        "break_before_s": f"{facts.paused[key]:.3f}"
+        if (key := (row.participant_id, row.position)) in facts.paused
+        else "",
+        "performer": row.performer,
+        "take": row.take,
+        "sequence_position": row.position + 1,
+        "stalls": row.stalls,
+        "play_error": row.play_error,
+        "completed": "yes" if row.completed_at else "no",
+        "started_at": row.started_at,
+        "completed_at": row.completed_at or "",
+        "checks_total": len(outcome),
+        "checks_failed": outcome.count(False),
+        "clips_reported": facts.reported.get(row.participant_id, 0),
+        "pauses_s": f"{facts.paused_total[row.participant_id]:.3f}",
+        "prolific_pid": row.prolific_pid or "",
+        "study_id": row.study_id,
+        "session_id": row.session_id,
+        "user_agent": row.user_agent,
+    }
+    if side_by_side:
+        record.update(
+            left_condition=row.condition,
+            right_condition=row.right_condition or "",
+            left_source=row.left_source or "",
+            right_source=row.right_source or "",
+            matched_side=matched_side(row.piece, row.left_source or ""),
+        )
+    answers = facts.about[row.participant_id]
+    for key in ("age_group", "instrument_experience", "piano_experience", *facts.questions):
+        record[key] = answers.get(key, "")
+    return record
+
+
+def _design_note(design: str) -> str:
+    """The header's line on a side-by-side design: what each half of a clip showed."""
+    note = f"{design}: each clip showed left_condition's motion on the left"
+    note += ", right_condition's on the right"
+    if design == "appropriateness":
+        note += (
+            "; left_source / right_source: the piece each half's motion was made for "
+            "(matched_side: the half made for the clip's own piece, whose music played)"
+        )
+    return note
+
+
+def results_csv(
+    store: Store, completed_only: bool = False, note: str = ""
+) -> tuple[str, dict[str, int]]:
+    """The text of results.csv and its counts (rows, participants, completed); ``note`` (one
+    line, e.g. "simulated raters") is written among the leading ``#`` lines."""
+    rows = list(store.rating_rows())
+    replays = store.read_setting("replays") or ""
+    facts = _facts(store, rows)
+    side_by_side = any(row.right_condition for row in rows if row.kind == "trial")
     labels = SIDE_LABELS if side_by_side else RATING_LABELS
-    buffer = io.StringIO()
     study = store.read_setting("study") or ""
     written, people, completed = 0, set(), set()
     body = io.StringIO()
-    writer = csv.DictWriter(body, fieldnames=columns, lineterminator="\n")
+    writer = csv.DictWriter(
+        body, fieldnames=_columns(facts.questions, side_by_side), lineterminator="\n"
+    )
     writer.writeheader()
     trial_index: dict[str, int] = defaultdict(int)
     last_rated = ""
@@ -128,61 +225,7 @@ def results_csv(
         if row.kind != "trial" or (completed_only and row.completed_at is None):
             continue
         trial_index[row.participant_id] += 1
-        answers = about[row.participant_id]
-        outcome = checks.get(row.participant_id, [])
-        record = {
-            "participant_id": row.participant_id,
-            "stimulus_id": row.clip_id,
-            "piece": row.piece,
-            "condition": row.condition,
-            "rating": row.rating,
-            "rating_label": labels[row.rating],
-            "trial_index": trial_index[row.participant_id],
-            "presented_at": row.presented_at or "",
-            "rated_at": row.rated_at,
-            "response_ms": "" if row.response_ms is None else row.response_ms,
-            "plays": row.plays,
-            "watched_s": "" if row.watched_s is None else f"{row.watched_s:.3f}",
-            "language": row.language,
-            "clip_s": f"{row.clip_s:.3f}" if row.clip_s else "",
-            "replays_allowed": replays,
-            "page_loads": row.page_loads,
-            "clip_downloads": row.clip_downloads,
-            "clip_first_requested_at": row.clip_first_requested_at or "",
-            "server_watch_s": ""
-            if row.presented_at is None
-            else f"{seconds_between(row.presented_at, row.rated_at):.3f}",
-            "early_ratings": row.early_ratings,
-            "break_before_s": f"{paused[key]:.3f}"
-            if (key := (row.participant_id, row.position)) in paused
-            else "",
-            "performer": row.performer,
-            "take": row.take,
-            "sequence_position": row.position + 1,
-            "stalls": row.stalls,
-            "play_error": row.play_error,
-            "completed": "yes" if row.completed_at else "no",
-            "started_at": row.started_at,
-            "completed_at": row.completed_at or "",
-            "checks_total": len(outcome),
-            "checks_failed": outcome.count(False),
-            "clips_reported": reported.get(row.participant_id, 0),
-            "pauses_s": f"{paused_total[row.participant_id]:.3f}",
-            "prolific_pid": row.prolific_pid or "",
-            "study_id": row.study_id,
-            "session_id": row.session_id,
-            "user_agent": row.user_agent,
-        }
-        if side_by_side:
-            record.update(
-                left_condition=row.condition,
-                right_condition=row.right_condition or "",
-                left_source=row.left_source or "",
-                right_source=row.right_source or "",
-                matched_side=matched_side(row.piece, row.left_source or ""),
-            )
-        for key in ("age_group", "instrument_experience", "piano_experience", *questions):
-            record[key] = answers.get(key, "")
+        record = _record(row, trial_index[row.participant_id], facts, labels, replays, side_by_side)
         writer.writerow({key: _cell(value) for key, value in record.items()})
         written += 1
         people.add(row.participant_id)
@@ -199,18 +242,9 @@ def results_csv(
     )
     provenance["rating"] = "; ".join(f"{k} = {v}" for k, v in labels.items())
     if side_by_side:
-        design = store.read_setting("design") or ""
-        provenance["design"] = f"{design}: each clip showed left_condition's motion on the left"
-        provenance["design"] += ", right_condition's on the right"
-        if design == "appropriateness":
-            provenance["design"] += (
-                "; left_source / right_source: the piece each half's motion was made for "
-                "(matched_side: the half made for the clip's own piece, whose music played)"
-            )
-    buffer.write(header_text(provenance))
-    buffer.write(body.getvalue())
+        provenance["design"] = _design_note(store.read_setting("design") or "")
     counts = {"rows": written, "participants": len(people), "completed": len(completed)}
-    return buffer.getvalue(), counts
+    return header_text(provenance) + body.getvalue(), counts
 
 
 def export_results(

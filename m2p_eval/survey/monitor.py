@@ -15,7 +15,7 @@ from functools import lru_cache
 from m2p_eval.study.ids import RECORDED
 from m2p_eval.study.schema import WATCH_TOLERANCE_S
 from m2p_eval.survey.config import SurveyConfig
-from m2p_eval.survey.storage import Store, check_passed, now, seconds_between
+from m2p_eval.survey.storage import Store, check_passed, seconds_between
 
 #: A median answer sooner than this after the clip's end (server clock) is flagged (seconds).
 FAST_ANSWER_S = 0.4
@@ -77,7 +77,7 @@ def _minutes(seconds: float) -> float:
 def overview(store: Store, config: SurveyConfig, show_means: bool = False) -> dict:
     """Everything the admin page shows, as plain data (also served as JSON)."""
     tables = store.monitor_rows()
-    stamp = now()
+    stamp = store.now()  # the store's clock: the one its stamps were made by
     dropped_after_s = config.dropped_after_s
     trials_of = defaultdict(list)
     for row in tables["trials"]:

@@ -199,6 +199,7 @@ def test_flagged_raters_are_listed_and_can_be_excluded(tmp_path, capsys):
 
 def test_the_surveys_export_is_what_analyze_reads(tmp_path, capsys):
     from m2p_eval.survey.app import create_app
+    from m2p_eval.survey.state import survey_state
     from tests.survey_client import Participant
 
     study = tiny_survey_study(tmp_path, pieces=3)
@@ -207,7 +208,7 @@ def test_the_surveys_export_is_what_analyze_reads(tmp_path, capsys):
         person = Participant(app)
         person.enrol()
         person.finish(rating_of=lambda clip, k=k: 1 + (int(clip, 16) + k) % 5)
-    app.extensions["m2p_survey"]["store"].engine.dispose()
+    survey_state(app).store.engine.dispose()
     assert main(["export", str(study), "-o", str(tmp_path / "results.csv")]) == 0
     assert main(["analyze", str(tmp_path / "results.csv"), "-o", str(tmp_path / "analysis")]) == 0
     table = pd.read_csv(tmp_path / "analysis" / "per_piece.csv", comment="#")

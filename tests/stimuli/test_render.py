@@ -183,6 +183,7 @@ def test_study_init_from_a_folder_of_performances_is_servable(
     tmp_path, reference_dir, asap_dir, capsys
 ):
     from m2p_eval.survey.app import create_app
+    from m2p_eval.survey.state import survey_state
 
     authors = tmp_path / "authors.pt"
     weights = ["import-weights", str(reference_dir / "weights.npz"), "--scale"]
@@ -203,9 +204,9 @@ def test_study_init_from_a_folder_of_performances_is_servable(
     others = sorted(r.kind for r in every if r.kind != "stimulus")
     assert others == ["check"] * 4 + ["practice"] + ["sound"] * 3
     app = create_app(study, admin_token="t", announce=False)
-    config = app.extensions["m2p_survey"]["config"]
+    config = survey_state(app).config
     assert len(config.of_kind("trial")) == len(rows)
-    app.extensions["m2p_survey"]["store"].engine.dispose()
+    survey_state(app).store.engine.dispose()
     assert main(["study", "init", str(tmp_path / "asap"), "-o", str(tmp_path / "x.toml")]) == 2
     assert "neither a takes.csv" in capsys.readouterr().err
 

@@ -14,7 +14,8 @@ import sqlalchemy as sa
 
 from m2p_eval.survey.app import create_app
 from m2p_eval.survey.export import results_csv
-from m2p_eval.survey.storage import admin_events, participants, trials
+from m2p_eval.survey.state import survey_state
+from m2p_eval.survey.storage import ManualClock, admin_events, participants, trials
 from tests.helpers import tiny_survey_study
 from tests.survey_client import Participant
 
@@ -37,7 +38,7 @@ def _pid(person: Participant) -> str:
 
 
 def _set(app, person, **values) -> None:
-    with app.extensions["m2p_survey"]["store"].engine.begin() as conn:
+    with survey_state(app).store.engine.begin() as conn:
         conn.execute(
             sa.update(participants)
             .where(participants.c.participant_id == _pid(person))
@@ -47,7 +48,7 @@ def _set(app, person, **values) -> None:
 
 def _age_trial(app, person, position: int) -> None:
     """As if the trial's page had been served a minute ago (the clip watched to its end)."""
-    with app.extensions["m2p_survey"]["store"].engine.begin() as conn:
+    with survey_state(app).store.engine.begin() as conn:
         conn.execute(
             sa.update(trials)
             .where(trials.c.participant_id == _pid(person), trials.c.position == position)
@@ -85,7 +86,7 @@ def running(tmp_path):
     app = create_app(
         study, f"sqlite:///{tmp_path / 'survey.sqlite'}", admin_token="t", announce=False
     )
-    config = app.extensions["m2p_survey"]["config"]
+    config = survey_state(app).config
     check = next(c.clip_id for c in config.of_kind("check"))
     answer = {c.clip_id: c.answers[0] for c in config.clips.values() if c.kind == "check"}
     honest = lambda current: answer.get(current[1], 1 + current[0] % 5)  # noqa: E731
@@ -160,7 +161,7 @@ def running(tmp_path):
     _set(app, screened, step="screened")
     for key, minutes in (("done", 10), ("careless", 20), ("reporter", 30)):
         person = people[key][0]
-        with app.extensions["m2p_survey"]["store"].engine.begin() as conn:
+        with survey_state(app).store.engine.begin() as conn:
             completed = conn.execute(
                 sa.select(participants.c.completed_at).where(
                     participants.c.participant_id == _pid(person)
@@ -174,7 +175,7 @@ def running(tmp_path):
     token = Participant.csrf(admin.get("/admin").get_data(as_text=True))
     assert admin.post("/admin/login", data={"token": "t", "csrf_token": token}).status_code == 302
     yield app, admin, token, people, config
-    app.extensions["m2p_survey"]["store"].engine.dispose()
+    survey_state(app).store.engine.dispose()
 
 
 def _rows(page: str) -> dict[str, dict]:
@@ -223,7 +224,7 @@ def test_the_table_shows_everyone_where_they_are_with_the_servers_flags(running)
         "dropped": 1,
         "screened-out": 1,
         "flagged": 2,
-        "ratings": sum(1 for _ in app.extensions["m2p_survey"]["store"].rating_rows()),
+        "ratings": sum(1 for _ in survey_state(app).store.rating_rows()),
     }
     minutes = round(2 * config.expected_s / 60, 1)
     assert f"silent for over {minutes} min counts as dropped" in page
@@ -255,7 +256,7 @@ def test_the_funnel_and_completion_times(running):
 
 def test_complete_pairs_per_piece_match_the_results_file(running):
     app, admin, _token, _people, _config = running
-    text, _ = results_csv(app.extensions["m2p_survey"]["store"])
+    text, _ = results_csv(survey_state(app).store)
     frame = pd.read_csv(io.StringIO(text), comment="#")
     conditions = frame.groupby("piece")["condition"].unique().map(set)
     expected = {
@@ -284,7 +285,7 @@ def test_means_stay_hidden_until_asked_for_and_each_look_is_logged(running):
     shown = admin.post("/admin/means", data={"show": "1", "csrf_token": token})
     assert shown.status_code == 302
     page = admin.get("/admin").get_data(as_text=True)
-    text, _ = results_csv(app.extensions["m2p_survey"]["store"])
+    text, _ = results_csv(survey_state(app).store)
     frame = pd.read_csv(io.StringIO(text), comment="#")
     for condition, mean in frame.groupby("condition")["rating"].mean().items():
         assert re.search(
@@ -292,7 +293,7 @@ def test_means_stay_hidden_until_asked_for_and_each_look_is_logged(running):
             page,
         )
     assert "showed the mean ratings" in page
-    with app.extensions["m2p_survey"]["store"].engine.connect() as conn:
+    with survey_state(app).store.engine.connect() as conn:
         assert conn.execute(sa.select(admin_events.c.action)).scalars().all() == ["means_shown"]
     admin.post("/admin/means", data={"show": "0", "csrf_token": token})
     assert 'id="means-hidden"' in admin.get("/admin").get_data(as_text=True)
@@ -357,7 +358,31 @@ def test_show_means_from_the_start(tmp_path):
     assert "started the server with --show-means" in page
     admin.get("/admin/results.csv")
     assert "downloaded results.csv" in admin.get("/admin").get_data(as_text=True)
-    app.extensions["m2p_survey"]["store"].engine.dispose()
+    survey_state(app).store.engine.dispose()
+
+
+def test_a_participant_is_dropped_once_silent_for_longer_than_allowed(tmp_path):
+    """The dropping rule by the server's clock, moved by the test: active until silent for
+    ``dropped_after_min``, dropped after, active again once seen."""
+    study = tiny_survey_study(tmp_path, pieces=2, survey="dropped_after_min = 5")
+    clock = ManualClock()
+    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
+    app = create_app(study, url, admin_token="t", announce=False, clock=clock)
+    person = _person(app)
+    person.enrol()
+    admin = app.test_client()
+
+    def status() -> str:
+        view = admin.get("/admin/progress.json", headers={"Authorization": "Bearer t"})
+        return view.get_json()["people"][0]["status"]
+
+    clock.advance(300)  # silent for exactly the five minutes: not yet
+    assert status() == "active"
+    clock.advance(0.001)
+    assert status() == "dropped"
+    assert person.trial() is not None  # seen again: back among the active
+    assert status() == "active"
+    survey_state(app).store.engine.dispose()
 
 
 def test_serve_help_explains_the_admin_page(capsys):

@@ -12,6 +12,7 @@ from m2p_eval.cli import main
 from m2p_eval.study import Workspace, read_manifest
 from m2p_eval.survey.app import create_app
 from m2p_eval.survey.export import results_csv
+from m2p_eval.survey.state import survey_state
 from tests.helpers import tiny_survey_study
 from tests.survey_client import Participant
 
@@ -22,7 +23,7 @@ def test_checks_are_shown_in_the_participants_language_and_scored(tmp_path):
     versions = {r.language: r.stimulus_id for r in rows if r.kind == "check"}
     (item,) = {r.item for r in rows if r.kind == "check"}
     app = create_app(study, f"sqlite:///{tmp_path / 'c.db'}", admin_token="t", announce=False)
-    config = app.extensions["m2p_survey"]["config"]
+    config = survey_state(app).config
     assert config.n_trials == 1 + 6 + 1  # a practice, the stimuli, the check (once, not twice)
     answers = {}
     for who, rating_of_check in (("right", 2), ("also right", 2), ("wrong", 5)):
@@ -46,7 +47,7 @@ def test_checks_are_shown_in_the_participants_language_and_scored(tmp_path):
             seen.append(clip)
         assert seen.index(item) >= 2  # after the practice and at least one stimulus
         answers[who] = person
-    text, _ = results_csv(app.extensions["m2p_survey"]["store"])
+    text, _ = results_csv(survey_state(app).store)
     table = pd.read_csv(io.StringIO(text), comment="#")
     assert item not in set(table.stimulus_id)  # checks are not analysed
     failed = table.groupby("participant_id").checks_failed.first().sort_values().tolist()
@@ -58,4 +59,4 @@ def test_checks_are_shown_in_the_participants_language_and_scored(tmp_path):
     assert main(argv) == 0
     flags = pd.read_csv(out / "flags.csv", comment="#")
     assert any(re.search(r"failed 1 of 1 attention check", r) for r in flags.reasons)
-    app.extensions["m2p_survey"]["store"].engine.dispose()
+    survey_state(app).store.engine.dispose()

@@ -14,6 +14,7 @@ from m2p_eval.cli import main
 from m2p_eval.survey.app import create_app
 from m2p_eval.survey.config import read_survey_config
 from m2p_eval.survey.export import results_csv
+from m2p_eval.survey.state import survey_state
 from tests.helpers import tiny_survey_study
 from tests.survey_client import Participant
 
@@ -26,7 +27,7 @@ def _run(study, people: int, rating_of) -> tuple[object, pd.DataFrame]:
         person = Participant(app)
         person.enrol()
         person.finish(rating_of)
-    text, _ = results_csv(app.extensions["m2p_survey"]["store"])
+    text, _ = results_csv(survey_state(app).store)
     return app, pd.read_csv(io.StringIO(text), comment="#", keep_default_na=False)
 
 

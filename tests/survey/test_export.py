@@ -11,6 +11,7 @@ from m2p_eval.provenance import read_header
 from m2p_eval.survey.app import create_app
 from m2p_eval.survey.export import FIRST
 from m2p_eval.survey.server import free_port
+from m2p_eval.survey.state import survey_state
 from tests.helpers import tiny_survey_study
 from tests.survey_client import Participant
 
@@ -34,7 +35,7 @@ def _run_survey(study, db=None, complete=2, partial=1, comment="fine"):
         else:
             person.rate(*person.trial(), 4)
             person.rate(*person.trial(), 4)  # the practice and one stimulus
-    app.extensions["m2p_survey"]["store"].engine.dispose()
+    survey_state(app).store.engine.dispose()
 
 
 def test_export_from_the_default_database(tmp_path, capsys):

@@ -5,22 +5,26 @@ from __future__ import annotations
 
 import pytest
 
+from m2p_eval.survey.admin import LOGIN_FAILURES
 from m2p_eval.survey.app import create_app
-from m2p_eval.survey.storage import participants, stamp_before
-from m2p_eval.survey.views import LOGIN_FAILURES
+from m2p_eval.survey.state import survey_state
+from m2p_eval.survey.storage import ManualClock, stamp_before, system_clock
 from tests.helpers import tiny_survey_study
 from tests.survey_client import Participant
 
 
-def make(tmp_path, survey: str = "", token: str = "secret-token", db: str = "h.db"):
+def make(
+    tmp_path, survey: str = "", token: str = "secret-token", db: str = "h.db", clock=system_clock
+):
     study = tmp_path / "study.toml"
     if not study.exists():
         tiny_survey_study(tmp_path, pieces=2, survey=survey)
-    return create_app(study, f"sqlite:///{tmp_path / db}", admin_token=token, announce=False)
+    url = f"sqlite:///{tmp_path / db}"
+    return create_app(study, url, admin_token=token, announce=False, clock=clock)
 
 
 def dispose(app) -> None:
-    app.extensions["m2p_survey"]["store"].engine.dispose()
+    survey_state(app).store.engine.dispose()
 
 
 def test_require_prolific_turns_away_a_link_without_an_id(tmp_path):
@@ -43,12 +47,13 @@ def test_require_prolific_turns_away_a_link_without_an_id(tmp_path):
 def started(app) -> int:
     from m2p_eval.survey.monitor import overview
 
-    survey = app.extensions["m2p_survey"]
-    return overview(survey["store"], survey["config"])["counts"]["started"]
+    survey = survey_state(app)
+    return overview(survey.store, survey.config)["counts"]["started"]
 
 
 def test_max_participants_closes_enrolment_and_unrated_places_are_released(tmp_path):
-    app = make(tmp_path, "max_participants = 2\nrelease_unrated_after_min = 1")
+    clock = ManualClock()
+    app = make(tmp_path, "max_participants = 2\nrelease_unrated_after_min = 1", clock=clock)
     first, second = Participant(app), Participant(app)
     first.enrol()
     second.enrol()
@@ -61,13 +66,9 @@ def test_max_participants_closes_enrolment_and_unrated_places_are_released(tmp_p
     assert late.status_code == 403 and started(app) == 2
     assert first.trial() is not None  # enrolled participants carry on
     # the second never rated: after release_unrated_after_min its place is free again
-    store = app.extensions["m2p_survey"]["store"]
-    with store.engine.begin() as conn:  # two minutes pass for the one who rated nothing
-        conn.execute(
-            participants.update()
-            .where(participants.c.position == 0)
-            .values(last_seen_at=stamp_before(120))
-        )
+    clock.advance(59)  # within the minute: still counted
+    assert Participant(app).first.status_code == 403
+    clock.advance(61)  # two minutes on for the one who rated nothing
     fourth = Participant(app)
     assert fourth.first.status_code == 200
     fourth.enrol()
@@ -151,11 +152,11 @@ def test_old_login_failures_and_ended_admin_sessions_are_pruned(tmp_path):
     ended over a day ago; the recent ones stay."""
     import sqlalchemy as sa
 
+    from m2p_eval.survey.admin import LOGIN_WINDOW_S
     from m2p_eval.survey.storage import admin_sessions, login_failures
-    from m2p_eval.survey.views import LOGIN_WINDOW_S
 
     app = make(tmp_path)
-    store = app.extensions["m2p_survey"]["store"]
+    store = survey_state(app).store
     with store.engine.begin() as conn:
         conn.execute(
             sa.insert(login_failures),

@@ -4,7 +4,6 @@ time) and "the video does not play" reports (the clip skipped, capped per partic
 from __future__ import annotations
 
 import io
-from datetime import datetime, timedelta, timezone
 
 import pandas as pd
 import pytest
@@ -13,7 +12,8 @@ import sqlalchemy as sa
 from m2p_eval.survey.app import create_app
 from m2p_eval.survey.config import read_survey_config
 from m2p_eval.survey.export import results_csv
-from m2p_eval.survey.storage import break_due, breaks, video_reports
+from m2p_eval.survey.state import survey_state
+from m2p_eval.survey.storage import ManualClock, break_due, breaks, video_reports
 from tests.helpers import tiny_survey_study
 from tests.survey_client import Participant
 
@@ -26,17 +26,23 @@ def make(tmp_path):
         root = tmp_path / f"study{len(made)}"
         study = tiny_survey_study(root, pieces=3, survey=survey, **kwargs)
         made.append(
-            create_app(study, f"sqlite:///{root / 'db.sqlite'}", admin_token="t", announce=False)
+            create_app(
+                study,
+                f"sqlite:///{root / 'db.sqlite'}",
+                admin_token="t",
+                announce=False,
+                clock=ManualClock(),
+            )
         )
         return made[-1]
 
     yield make
     for app in made:
-        app.extensions["m2p_survey"]["store"].engine.dispose()
+        survey_state(app).store.engine.dispose()
 
 
 def _table(app) -> pd.DataFrame:
-    text, _ = results_csv(app.extensions["m2p_survey"]["store"])
+    text, _ = results_csv(survey_state(app).store)
     return pd.read_csv(io.StringIO(text), comment="#")
 
 
@@ -62,8 +68,8 @@ def test_a_pause_every_n_clips_its_time_kept_apart(make):
     app = make("break_every = 2")
     person = Participant(app)
     person.enrol()
-    store = app.extensions["m2p_survey"]["store"]
-    n = app.extensions["m2p_survey"]["config"].n_trials  # 1 practice + 6 stimuli
+    store = survey_state(app).store
+    n = survey_state(app).config.n_trials  # 1 practice + 6 stimuli
     for _ in range(n):
         response = person.client.get("/trial")
         if response.status_code == 302:
@@ -73,13 +79,7 @@ def test_a_pause_every_n_clips_its_time_kept_apart(make):
             # while paused, the next clip cannot be rated, and a reload stays on the pause
             assert person.rate(0, "x", 3).status_code in (403, 409)
             assert person.client.get("/").headers["Location"] == "/break"
-            with store.engine.begin() as conn:  # as if the pause had lasted 42 s
-                old = (datetime.now(timezone.utc) - timedelta(seconds=42)).isoformat()
-                conn.execute(
-                    sa.update(breaks)
-                    .where(breaks.c.ended_at.is_(None))
-                    .values(started_at=old[:23] + "Z")
-                )
+            store.clock.advance(42)  # the pause lasts 42 s on the server's clock
             assert (
                 person.client.post("/break", data={"csrf_token": person.token}).status_code == 302
             )
@@ -93,8 +93,8 @@ def test_a_pause_every_n_clips_its_time_kept_apart(make):
     table = _table(app)
     after = table[table.sequence_position.isin([3, 5, 7])]
     assert len(after) == 3
-    assert after.break_before_s.between(41.9, 43.5).all()
-    assert (after.server_watch_s < 5).all()  # the pause is not in the trial's time
+    assert (after.break_before_s == 42.0).all()
+    assert (after.server_watch_s == 0).all()  # the clock stood still in the trials: no pause
     assert table[~table.sequence_position.isin([3, 5, 7])].break_before_s.isna().all()
     assert "You have finished" in page  # the pause says how far the participant has come
 
@@ -109,7 +109,7 @@ def test_a_broken_video_report_skips_the_clip_at_most_max_video_reports_times(ma
     assert person.client.post("/report", json=body).status_code == 400  # no CSRF token
     headers = {"X-CSRFToken": person.token}
     wrong = person.client.post("/report", json={**body, "position": position + 1}, headers=headers)
-    assert wrong.status_code == 409
+    assert wrong.status_code == 409 and wrong.get_json()["kind"] == "out_of_order"
     answer = person.client.post("/report", json=body, headers=headers)
     assert answer.status_code == 200 and answer.get_json() == {
         "ok": True,
@@ -123,9 +123,14 @@ def test_a_broken_video_report_skips_the_clip_at_most_max_video_reports_times(ma
         "/report", json={"position": skipped_to[0], "clip": skipped_to[1]}, headers=headers
     )
     assert again.status_code == 429  # the cap: no skipping clips by reporting them
+    assert again.get_json() == {
+        "error": "at most 1 video reports are allowed.",
+        "kind": "reports_used_up",
+        "next": "/trial",
+    }
     assert person.trial() == skipped_to
     person.finish()
-    with app.extensions["m2p_survey"]["store"].engine.connect() as conn:
+    with survey_state(app).store.engine.connect() as conn:
         reports = conn.execute(sa.select(video_reports)).all()
     assert [(r.position, r.clip_id, r.details) for r in reports] == [
         (position, clip, "readyState 0; error 4")
@@ -161,7 +166,7 @@ def test_reporting_an_attention_check_counts_as_failing_it(make):
     app = make("practice_trials = 0", checks=1)
     person = Participant(app)
     person.enrol()
-    config = app.extensions["m2p_survey"]["config"]
+    config = survey_state(app).config
     checks = {c.clip_id for c in config.of_kind("check")}
     headers = {"X-CSRFToken": person.token}
     while (current := person.trial()) is not None:

@@ -16,6 +16,7 @@ from m2p_eval.survey.app import create_app
 from m2p_eval.survey.config import read_survey_config
 from m2p_eval.survey.export import results_csv
 from m2p_eval.survey.order import balanced_subset
+from m2p_eval.survey.state import survey_state
 from m2p_eval.survey.storage import assignments, participants, trials
 from tests.helpers import tiny_survey_study
 from tests.survey_client import Participant
@@ -40,7 +41,7 @@ def _pid(person: Participant) -> str:
 
 def _stored(app) -> dict[str, tuple[int, list[str]]]:
     """Per participant: their slot and the stimuli stored for them, in order."""
-    with app.extensions["m2p_survey"]["store"].engine.connect() as conn:
+    with survey_state(app).store.engine.connect() as conn:
         query = sa.select(assignments.c.participant_id, assignments.c.slot)
         slots = {pid: slot for pid, slot in conn.execute(query)}
         rows = conn.execute(
@@ -74,7 +75,7 @@ def test_each_participant_gets_the_next_free_slot_and_a_dropped_slot_is_handed_o
     # the fourth rated nothing and went silent: after release_unrated_after_min its slot is free
     dropped = _pid(people[3])
     long_ago = (datetime.now(timezone.utc) - timedelta(hours=2)).isoformat()
-    with app.extensions["m2p_survey"]["store"].engine.begin() as conn:
+    with survey_state(app).store.engine.begin() as conn:
         conn.execute(
             sa.update(participants)
             .where(participants.c.participant_id == dropped)
@@ -103,7 +104,7 @@ def test_admin_view_and_export_report_the_counterbalancing(study):
     assert {(cell["rated"], cell["given"]) for row in votes["rows"] for cell in row["cells"]} == {
         (2, 2)
     }
-    text, counts = results_csv(app.extensions["m2p_survey"]["store"])
+    text, counts = results_csv(survey_state(app).store)
     table = pd.read_csv(io.StringIO(text), comment="#")
     assert counts["rows"] == len(table) == 8 * 3
     assert set(table["condition"]) == set(CONDITIONS)

@@ -15,6 +15,7 @@ from flask import template_rendered
 
 from m2p_eval.survey import views
 from m2p_eval.survey.app import create_app
+from m2p_eval.survey.state import survey_state
 from m2p_eval.survey.storage import participants
 from tests.helpers import tiny_survey_study
 from tests.survey_client import Participant
@@ -141,7 +142,7 @@ def pages(tmp_path):
         add("sound check", person.client.get("/sound"))
         person.client.post("/sound", data={"count": "9", "csrf_token": person.token})
         add("sound check, wrong", person.client.get("/sound"))
-        config = main.extensions["m2p_survey"]["config"]
+        config = survey_state(main).config
         start = int(_pid(person), 16) % len(config.sounds)
         version = config.sounds[(start + 1) % len(config.sounds)]
         person.client.post(
@@ -184,7 +185,7 @@ def pages(tmp_path):
         admin.post("/admin/enrolment", data={"open": "1", "csrf_token": token})
     yield out, set(made)
     for app in apps:
-        app.extensions["m2p_survey"]["store"].engine.dispose()
+        survey_state(app).store.engine.dispose()
 
 
 def _pid(person) -> str:
@@ -193,7 +194,7 @@ def _pid(person) -> str:
 
 
 def _set_step(app, person, step: str) -> None:
-    with app.extensions["m2p_survey"]["store"].engine.begin() as conn:
+    with survey_state(app).store.engine.begin() as conn:
         conn.execute(
             sa.update(participants)
             .where(participants.c.participant_id == _pid(person))

@@ -15,7 +15,9 @@ from m2p_eval.survey.app import create_app
 from m2p_eval.survey.config import read_survey_config
 from m2p_eval.survey.export import FIRST, results_csv
 from m2p_eval.survey.order import draw_sequence, participant_id_for
+from m2p_eval.survey.state import survey_state
 from m2p_eval.survey.storage import trials
+from m2p_eval.survey.web import STATUS
 from tests.helpers import tiny_survey_study
 from tests.survey_client import Participant, snapshot
 
@@ -54,7 +56,7 @@ def make_app(database):
 
     yield make
     for app in made:
-        app.extensions["m2p_survey"]["store"].engine.dispose()
+        survey_state(app).store.engine.dispose()
 
 
 @pytest.fixture
@@ -63,7 +65,7 @@ def app(study, make_app):
 
 
 def _export(app) -> list[dict]:
-    text, _ = results_csv(app.extensions["m2p_survey"]["store"])
+    text, _ = results_csv(survey_state(app).store)
     return list(csv.DictReader(line for line in io.StringIO(text) if not line.startswith("#")))
 
 
@@ -76,7 +78,7 @@ def test_whole_flow_gives_one_row_per_stimulus_in_the_stored_order(app):
     preloaded = re.search(r'<video class="preload" src="/clips/(\w+)\.mp4"', page).group(1)
     seen = person.finish(rating_of=lambda clip: 1 + int(clip, 16) % 5)
     assert seen[1][1] == preloaded  # the next clip is preloaded while this one plays
-    config = app.extensions["m2p_survey"]["config"]
+    config = survey_state(app).config
     participant_id = _export(app)[0]["participant_id"]
     assert [clip for _, clip in seen] == [c.clip_id for c in draw_sequence(config, participant_id)]
     assert [p for p, _ in seen] == list(range(7))  # 1 practice + 6 stimuli
@@ -115,7 +117,7 @@ def test_ids_from_prolific_only_when_the_study_asks(tmp_path, derived):
             person.enrol()
             person.finish()
         rows = _export(app)
-        app.extensions["m2p_survey"]["store"].engine.dispose()
+        survey_state(app).store.engine.dispose()
         recruited = [r for r in rows if r["prolific_pid"] == "rerun-1"]
         runs.append(
             (
@@ -169,6 +171,7 @@ def test_a_resubmitted_rating_is_stored_once(app):
     assert again.get_json()["next"] == "/trial" and snapshot(app) == before
     changed = person.rate(position, clip, 5)
     assert changed.status_code == 409 and "first answer is kept" in changed.get_json()["error"]
+    assert changed.get_json()["kind"] == "already_rated"
     assert snapshot(app) == before
     assert person.trial()[0] == position + 1
 
@@ -183,8 +186,8 @@ def _refusals(app):
         other_position, other_clip = other.trial()
         if other_clip != clip:
             break
-    config = app.extensions["m2p_survey"]["config"]
-    engine = app.extensions["m2p_survey"]["store"].engine
+    config = survey_state(app).config
+    engine = survey_state(app).store.engine
     with engine.connect() as conn:  # the participant's stored order, whatever drew it
         stored = conn.execute(
             sa.select(trials.c.participant_id, trials.c.position, trials.c.clip_id)
@@ -262,18 +265,20 @@ def test_bad_ratings_are_refused_and_change_nothing(app):
             before = snapshot(app)
         assert response.status_code == status, name
         assert message in response.get_json()["error"], name
+        assert STATUS[response.get_json()["kind"]] == status, name  # the kind says the status
     assert snapshot(app) == before and not before[0]
 
 
 def test_a_trial_out_of_order_in_the_own_sequence_is_refused(app):
     person = Participant(app)
     person.enrol()
-    config = app.extensions["m2p_survey"]["config"]
+    config = survey_state(app).config
     participant_id = snapshot(app)[1][0][0]
     sequence = draw_sequence(config, participant_id)
     before = snapshot(app)
     response = person.rate(2, sequence[2].clip_id, 3)  # a later trial of this participant
     assert response.status_code == 409 and "not the current one" in response.get_json()["error"]
+    assert response.get_json()["kind"] == "out_of_order"
     assert snapshot(app) == before
 
 
@@ -361,7 +366,7 @@ def test_clips_support_range_requests_and_cache_headers(app, study):
     person = Participant(app)
     person.enrol()
     _, clip = person.trial()
-    data = app.extensions["m2p_survey"]["config"].clips[clip].path.read_bytes()
+    data = survey_state(app).config.clips[clip].path.read_bytes()
     part = person.client.get(f"/clips/{clip}.mp4", headers={"Range": "bytes=100-199"})
     assert part.status_code == 206 and part.data == data[100:200]
     assert part.headers["Content-Range"] == f"bytes 100-199/{len(data)}"
@@ -424,7 +429,7 @@ def test_admin_needs_the_token(app):
     page = admin.get("/admin").get_data(as_text=True)
     assert re.search(r'id="started">1<', page) and re.search(r'id="completed">1<', page)
     download = admin.get("/admin/results.csv")
-    assert download.data.decode() == results_csv(app.extensions["m2p_survey"]["store"])[0]
+    assert download.data.decode() == results_csv(survey_state(app).store)[0]
     bearer = app.test_client().get(
         "/admin/progress.json", headers={"Authorization": "Bearer right-token"}
     )
@@ -445,7 +450,7 @@ def test_completion_redirect_and_attention_checks(tmp_path, make_app):
     clip = next((tmp_path / "stimuli").glob("*.mp4"))
     (tmp_path / "stimuli" / "check.mp4").write_bytes(clip.read_bytes())
     app = make_app(study)
-    config = app.extensions["m2p_survey"]["config"]
+    config = survey_state(app).config
     check = config.of_kind("check")[0].clip_id
     person = Participant(app)
     person.enrol()
@@ -465,4 +470,4 @@ def test_a_study_given_by_a_relative_path_serves_its_clips(study, monkeypatch, m
     _, clip = person.trial()
     with person.client.get(f"/clips/{clip}.mp4") as response:
         assert response.status_code == 200
-        assert response.data == app.extensions["m2p_survey"]["config"].clips[clip].path.read_bytes()
+        assert response.data == survey_state(app).config.clips[clip].path.read_bytes()

@@ -1,9 +1,9 @@
 """Watching enforced by the server's clock: a rating sooner than its clip is long after the
-server served the trial is refused and not stored; reloads are counted; honest answers pass."""
+server served the trial is refused and not stored; reloads are counted; honest answers pass.
+
+The store's clock is a ManualClock the tests move (``watch``), so nothing here sleeps."""
 
 from __future__ import annotations
-
-import time
 
 import pandas as pd
 import pytest
@@ -12,7 +12,8 @@ import sqlalchemy as sa
 from m2p_eval.errors import InputError
 from m2p_eval.survey.app import create_app
 from m2p_eval.survey.export import results_csv
-from m2p_eval.survey.storage import make_engine, ratings, trials
+from m2p_eval.survey.state import survey_state
+from m2p_eval.survey.storage import ManualClock, make_engine, ratings, trials
 from tests.helpers import tiny_survey_study
 from tests.survey_client import Participant
 
@@ -22,13 +23,19 @@ CLIP_S = 1.0  # tiny clips: the server asks for 1.0 s - 0.5 s tolerance = 0.5 s
 @pytest.fixture()
 def app(tmp_path):
     study = tiny_survey_study(tmp_path, pieces=2, clip_s=CLIP_S, survey="min_watch_fraction = 1.0")
-    app = create_app(study, f"sqlite:///{tmp_path / 'w.db'}", admin_token="t", announce=False)
+    url = f"sqlite:///{tmp_path / 'w.db'}"
+    app = create_app(study, url, admin_token="t", announce=False, clock=ManualClock())
     yield app
-    app.extensions["m2p_survey"]["store"].engine.dispose()
+    survey_state(app).store.engine.dispose()
+
+
+def watch(app, seconds: float) -> None:
+    """Let ``seconds`` pass on the server's clock (the participant watches)."""
+    survey_state(app).store.clock.advance(seconds)
 
 
 def stored(app) -> int:
-    with app.extensions["m2p_survey"]["store"].engine.connect() as conn:
+    with survey_state(app).store.engine.connect() as conn:
         return conn.execute(sa.select(sa.func.count()).select_from(ratings)).scalar()
 
 
@@ -43,14 +50,15 @@ def test_the_script_that_rated_without_watching_is_refused_every_time(app):
         answer = person.rate(position, clip, 4, watched_s=15.0, response_ms=2500, plays=1)
         assert answer.status_code == 425, answer.get_data(as_text=True)
         assert "watch the whole clip" in answer.get_json()["error"]
-        assert 0 < answer.get_json()["wait_s"] <= 0.5
+        assert answer.get_json()["wait_s"] == 0.5  # the clock stood still: all of it
+        assert answer.get_json()["kind"] == "too_early"
         refused += 1
     # the next trial's page was never served: that answer is refused too (not the current one)
-    config = app.extensions["m2p_survey"]["config"]
+    config = survey_state(app).config
     other = next(c for c in config.clips if c != clip)
     assert person.rate(position + 1, other, 4, watched_s=15.0).status_code in (403, 409)
     assert stored(app) == 0
-    with app.extensions["m2p_survey"]["store"].engine.connect() as conn:
+    with survey_state(app).store.engine.connect() as conn:
         early = conn.execute(sa.select(trials.c.early_ratings).where(trials.c.position == 0))
         assert early.scalar() == refused  # logged against the trial
     assert person.client.get("/done").status_code == 302  # no completion code
@@ -63,11 +71,11 @@ def test_an_honest_participant_who_waits_is_stored_with_the_servers_timings(app)
     while (current := person.trial()) is not None:
         if seen == 1:
             person.trial()  # a reload of the second trial: the page is served again
-        time.sleep(0.55)
+        watch(app, 0.55)
         answer = person.rate(*current, 3, watched_s=1.0, response_ms=400)
         assert answer.status_code == 200, answer.get_data(as_text=True)
         seen += 1
-    text, _ = results_csv(app.extensions["m2p_survey"]["store"])
+    text, _ = results_csv(survey_state(app).store)
     table = pd.read_csv(__import__("io").StringIO(text), comment="#")
     assert len(table) == 4 and table.presented_at.notna().all()
     assert (table.server_watch_s >= 0.5).all() and (table.early_ratings == 0).all()
@@ -81,7 +89,7 @@ def test_fraction_zero_lets_a_fast_client_through(tmp_path):
     person = Participant(app)
     person.enrol()
     assert len(person.finish()) == 5
-    app.extensions["m2p_survey"]["store"].engine.dispose()
+    survey_state(app).store.engine.dispose()
 
 
 def test_a_database_from_before_the_watch_check_is_refused_clearly(tmp_path):
@@ -110,15 +118,15 @@ def test_analyze_flags_from_the_servers_clock(app, tmp_path, capsys):
     for person in (honest, hasty):
         person.enrol()
     while (current := honest.trial()) is not None:
-        time.sleep(1.4)
+        watch(app, 1.5)  # half a second after the clip's end
         assert honest.rate(*current, 1 + current[0] % 4, response_ms=800).status_code == 200
     while (current := hasty.trial()) is not None:
         rating = 2 + current[0] % 4
         assert hasty.rate(*current, rating, response_ms=2500).status_code == 425
         hasty.trial()  # a reload: the clip is shown again
-        time.sleep(0.55)
+        watch(app, 0.55)
         assert hasty.rate(*current, rating, response_ms=2500, plays=2).status_code == 200
-    text, _ = results_csv(app.extensions["m2p_survey"]["store"])
+    text, _ = results_csv(survey_state(app).store)
     results = tmp_path / "results.csv"
     results.write_text(text)
     assert main(["analyze", str(results), "-o", str(tmp_path / "a"), "--format", "md"]) == 0
@@ -141,19 +149,19 @@ def test_downloads_from_the_first_byte_are_counted_against_the_trial(app):
     for headers in ({"Range": "bytes=0-"}, {"Range": "bytes=100-"}, {}, {"If-None-Match": '"x"'}):
         with person.client.get(f"/clips/{clip}.mp4", headers=headers) as response:
             assert response.status_code in (200, 206, 304)
-    time.sleep(0.55)
+    watch(app, 0.55)
     assert person.rate(position, clip, 3).status_code == 200
     position, clip = person.trial()
-    time.sleep(0.55)
+    watch(app, 0.55)
     assert person.rate(position, clip, 4).status_code == 200
-    text, _ = results_csv(app.extensions["m2p_survey"]["store"])
+    text, _ = results_csv(survey_state(app).store)
     table = pd.read_csv(__import__("io").StringIO(text), comment="#")
     # the first analysed trial was not downloaded at all here (the practice was, twice)
     assert table.clip_downloads.tolist() == [0]
-    with app.extensions["m2p_survey"]["store"].engine.connect() as conn:
+    with survey_state(app).store.engine.connect() as conn:
         counts = dict(conn.execute(sa.select(trials.c.position, trials.c.clip_downloads)).all())
     assert counts[0] == 2  # from the first byte: the start and the plain request, not the rest
-    with app.extensions["m2p_survey"]["store"].engine.connect() as conn:
+    with survey_state(app).store.engine.connect() as conn:
         first = conn.execute(
             sa.select(trials.c.presented_at, trials.c.clip_first_requested_at).where(
                 trials.c.position == 0
@@ -161,3 +169,17 @@ def test_downloads_from_the_first_byte_are_counted_against_the_trial(app):
         ).one()
     assert first.presented_at <= first.clip_first_requested_at  # the page, then its clip
     assert table.clip_first_requested_at.isna().all()  # never fetched: no time
+
+
+def test_the_watch_is_timed_to_the_millisecond_by_the_servers_clock(app):
+    """A millisecond short of the watch the server asks for is refused, and says how long to
+    wait; the full watch is accepted."""
+    person = Participant(app)
+    person.enrol()
+    position, clip = person.trial()
+    watch(app, 0.499)
+    early = person.rate(position, clip, 4)
+    assert early.status_code == 425 and early.get_json()["wait_s"] == 0.001
+    watch(app, 0.001)
+    assert person.rate(position, clip, 4).status_code == 200
+    assert stored(app) == 1

@@ -91,9 +91,11 @@
       headers: { "Content-Type": "application/json", "X-CSRFToken": csrf },
       body: JSON.stringify(body)
     }).then(function (response) {
-      return response.json().then(function (data) { return { status: response.status, data: data }; });
+      return response.json();
     });
   }
+  // The server says why it refused in the answer's "kind" (see survey/web.py), not by number.
+  var MOVED_ON = ["already_rated", "out_of_order"];  // answered in another tab, or skipped
 
   function send(rating) {
     if (sending || endedAt === null) return;
@@ -107,26 +109,26 @@
       position: parseInt(text.position, 10), clip: text.clip, rating: rating,
       response_ms: Math.round(performance.now() - endedAt), plays: plays,
       watched_s: watchedSeconds(), stalls: stalls, play_error: playError
-    }).then(function (result) {
-      if (result.status === 200) { window.location.replace(result.data.next); return; }
-      if (result.status === 409) {  // answered already (another tab): say so, then go on
+    }).then(function (data) {
+      if (data.ok) { window.location.replace(data.next); return; }
+      if (MOVED_ON.indexOf(data.kind) >= 0) {  // answered already (another tab): say so, then go on
         say(text.textAlreadyAnswered);
-        window.setTimeout(function () { window.location.replace(result.data.next); }, 2500);
+        window.setTimeout(function () { window.location.replace(data.next); }, 2500);
         return;
       }
-      if (result.status === 425) {  // the server's clock: sooner than the clip could be watched
+      if (data.kind === "too_early") {  // the server's clock: sooner than the clip could be watched
         say("");
         alarm(text.textWatchWhole, false);
-        window.setTimeout(function () { sending = false; unlock(true); }, 1000 * (result.data.wait_s || 1));
+        window.setTimeout(function () { sending = false; unlock(true); }, 1000 * (data.wait_s || 1));
         return;
       }
-      if (result.status >= 400 && result.status < 500) {  // refused for good: to where the server says
+      if (data.kind && data.kind !== "server_error") {  // refused for good: to where the server says
         say("");
         alarm(text.textFailed, false);
-        window.setTimeout(function () { window.location.replace(result.data.next || window.location.href); }, 2500);
+        window.setTimeout(function () { window.location.replace(data.next || window.location.href); }, 2500);
         return;
       }
-      throw new Error(result.data.error || "refused");
+      throw new Error(data.error || "refused");  // the server failed: the answer can be sent again
     }).catch(function () {
       sending = false;
       unlock(true);
@@ -163,17 +165,17 @@
         position: parseInt(text.position, 10), clip: text.clip,
         details: "readyState " + video.readyState + "; networkState " + video.networkState +
           "; error " + error + "; played " + watchedSeconds() + " s; " + (playError || "no play error")
-      }).then(function (result) {
-        if (result.status === 200 || result.status === 409) {  // skipped (or moved on elsewhere)
+      }).then(function (data) {
+        if (data.ok || MOVED_ON.indexOf(data.kind) >= 0) {  // skipped (or moved on elsewhere)
           video.pause();
           alarm("");
-          say(result.status === 200 ? text.textReported : text.textAlreadyAnswered);
-          window.setTimeout(function () { window.location.replace(result.data.next); }, 1500);
+          say(data.ok ? text.textReported : text.textAlreadyAnswered);
+          window.setTimeout(function () { window.location.replace(data.next); }, 1500);
           return;
         }
         sending = false;
         unlock(endedAt !== null);
-        if (result.status === 429) {  // no reports left: the button goes
+        if (data.kind === "reports_used_up") {  // no reports left: the button goes
           report.hidden = true;
           alarm(text.textReportLimit, false);
           return;

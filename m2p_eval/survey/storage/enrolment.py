@@ -1,0 +1,141 @@
+"""Enrolment: a new participant, their stored order of clips and, with balanced subsets, their
+slot; the study's capacity (``max_participants``), counted among those who rated something or
+were seen within ``release_unrated_after_min`` by the store's clock."""
+
+from __future__ import annotations
+
+import secrets
+from collections.abc import Callable
+
+import sqlalchemy as sa
+from sqlalchemy.engine import Connection
+
+from m2p_eval.survey.config import Clip, SurveyConfig
+from m2p_eval.survey.storage.engine import StoreBase
+from m2p_eval.survey.storage.errors import EnrolmentClosed
+from m2p_eval.survey.storage.tables import assignments, meta, participants, ratings, trials
+
+
+class Enrolment(StoreBase):
+    """Who joins the study, in which slot, and whether there is room."""
+
+    def enrol(
+        self,
+        config: SurveyConfig,
+        draw: Callable[[int], list[Clip]],
+        participant_id: str,
+        language: str,
+        prolific: dict[str, str],
+        user_agent: str,
+    ) -> str:
+        """Store a new participant and their order, ``draw(slot)``; returns the id (an existing
+        one for a known Prolific id, so a double submission does not enrol twice).
+
+        With balanced subsets the slot is the lowest one no counted participant holds (those who
+        rated something or were seen lately: :meth:`counted_participants`), so that a dropped
+        participant's subset goes to the next one; else 0. :class:`EnrolmentClosed` when the
+        study is full."""
+        stamp = self.now()
+        code = config.completion_code or f"M2P-{secrets.token_hex(4).upper()}"
+        try:
+            with self.engine.begin() as conn:
+                if config.max_participants or config.clips_per_participant:
+                    self._serialise(conn)
+                if config.max_participants:
+                    self._check_capacity(conn, config)
+                slot = self._free_slot(conn, config) if config.clips_per_participant else 0
+                sequence = draw(slot)
+                conn.execute(
+                    sa.insert(participants).values(
+                        participant_id=participant_id,
+                        prolific_pid=prolific.get("PROLIFIC_PID") or None,
+                        study_id=prolific.get("STUDY_ID", ""),
+                        session_id=prolific.get("SESSION_ID", ""),
+                        language=language,
+                        user_agent=user_agent[:300],
+                        step="about",
+                        position=0,
+                        n_trials=len(sequence),
+                        answers="{}",
+                        completion_code=code,
+                        started_at=stamp,
+                        last_seen_at=stamp,
+                    )
+                )
+                conn.execute(
+                    sa.insert(trials),
+                    [
+                        {"participant_id": participant_id, "position": i, "clip_id": c.clip_id}
+                        for i, c in enumerate(sequence)
+                    ],
+                )
+                if config.clips_per_participant:
+                    conn.execute(
+                        sa.insert(assignments).values(participant_id=participant_id, slot=slot)
+                    )
+        except sa.exc.IntegrityError:
+            existing = self.find_prolific(prolific.get("PROLIFIC_PID", ""))
+            if existing is None:
+                raise
+            return existing
+        return participant_id
+
+    def find_prolific(self, prolific_pid: str) -> str | None:
+        """The participant id enrolled under a Prolific id, or None."""
+        if not prolific_pid:
+            return None
+        with self.engine.begin() as conn:
+            return conn.execute(
+                sa.select(participants.c.participant_id).where(
+                    participants.c.prolific_pid == prolific_pid
+                )
+            ).scalar()
+
+    def _serialise(self, conn: Connection) -> None:
+        """One enrolment at a time decides: Postgres locks the study's row; SQLite's write
+        transactions queue anyway (BEGIN IMMEDIATE)."""
+        if self.postgres:
+            conn.execute(sa.select(meta).where(meta.c.key == "study").with_for_update())
+
+    def _check_capacity(self, conn: Connection, config: SurveyConfig) -> None:
+        """Raise EnrolmentClosed when ``max_participants`` count: those who rated something or
+        were seen within ``release_unrated_after_min``."""
+        if self.counted_participants(conn, config) >= config.max_participants:
+            raise EnrolmentClosed()
+
+    def _counted(self, config: SurveyConfig) -> sa.ColumnElement[bool]:
+        """Who counts: rated something, or was seen within ``release_unrated_after_min``."""
+        rated = sa.select(ratings.c.participant_id).distinct()
+        cutoff = self.stamp_before(60 * config.release_unrated_after_min)
+        return sa.or_(
+            participants.c.participant_id.in_(rated), participants.c.last_seen_at >= cutoff
+        )
+
+    def counted_participants(self, conn: Connection, config: SurveyConfig) -> int:
+        """Participants who hold a place in the study (see :meth:`_counted`)."""
+        query = sa.select(sa.func.count()).select_from(participants).where(self._counted(config))
+        return int(conn.execute(query).scalar())
+
+    def _free_slot(self, conn: Connection, config: SurveyConfig) -> int:
+        """The lowest balanced-subset slot that no counted participant holds."""
+        query = (
+            sa.select(assignments.c.slot)
+            .join(participants, participants.c.participant_id == assignments.c.participant_id)
+            .where(self._counted(config))
+        )
+        held = {row.slot for row in conn.execute(query)}
+        return next(slot for slot in range(len(held) + 1) if slot not in held)
+
+    def assignment_counts(self) -> dict[int, int]:
+        """Participants per balanced-subset slot (every one ever enrolled)."""
+        query = sa.select(assignments.c.slot, sa.func.count()).group_by(assignments.c.slot)
+        with self.engine.begin() as conn:
+            return {int(slot): int(n) for slot, n in conn.execute(query)}
+
+    def enrolment_open(self, config: SurveyConfig) -> bool:
+        """Whether the study has room for a new participant (``max_participants``; whether the
+        experimenter closed enrolment is :meth:`enrolment_paused`)."""
+        if not config.max_participants:
+            return True
+        with self.engine.begin() as conn:
+            return self.counted_participants(conn, config) < config.max_participants
