@@ -21,6 +21,8 @@ import requests
 
 Rater = Callable[[str, bytes | None], int]
 _CSRF = re.compile(r'<meta name="csrf-token" content="([^"]+)"')
+#: Refusal kinds after which a participant goes on (answered in another tab, or already on).
+MOVED_ON = ("already_rated", "out_of_order")
 _TRIAL = re.compile(r'<section id="trial"[^>]*? data-position="(\d+)" data-clip="(\w+)"')
 
 
@@ -113,10 +115,18 @@ class SimulatedParticipant:
                 started = time.perf_counter()
                 answer = self._request("POST", "/rate", json=body, headers=headers)
                 self.rating_latencies_s.append(time.perf_counter() - started)
-                if answer.status_code not in (200, 409):
+                if answer.status_code != 200 and _kind(answer) not in MOVED_ON:
                     raise RuntimeError(f"rating refused: {answer.status_code} {answer.text[:200]}")
             self.answers[clip] = rating
             page = self._request("GET", answer.json()["next"])
         if "/done" not in page.url:
             raise RuntimeError(f"ended at {page.url}, not the thank-you page")
         return self.answers
+
+
+def _kind(response) -> str:
+    """The error kind of a refused request (``survey.web``), or "" for an answer without one."""
+    try:
+        return str(response.json().get("kind", ""))
+    except ValueError:
+        return ""

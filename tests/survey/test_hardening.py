@@ -199,7 +199,7 @@ def test_a_second_tab_is_told_its_clip_was_already_answered(tmp_path, status):
     position, clip = person.trial()
     assert person.rate(position, clip, 2).status_code == 200
     other_tab = person.rate(position, clip, 5)  # the same trial answered differently elsewhere
-    assert other_tab.status_code == status
+    assert other_tab.status_code == status and other_tab.get_json()["kind"] == "already_rated"
     page = person.client.get("/trial").get_data(as_text=True)
     assert 'data-text-already-answered="This clip was already answered' in page
     dispose(app)

@@ -471,3 +471,17 @@ def test_a_study_given_by_a_relative_path_serves_its_clips(study, monkeypatch, m
     with person.client.get(f"/clips/{clip}.mp4") as response:
         assert response.status_code == 200
         assert response.data == survey_state(app).config.clips[clip].path.read_bytes()
+
+
+def test_every_refusal_of_the_store_has_its_own_kind_and_a_status():
+    """The domain errors the store raises: each kind distinct, each with a 4xx status."""
+    import m2p_eval.survey.storage.errors as errors
+
+    refusals = [
+        value
+        for value in vars(errors).values()
+        if isinstance(value, type) and issubclass(value, errors.SurveyRefusal)
+    ]
+    kinds = [refusal.kind for refusal in refusals if refusal is not errors.SurveyRefusal]
+    assert len(kinds) == len(set(kinds)) == len(refusals) - 1 >= 8
+    assert all(400 <= STATUS[kind] < 500 for kind in kinds)
