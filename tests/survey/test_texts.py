@@ -13,14 +13,14 @@ import pytest
 import sqlalchemy as sa
 from flask import template_rendered
 
-from m2p_eval.survey import views
+from m2p_eval.survey import web
 from m2p_eval.survey.app import create_app
 from m2p_eval.survey.state import survey_state
 from m2p_eval.survey.storage import participants
 from tests.helpers import tiny_survey_study
 from tests.survey_client import Participant
 
-TEMPLATES = Path(views.__file__).parent / "templates"
+TEMPLATES = Path(web.__file__).parent / "templates"
 #: Names and technical terms a Japanese page may show as they are.
 KEPT = {
     "m2p-eval",
