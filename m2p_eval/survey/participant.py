@@ -19,6 +19,7 @@ from flask import (
     session,
     url_for,
 )
+from sqlalchemy import Row
 
 from m2p_eval.survey.order import draw_sequence, participant_id_for
 from m2p_eval.survey.state import survey_state
@@ -50,7 +51,7 @@ STEP_PAGES = {
 SOUND_TRIES = 2
 
 
-def _participant():
+def _participant() -> Row | None:
     """The signed-in participant's row, or None (a stale cookie is forgotten)."""
     participant_id = session.get("pid")
     if not participant_id:
@@ -61,13 +62,13 @@ def _participant():
     return person
 
 
-def _to_step(person) -> Response:
+def _to_step(person: Row) -> Response:
     if person.step == "done":  # a finished participant who comes back
         return redirect(url_for("participant.done", again=1))
     return redirect(url_for(STEP_PAGES[person.step]))
 
 
-def _at_step(step: str):
+def _at_step(step: str) -> tuple[Row | None, Response | None]:
     """The signed-in participant if they are at ``step``, else the redirect to where they are
     (consent when nobody is signed in): ``(person, None)`` or ``(None, response)``."""
     person = _participant()
