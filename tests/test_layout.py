@@ -1,5 +1,6 @@
 """The tree in the study's flow order: each stage imports only earlier stages, no import cycle,
-the README's stage table matches the packages, and the helpers that once had copies exist once."""
+stimuli, survey and analysis never import each other, the README's stage table matches the
+packages, and the helpers that once had copies exist once."""
 
 from __future__ import annotations
 
@@ -26,6 +27,9 @@ FLOW = (
     "demo",
 )
 SHARED = ("errors", "files", "provenance", "command", "__init__")
+#: The stages that meet only in files (manifest.csv, the survey's database, results.csv): none
+#: of them imports another, so each can be replaced by another tool.
+APART = ("stimuli", "survey", "analysis")
 #: The registry and the benchmark runner import stages by name only, at run time.
 REGISTRIES = ("cli", "bench")
 
@@ -76,6 +80,17 @@ def test_each_stage_imports_only_earlier_stages():
             assert FLOW.index(there) < FLOW.index(here), f"{module} imports {target}"
 
 
+def test_stimuli_survey_and_analysis_never_import_each_other():
+    crossings = sorted(
+        f"{module} imports {target}"
+        for module, path in modules().items()
+        if stage(module) in APART
+        for target in imports(path)
+        if stage(target) in APART and stage(target) != stage(module)
+    )
+    assert crossings == []
+
+
 def test_no_import_cycle():
     known = modules()
     graph = {
@@ -120,6 +135,7 @@ def test_the_once_duplicated_helpers_exist_once():
     assert occurrences(r"hmac\.new\(") == ["study.ids"]  # the id scheme
     assert occurrences(r"def \w*sha256\w*\(") == ["provenance"]  # a file's sha256
     assert occurrences(r"CONDITIONS = \(") == ["study.ids"]
+    assert occurrences(r"int\.from_bytes\(") == ["study.seeding"]  # a study's seeded choices
     assert occurrences(r"def read_manifest\w*\(") == ["study.manifest", "survey.config"]
     assert occurrences(r"""f["']# \{[^}]*\}: \{""") == ["provenance"]  # "# key: value" lines
     assert occurrences(r'/ "stimuli"|/ "survey"|STIMULI_DIR =') == ["study.workspace"]

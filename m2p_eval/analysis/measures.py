@@ -1,7 +1,7 @@
 """The objective measures of every rated clip, and how they rank with its ratings.
 
 ``analyze results.csv --study study.toml`` recomputes each stimulus clip's motion as ``render``
-drew it (:func:`m2p_eval.stimuli.render.stimulus_motions`: pixels, the clip's frames only) and
+drew it (:func:`m2p_eval.study.motion.stimulus_motions`: pixels, the clip's frames only) and
 measures it alone, with :mod:`m2p_eval.evaluation.field_measures` (no recorded counterpart is
 needed: every clip is measured the same way, its condition unknown to the measure):
 
@@ -44,8 +44,8 @@ def clip_measures(study_path: str) -> pd.DataFrame:
     from m2p_eval.evaluation import field_measures as fm
     from m2p_eval.music.midi import read_midi
     from m2p_eval.music.piano_roll import piano_roll
-    from m2p_eval.stimuli.render import piece_beats, stimulus_motions
     from m2p_eval.study import read_study
+    from m2p_eval.study.motion import piece_beats, stimulus_motions
 
     study = read_study(study_path)
     pieces = {p.piece_id: p for p in study.pieces}

@@ -95,27 +95,45 @@ def field_lines(summary: dict) -> list[str]:
     return lines
 
 
-def evaluate_checkpoint_command(args: argparse.Namespace) -> int:
-    checkpoint = Checkpoint.load(args.checkpoint)
-    takes = read_takes(args.data)
-    pieces = args.pieces.split(",") if args.pieces else None
-    chosen = select_takes(takes, performer=args.performer, pieces=pieces)
-    if not chosen:
-        raise InputError("no takes match --pieces / --performer in the data set.")
-    data = load_takes(chosen, checkpoint.config.fps)
-    if args.fgd:  # before the long part, so that a wrong file is said at once
-        from m2p_eval.evaluation.fgd import FeatureEncoder, fgd
+def per_take_table(data: Sequence[TakeData], per_take: list[dict]) -> pd.DataFrame:
+    """One row a take: its id, performer, piece and frames, then its results over all joints."""
+    rows = []
+    for item, result in zip(data, per_take, strict=True):
+        rows.append(
+            {
+                "take_id": item.take.take_id,
+                "performer": item.take.performer,
+                "piece": item.take.piece,
+                "n_frames": item.n_frames,
+                "mae": result["mae"][motion.ALL],
+                "pck@0.1": result["pck@0.1"][motion.ALL],
+                "pck@0.2": result["pck@0.2"][motion.ALL],
+                "speed_ratio": result["speed_ratio"][motion.ALL],
+                "energy_ratio": result["energy_ratio"][motion.ALL],
+                **{f"beat_align_{k}": v for k, v in result["beat_align"].items()},
+                **{f"diversity_{k}": v for k, v in result["diversity"].items()},
+                **{f"wrist_keyboard_{k}": v for k, v in result["wrist_keyboard"].items()},
+            }
+        )
+    return pd.DataFrame(rows)
 
-        encoder = FeatureEncoder.load(args.fgd)
-        if abs(encoder.config.fps - checkpoint.config.fps) > 1e-9:
-            raise InputError(
-                f"{args.fgd} was trained at {encoder.config.fps:g} fps and {args.checkpoint} "
-                f"at {checkpoint.config.fps:g}; expected one frame rate."
-            )
-    generated: list[np.ndarray] = []
-    summary, per_take, traces = evaluate_takes(checkpoint, data, args.bars_per_phrase, generated)
-    table = motion.to_table(summary)
-    print(f"{args.checkpoint} on {len(data)} takes of {args.data} (normalised coordinates)")
+
+def _load_encoder(path: str, checkpoint: Checkpoint, checkpoint_path: str):
+    """The FGD's feature encoder, checked for the checkpoint's frame rate."""
+    from m2p_eval.evaluation.fgd import FeatureEncoder
+
+    encoder = FeatureEncoder.load(path)
+    if abs(encoder.config.fps - checkpoint.config.fps) > 1e-9:
+        raise InputError(
+            f"{path} was trained at {encoder.config.fps:g} fps and {checkpoint_path} "
+            f"at {checkpoint.config.fps:g}; expected one frame rate."
+        )
+    return encoder
+
+
+def _print_summary(table: pd.DataFrame, summary: dict) -> None:
+    """The metrics table, the head's displacement at downbeats and phrase boundaries and the
+    field's measures, on the console."""
     print(table.to_string(float_format=lambda v: f"{v:.3f}"))
     for key, label in (
         ("head_at_downbeats", "downbeats"),
@@ -130,59 +148,72 @@ def evaluate_checkpoint_command(args: argparse.Namespace) -> int:
             )
     for line in field_lines(summary):
         print(line)
+
+
+def _write_evaluation(
+    args: argparse.Namespace,
+    checkpoint: Checkpoint,
+    data: Sequence[TakeData],
+    table: pd.DataFrame,
+    per_take: list[dict],
+    summary: dict,
+    traces: dict[str, np.ndarray],
+) -> None:
+    """metrics.csv, per_take.csv, motion.png and (with ``--fgd``) fgd.csv under ``--out``."""
+    from m2p_eval.evaluation.motion_plots import plot_motion_report
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    header = header_text(
+        {"made_by": made_by("evaluate"), "checkpoint": args.checkpoint, "data": args.data}
+    )
+    write_atomically(out / "metrics.csv", header + table.to_csv(float_format="%.6f"))
+    takes = per_take_table(data, per_take)
+    write_atomically(out / "per_take.csv", header + takes.to_csv(index=False, float_format="%.6f"))
+    trace = (traces["time_s"], traces["recorded_y"], traces["generated_y"]) if traces else None
+    plot_motion_report(
+        table,
+        out / "motion.png",
+        title=f"{Path(args.checkpoint).name} on {Path(args.data).name} ({len(data)} takes)",
+        head_trace=trace,
+        fps=checkpoint.config.fps,
+        downbeat_times_s=traces.get("downbeats"),
+    )
     if args.fgd:
+        fgd_table = pd.DataFrame(
+            [{"encoder": args.fgd, "takes": len(data), "fgd": summary["fgd"]["generated"]}]
+        )
+        write_atomically(out / "fgd.csv", header + fgd_table.to_csv(index=False))
+    print(
+        f"wrote {out / 'metrics.csv'}, {out / 'per_take.csv'}"
+        + (f", {out / 'fgd.csv'}" if args.fgd else "")
+        + f" and {out / 'motion.png'}"
+    )
+
+
+def evaluate_checkpoint_command(args: argparse.Namespace) -> int:
+    """``m2p-eval evaluate``: print the metrics, and write them under ``--out``."""
+    checkpoint = Checkpoint.load(args.checkpoint)
+    takes = read_takes(args.data)
+    pieces = args.pieces.split(",") if args.pieces else None
+    chosen = select_takes(takes, performer=args.performer, pieces=pieces)
+    if not chosen:
+        raise InputError("no takes match --pieces / --performer in the data set.")
+    data = load_takes(chosen, checkpoint.config.fps)
+    # before the long part, so that a wrong file is said at once
+    encoder = _load_encoder(args.fgd, checkpoint, args.checkpoint) if args.fgd else None
+    generated: list[np.ndarray] = []
+    summary, per_take, traces = evaluate_takes(checkpoint, data, args.bars_per_phrase, generated)
+    table = motion.to_table(summary)
+    print(f"{args.checkpoint} on {len(data)} takes of {args.data} (normalised coordinates)")
+    _print_summary(table, summary)
+    if encoder is not None:
+        from m2p_eval.evaluation.fgd import fgd
+
         summary["fgd"] = {"generated": fgd(encoder, [d.target for d in data], generated)}
         print(
             f"FGD (Fréchet distance of motion features, {args.fgd}): {summary['fgd']['generated']:.4f}"
         )
     if args.out:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        header = header_text(
-            {"made_by": made_by("evaluate"), "checkpoint": args.checkpoint, "data": args.data}
-        )
-        write_atomically(out / "metrics.csv", header + table.to_csv(float_format="%.6f"))
-        rows = []
-        for item, result in zip(data, per_take, strict=True):
-            rows.append(
-                {
-                    "take_id": item.take.take_id,
-                    "performer": item.take.performer,
-                    "piece": item.take.piece,
-                    "n_frames": item.n_frames,
-                    "mae": result["mae"][motion.ALL],
-                    "pck@0.1": result["pck@0.1"][motion.ALL],
-                    "pck@0.2": result["pck@0.2"][motion.ALL],
-                    "speed_ratio": result["speed_ratio"][motion.ALL],
-                    "energy_ratio": result["energy_ratio"][motion.ALL],
-                    **{f"beat_align_{k}": v for k, v in result["beat_align"].items()},
-                    **{f"diversity_{k}": v for k, v in result["diversity"].items()},
-                    **{f"wrist_keyboard_{k}": v for k, v in result["wrist_keyboard"].items()},
-                }
-            )
-        write_atomically(
-            out / "per_take.csv",
-            header + pd.DataFrame(rows).to_csv(index=False, float_format="%.6f"),
-        )
-        from m2p_eval.evaluation.motion_plots import plot_motion_report
-
-        trace = (traces["time_s"], traces["recorded_y"], traces["generated_y"]) if traces else None
-        plot_motion_report(
-            table,
-            out / "motion.png",
-            title=f"{Path(args.checkpoint).name} on {Path(args.data).name} ({len(data)} takes)",
-            head_trace=trace,
-            fps=checkpoint.config.fps,
-            downbeat_times_s=traces.get("downbeats"),
-        )
-        if args.fgd:
-            fgd_table = pd.DataFrame(
-                [{"encoder": args.fgd, "takes": len(data), "fgd": summary["fgd"]["generated"]}]
-            )
-            write_atomically(out / "fgd.csv", header + fgd_table.to_csv(index=False))
-        print(
-            f"wrote {out / 'metrics.csv'}, {out / 'per_take.csv'}"
-            + (f", {out / 'fgd.csv'}" if args.fgd else "")
-            + f" and {out / 'motion.png'}"
-        )
+        _write_evaluation(args, checkpoint, data, table, per_take, summary, traces)
     return 0

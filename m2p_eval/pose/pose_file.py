@@ -132,8 +132,34 @@ def read_pose_csv(path: StrPath, fps: float) -> PoseSequence:
     """
     path = Path(path)
     _check_fps(fps, path)
-    text = _read_text(path)
+    provenance, header, rows = _split_lines(_read_text(path))
+    if header is None:
+        raise InputError(
+            "is empty; expected a header line 'frame,head_x,head_y,...' and one row per frame",
+            path,
+        )
+    column = _check_header(header, path)
+    if not rows:
+        raise InputError("has a header but no frames; expected one row per frame", path)
+    _check_fps_comment(provenance, fps, path)
+    xy, confidence = _read_frames(rows, header, column, path)
+    missing = np.isnan(xy).any(axis=-1)
+    xy, n_filled = interpolate_missing(xy, missing, path)
+    return PoseSequence(
+        xy=xy,
+        fps=fps,
+        confidence=confidence,
+        n_interpolated=n_filled,
+        source=str(path),
+        provenance=provenance,
+    )
 
+
+def _split_lines(
+    text: str,
+) -> tuple[dict[str, str], list[str] | None, list[tuple[int, list[str]]]]:
+    """A pose CSV's ``# key: value`` lines, its header's cells (None: no header) and its rows,
+    each with its line number; blank lines skipped."""
     provenance: dict[str, str] = {}
     header: list[str] | None = None
     rows: list[tuple[int, list[str]]] = []
@@ -149,20 +175,17 @@ def read_pose_csv(path: StrPath, fps: float) -> PoseSequence:
             header = cells
         else:
             rows.append((line_no, cells))
+    return provenance, header, rows
 
-    if header is None:
-        raise InputError(
-            "is empty; expected a header line 'frame,head_x,head_y,...' and one row per frame",
-            path,
-        )
-    column = _check_header(header, path)
-    has_conf = CONF_COLUMNS[0] in column
-    if not rows:
-        raise InputError("has a header but no frames; expected one row per frame", path)
-    _check_fps_comment(provenance, fps, path)
 
+def _read_frames(
+    rows: list[tuple[int, list[str]]], header: list[str], column: dict[str, int], path: Path
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """The rows' points, (frames, joints, 2) pixels (NaN where missing), and their confidences
+    (frames, joints; None without confidence columns; 0 where missing)."""
     n_frames = len(rows)
     xy = np.empty((n_frames, N_JOINTS, 2), dtype=np.float64)
+    has_conf = CONF_COLUMNS[0] in column
     confidence = np.zeros((n_frames, N_JOINTS), dtype=np.float64) if has_conf else None
     for index, (line_no, cells) in enumerate(rows):
         if len(cells) != len(header):
@@ -171,21 +194,7 @@ def read_pose_csv(path: StrPath, fps: float) -> PoseSequence:
                 "one per header column",
                 path,
             )
-        frame_text = cells[column["frame"]]
-        try:
-            frame = int(frame_text)
-        except ValueError:
-            raise InputError(
-                f"line {line_no}, column 'frame' holds {frame_text!r}; "
-                "expected a whole frame number",
-                path,
-            ) from None
-        if frame != index:
-            raise InputError(
-                f"line {line_no} holds frame {frame} where frame {index} was expected; "
-                "frames must run 0, 1, 2, ... without gaps or repeats",
-                path,
-            )
+        frame = _frame_number(cells[column["frame"]], index, line_no, path)
         for joint in range(N_JOINTS):
             for axis in range(2):
                 name = POSE_COLUMNS[2 * joint + axis]
@@ -194,17 +203,25 @@ def read_pose_csv(path: StrPath, fps: float) -> PoseSequence:
                 name = CONF_COLUMNS[joint]
                 value = _cell(cells[column[name]], name, line_no, frame, path)
                 confidence[index, joint] = 0.0 if math.isnan(value) else value
+    return xy, confidence
 
-    missing = np.isnan(xy).any(axis=-1)
-    xy, n_filled = interpolate_missing(xy, missing, path)
-    return PoseSequence(
-        xy=xy,
-        fps=fps,
-        confidence=confidence,
-        n_interpolated=n_filled,
-        source=str(path),
-        provenance=provenance,
-    )
+
+def _frame_number(text: str, index: int, line_no: int, path: Path) -> int:
+    """The frame column's number, which must be ``index`` (frames run 0, 1, 2, ...)."""
+    try:
+        frame = int(text)
+    except ValueError:
+        raise InputError(
+            f"line {line_no}, column 'frame' holds {text!r}; expected a whole frame number",
+            path,
+        ) from None
+    if frame != index:
+        raise InputError(
+            f"line {line_no} holds frame {frame} where frame {index} was expected; "
+            "frames must run 0, 1, 2, ... without gaps or repeats",
+            path,
+        )
+    return frame
 
 
 def write_pose_csv(

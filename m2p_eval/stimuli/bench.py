@@ -20,7 +20,7 @@ import numpy as np
 from m2p_eval.stimuli.audio import render_excerpt
 from m2p_eval.stimuli.clip import render_clip
 from m2p_eval.stimuli.drawing import EXAMPLE_POSE_PX, SkeletonStyle, default_background, draw_frames
-from m2p_eval.stimuli.encode import encode_mp4, ffmpeg_exe, video_codec_args
+from m2p_eval.stimuli.encode import encode_mp4, ffmpeg_command, raw_video_args, video_codec_args
 
 # Fresh worker processes: a forked copy of a process that already ran FluidSynth or OpenMP
 # threads can hang.
@@ -69,27 +69,16 @@ def run_stimuli_benchmark(clips: int = 0, jobs: int = 2, seed: int = 0) -> dict[
         encode_s = time.perf_counter() - start
         raw = tmp / "frames.raw"
         raw.write_bytes(np.stack(frames).tobytes())
-        command = [
-            ffmpeg_exe(),
-            "-hide_banner",
-            "-loglevel",
-            "error",
+        command = ffmpeg_command(
             "-y",
-            "-f",
-            "rawvideo",
-            "-pix_fmt",
-            "rgb24",
-            "-s",
-            f"{WIDTH}x{HEIGHT}",
-            "-r",
-            f"{FPS:g}",
+            *raw_video_args(WIDTH, HEIGHT, FPS),
             "-i",
             str(raw),
             *video_codec_args(),  # the clips' own settings, so the floor is comparable
             "-f",
             "mp4",
             str(tmp / "floor.mp4"),
-        ]
+        )
         start = time.perf_counter()
         subprocess.run(command, check=True)
         floor_s = time.perf_counter() - start

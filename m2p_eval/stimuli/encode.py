@@ -65,10 +65,89 @@ def _sized(frames: Iterable[np.ndarray]) -> Sequence[np.ndarray]:
     return list(frames)
 
 
+def ffmpeg_command(*args: str) -> list[str]:
+    """ffmpeg quiet but for errors, never reading the terminal, with ``args`` after."""
+    return [ffmpeg_exe(), "-hide_banner", "-nostdin", "-loglevel", "error", *args]
+
+
+def raw_video_args(width: int, height: int, fps: float) -> list[str]:
+    """ffmpeg's description of raw RGB frames (the input that follows it)."""
+    return ["-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{width}x{height}", "-r", f"{fps:g}"]
+
+
 def video_codec_args(crf: int = 20, preset: str = "medium", threads: int = 1) -> list[str]:
     """ffmpeg's video encoder arguments for the clips: H.264 High, yuv420p (what browsers play)."""
     return ["-c:v", "libx264", "-pix_fmt", "yuv420p", "-profile:v", "high", "-crf", str(crf),
             "-preset", preset, "-threads", str(threads)]  # fmt: skip
+
+
+def _frame_size(frame_list: Sequence[np.ndarray]) -> tuple[int, int]:
+    """The clip's (height, width), from its first frame; ValueError for what ffmpeg refuses."""
+    if len(frame_list) == 0:
+        raise ValueError("a clip needs at least one frame")
+    first = np.asarray(frame_list[0])
+    if first.ndim != 3 or first.shape[2] != 3:
+        raise ValueError(f"frames must be shaped (h, w, 3), got {first.shape}")
+    height, width = first.shape[:2]
+    if width % 2 or height % 2:
+        raise ValueError(f"width and height must be even for yuv420p, got {width}x{height}")
+    return height, width
+
+
+def _encode_args(
+    width: int, height: int, fps: float, wav: Path | None, crf: int, preset: str, threads: int
+) -> list[str]:
+    """ffmpeg's arguments, but for the output file: frames from stdin, audio from ``wav``, and
+    nothing in the file that names a tool or its settings."""
+    args = ffmpeg_command("-y", *raw_video_args(width, height, fps), "-i", "-")
+    if wav is not None:
+        args += ["-i", str(wav), "-map", "0:v:0", "-map", "1:a:0"]
+    else:
+        args += ["-map", "0:v:0"]
+    args += ["-map_metadata", "-1", *video_codec_args(crf, preset, threads)]
+    # x264 writes its version and settings into an SEI NAL unit: drop SEI units.
+    args += ["-bsf:v", "filter_units=remove_types=6", "-metadata:s:v", "encoder="]
+    if wav is not None:
+        args += ["-c:a", "aac", "-b:a", "192k", "-metadata:s:a", "encoder="]
+    args += ["-fflags", "+bitexact", "-flags:v", "+bitexact", "-flags:a", "+bitexact"]
+    return args + ["-movflags", "+faststart", "-f", "mp4"]
+
+
+def _pipe_frames(
+    args: list[str], frame_list: Sequence[np.ndarray], target: Path, path: Path
+) -> None:
+    """Run ffmpeg writing ``target``, the frames piped to it; RuntimeError with ffmpeg's last
+    stderr lines (naming ``path``, the clip's destination) if it fails."""
+    height, width = np.asarray(frame_list[0]).shape[:2]
+    with subprocess.Popen(
+        [*args, str(target)],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    ) as proc:
+        assert proc.stdin is not None and proc.stderr is not None
+        broken = False
+        try:
+            for frame in frame_list:
+                frame = np.asarray(frame)
+                if frame.shape != (height, width, 3) or frame.dtype != np.uint8:
+                    raise ValueError(
+                        f"every frame must be uint8 shaped {(height, width, 3)}, "
+                        f"got {frame.dtype} {frame.shape}"
+                    )
+                proc.stdin.write(np.ascontiguousarray(frame).tobytes())
+            proc.stdin.close()
+        except BrokenPipeError:
+            broken = True  # ffmpeg quit early: its stderr says why
+        except BaseException:
+            proc.kill()
+            raise
+        stderr = proc.stderr.read()
+        rc = proc.wait()
+    if rc != 0 or broken:
+        raise RuntimeError(
+            f"ffmpeg failed (exit status {rc}) writing {path}:\n{_stderr_tail(stderr)}"
+        )
 
 
 def encode_mp4(
@@ -91,99 +170,19 @@ def encode_mp4(
     if fps <= 0:
         raise ValueError(f"fps must be positive, got {fps}")
     frame_list = _sized(frames)
-    if len(frame_list) == 0:
-        raise ValueError("a clip needs at least one frame")
-    first = np.asarray(frame_list[0])
-    if first.ndim != 3 or first.shape[2] != 3:
-        raise ValueError(f"frames must be shaped (h, w, 3), got {first.shape}")
-    height, width = first.shape[:2]
-    if width % 2 or height % 2:
-        raise ValueError(f"width and height must be even for yuv420p, got {width}x{height}")
-    n_frames = len(frame_list)
+    height, width = _frame_size(frame_list)
     path.parent.mkdir(parents=True, exist_ok=True)
-
     with tempfile.TemporaryDirectory(prefix="m2p-encode-") as tmp:
-        cmd = [
-            ffmpeg_exe(),
-            "-hide_banner",
-            "-nostdin",
-            "-loglevel",
-            "error",
-            "-y",
-            "-f",
-            "rawvideo",
-            "-pix_fmt",
-            "rgb24",
-            "-s",
-            f"{width}x{height}",
-            "-r",
-            f"{fps:g}",
-            "-i",
-            "-",
-        ]
+        wav = None
         if audio is not None:
             wav = Path(tmp) / "audio.wav"
-            _write_wav(wav, audio, sample_rate, int(round(n_frames / fps * sample_rate)))
-            cmd += ["-i", str(wav), "-map", "0:v:0", "-map", "1:a:0"]
-        else:
-            cmd += ["-map", "0:v:0"]
-        cmd += [
-            "-map_metadata",
-            "-1",
-            *video_codec_args(crf, preset, threads),
-            # x264 writes its version and settings into an SEI NAL unit: drop SEI units.
-            "-bsf:v",
-            "filter_units=remove_types=6",
-            "-metadata:s:v",
-            "encoder=",
-        ]
-        if audio is not None:
-            cmd += ["-c:a", "aac", "-b:a", "192k", "-metadata:s:a", "encoder="]
-        cmd += [
-            "-fflags",
-            "+bitexact",
-            "-flags:v",
-            "+bitexact",
-            "-flags:a",
-            "+bitexact",
-            "-movflags",
-            "+faststart",
-            "-f",
-            "mp4",
-        ]
+            _write_wav(wav, audio, sample_rate, int(round(len(frame_list) / fps * sample_rate)))
+        args = _encode_args(width, height, fps, wav, crf, preset, threads)
         fd, partial_name = tempfile.mkstemp(prefix=".partial-", suffix=".mp4", dir=path.parent)
         os.close(fd)
         partial = Path(partial_name)
         try:
-            with subprocess.Popen(
-                [*cmd, str(partial)],
-                stdin=subprocess.PIPE,
-                stdout=subprocess.DEVNULL,
-                stderr=subprocess.PIPE,
-            ) as proc:
-                assert proc.stdin is not None and proc.stderr is not None
-                broken = False
-                try:
-                    for frame in frame_list:
-                        frame = np.asarray(frame)
-                        if frame.shape != (height, width, 3) or frame.dtype != np.uint8:
-                            raise ValueError(
-                                f"every frame must be uint8 shaped {(height, width, 3)}, "
-                                f"got {frame.dtype} {frame.shape}"
-                            )
-                        proc.stdin.write(np.ascontiguousarray(frame).tobytes())
-                    proc.stdin.close()
-                except BrokenPipeError:
-                    broken = True  # ffmpeg quit early: its stderr says why
-                except BaseException:
-                    proc.kill()
-                    raise
-                stderr = proc.stderr.read()
-                rc = proc.wait()
-            if rc != 0 or broken:
-                raise RuntimeError(
-                    f"ffmpeg failed (exit status {rc}) writing {path}:\n{_stderr_tail(stderr)}"
-                )
+            _pipe_frames(args, frame_list, partial, path)
             os.replace(partial, path)
         finally:
             partial.unlink(missing_ok=True)
@@ -305,12 +304,7 @@ def decode_audio(path: str | PathLike[str] | bytes, sample_rate: int = 44100) ->
     """A clip's audio as float32 (n, 2) in [-1, 1], resampled to ``sample_rate``; ``path`` is
     a file or the clip's bytes."""
     from_bytes = isinstance(path, bytes)
-    cmd = [
-        ffmpeg_exe(),
-        "-hide_banner",
-        "-nostdin",
-        "-loglevel",
-        "error",
+    cmd = ffmpeg_command(
         "-i",
         "pipe:0" if from_bytes else str(path),
         "-map",
@@ -324,7 +318,7 @@ def decode_audio(path: str | PathLike[str] | bytes, sample_rate: int = 44100) ->
         "-ar",
         str(sample_rate),
         "-",
-    ]
+    )
     proc = subprocess.run(cmd, input=path if from_bytes else None, capture_output=True, check=False)
     if proc.returncode != 0:
         what = "a clip" if from_bytes else str(path)

@@ -1,9 +1,10 @@
 """``m2p-eval render study.toml``: every piece's clips and the manifest.
 
-Per piece: one excerpt (see :mod:`m2p_eval.stimuli.excerpt`), one fixed-velocity audio track
-shared by its clips, and per condition the skeleton: "human" from the recorded pose, "generated"
-from the model run over the whole performance (so the LSTM is warmed up when the excerpt starts,
-as online use would be), then cut to the same frames, drawn at the human take's position and size.
+Per piece: one excerpt (see :mod:`m2p_eval.study.excerpt`), one fixed-velocity audio track
+shared by its clips, and per condition the skeleton drawn from that condition's motion over the
+excerpt's frames (:mod:`m2p_eval.study.motion`: the recorded pose, or the model run over the
+whole performance, drawn at the recorded take's position and size). Then the practice clips and
+attention checks, from other stretches; the side-by-side designs' pairs; the sound check.
 A clip whose inputs and settings hash as before is not rendered again (``force`` redoes it).
 """
 
@@ -22,19 +23,12 @@ from tqdm import tqdm
 from m2p_eval import __version__
 from m2p_eval.errors import InputError
 from m2p_eval.model.checkpoint import Checkpoint
-from m2p_eval.model.generate import generate_normalized, to_pixels
-from m2p_eval.music.beats import Beats, beats_from_midi, metric_features, read_beat_annotations
-from m2p_eval.music.midi import read_midi
-from m2p_eval.music.piano_roll import piano_roll
-from m2p_eval.pose.normalization import fit_normalization
-from m2p_eval.pose.pose_file import read_pose_csv
 from m2p_eval.provenance import file_sha256, made_by
 from m2p_eval.stimuli.audio import default_soundfont, render_excerpt
 from m2p_eval.stimuli.banner import Banner, font_path
 from m2p_eval.stimuli.blinding import pad_clips
 from m2p_eval.stimuli.clip import render_clip
 from m2p_eval.stimuli.drawing import SkeletonStyle, default_background, load_background
-from m2p_eval.stimuli.excerpt import Excerpt, choose_excerpt
 from m2p_eval.stimuli.gallery import write_gallery
 from m2p_eval.stimuli.pairs import excerpt_tempo_bpm, plan_pairs, tempo_partners
 from m2p_eval.study import (
@@ -45,9 +39,11 @@ from m2p_eval.study import (
     Workspace,
     derived_id,
     read_manifest,
-    stimulus_id,
     write_manifest,
 )
+from m2p_eval.study.excerpt import Excerpt
+from m2p_eval.study.motion import PieceMotion, load_checkpoints, piece_beats
+from m2p_eval.study.seeding import item_rng, study_rng
 
 SAMPLE_RATE = 44100
 # Fresh worker processes: a forked copy of a process that already ran FluidSynth, PyTorch or
@@ -93,8 +89,7 @@ def plan_extras(study: Study) -> dict[str, list[Extra]]:
     n_practice = 0 if settings.practice_clips else settings.practice_trials
     if not study.pieces or not (n_practice or settings.generated_checks):
         return {}
-    digest = hashlib.sha256(f"{study.name}\x00{study.seed}\x00extras".encode()).digest()
-    rng = np.random.default_rng(int.from_bytes(digest[:8], "little"))
+    rng = study_rng(study.name, study.seed, "extras")
     order = [study.pieces[i].piece_id for i in rng.permutation(len(study.pieces))]
     plan: dict[str, list[Extra]] = {}
 
@@ -134,8 +129,7 @@ def sound_jobs(study: Study, out_dir: Path, background: np.ndarray) -> list[Clip
     many is the answer), over the still background; every version lasts as long as the others."""
     if not study.survey.sound_check:
         return []
-    digest = hashlib.sha256(f"{study.name}\x00{study.seed}\x00sound".encode()).digest()
-    rng = np.random.default_rng(int.from_bytes(digest[:8], "little"))
+    rng = study_rng(study.name, study.seed, "sound")
     counts = rng.choice([2, 3, 4, 5], SOUND_VERSIONS, replace=False)
     frames = round(SOUND_S * study.fps)
     jobs = []
@@ -164,208 +158,131 @@ def sound_jobs(study: Study, out_dir: Path, background: np.ndarray) -> list[Clip
     return jobs
 
 
-def piece_beats(piece: StudyPiece, performance=None) -> Beats:
-    """A piece's beats: its beat file's, else its MIDI's metre (``performance``: the MIDI, if
-    already read)."""
-    if piece.beats:
-        return read_beat_annotations(piece.beats)
-    return beats_from_midi(performance if performance is not None else read_midi(piece.midi))
-
-
-def _hash_files(paths: list[Path | None]) -> list[str]:
-    return [file_sha256(p) if p else "" for p in paths]
-
-
-def _piece_jobs(
+def _inputs_hash(
     study: Study,
     piece: StudyPiece,
-    checkpoints: dict[str, Checkpoint],
+    condition: str,
+    made_of: str | dict,
+    start_frame: int,
+    hashes: dict[Path | None, str],
+) -> str:
+    """What a clip is made from, hashed, so that an unchanged clip is not rendered again: the
+    version, the render settings, the files of the condition's clip (its own checkpoint), the
+    piece, ``made_of`` (the condition, or an extra's fields) and the excerpt's first frame.
+    ``hashes`` keeps each file's hash, so that each file is read once."""
+    model = study.checkpoint(condition) if condition != RECORDED else study.model
+    paths = [piece.midi, piece.pose, piece.beats, model, study.background]
+    paths.append(study.soundfont or default_soundfont())
+    for path in paths:
+        if path not in hashes:
+            hashes[path] = file_sha256(path) if path else ""
+    files = [hashes[p] for p in paths]
+    made = [__version__, study.render_settings(), files, piece.piece_id, made_of, start_frame]
+    return hashlib.sha256(json.dumps(made).encode()).hexdigest()
+
+
+def _audio(source: PieceMotion, stretch: Excerpt) -> np.ndarray:
+    """The stretch's fixed-velocity audio, (samples, 2) at SAMPLE_RATE."""
+    study = source.study
+    return render_excerpt(
+        source.performance.notes,
+        source.performance.pedal,
+        stretch.start_s,
+        stretch.duration_s,
+        velocity=study.velocity,
+        soundfont=study.soundfont,
+        sample_rate=SAMPLE_RATE,
+    )
+
+
+def _stimulus_jobs(
+    source: PieceMotion,
+    excerpt: Excerpt,
     out_dir: Path,
-    background: np.ndarray,
     style: SkeletonStyle,
-    extras: list[Extra] = (),
-    with_stimuli: bool = True,
-    with_audio: bool = True,
-) -> tuple[list[ClipJob], list[Extra]]:
-    """The piece's stimulus clips (unless ``with_stimuli`` is false) and the ``extras`` it has
-    room for: returns those jobs and the extras that need another piece (without their audio,
-    when ``with_audio`` is false: the poses are all that is wanted)."""
-    performance = read_midi(piece.midi)
-    hop_s = 1 / study.fps
-    midi_frames = int(float(performance.notes[:, 1].max()) / hop_s)
-    recorded = read_pose_csv(piece.pose, study.fps) if piece.pose else None
-    total_frames = recorded.n_frames if recorded is not None else midi_frames
-    if recorded is not None and recorded.n_frames < midi_frames - study.fps:
-        raise InputError(
-            f"{piece.pose} has {recorded.n_frames} frames ({recorded.n_frames / study.fps:.1f} s) but "
-            f"{piece.midi.name} plays for {midi_frames / study.fps:.1f} s; expected the pose to cover "
-            "the performance.",
-            piece.pose,
-        )
-
-    def cut(**options) -> Excerpt:
-        """An excerpt of the clip's length that the recording and the MIDI both cover."""
-        return choose_excerpt(
-            performance.notes,
-            piece.piece_id,
-            study.seed,
-            study.clip_frames,
-            study.fps,
-            min(total_frames, midi_frames),
-            study.max_silence_s,
-            source=str(study.path),
-            **options,
-        )
-
-    excerpt = cut()
-    settings = study.render_settings()
-    hashed: dict[Path | None, str] = {}
-
-    def files(condition: str) -> list[str]:
-        """The hashes of the files a condition's clip is made from (its own checkpoint)."""
-        model = study.checkpoint(condition) if condition != RECORDED else study.model
-        paths = [piece.midi, piece.pose, piece.beats, model, study.background]
-        paths.append(study.soundfont or default_soundfont())
-        for path in paths:
-            if path not in hashed:
-                hashed[path] = _hash_files([path])[0]
-        return [hashed[p] for p in paths]
-
-    motion: dict[str, np.ndarray] = {}  # each condition's whole-take motion, pixels
-
-    def whole_take(condition: str) -> np.ndarray:
-        if condition not in motion:
-            if condition == RECORDED:
-                motion[condition] = recorded.xy
-            else:
-                checkpoint = checkpoints[condition]
-                beats = piece_beats(piece, performance)
-                roll = piano_roll(performance.notes, study.fps, total_frames)
-                metric = (
-                    metric_features(beats, total_frames, study.fps)
-                    if checkpoint.config.use_beats
-                    else None
-                )
-                normalized = generate_normalized(
-                    checkpoint.model, checkpoint.settings, roll, metric
-                )
-                norm = (
-                    fit_normalization(recorded.xy)
-                    if recorded is not None
-                    else checkpoint.normalization
-                )
-                motion[condition] = to_pixels(normalized, norm, truncate=False).astype(np.float64)
-        return motion[condition]
-
-    def audio_of(stretch: Excerpt) -> np.ndarray:
-        return render_excerpt(
-            performance.notes,
-            performance.pedal,
-            stretch.start_s,
-            stretch.duration_s,
-            velocity=study.velocity,
-            soundfont=study.soundfont,
-            sample_rate=SAMPLE_RATE,
-        )
-
-    audio = audio_of(excerpt) if with_audio else np.zeros((0, 2), np.float32)
-    frames = slice(excerpt.start_frame, excerpt.start_frame + excerpt.n_frames)
-    jobs, unplaced = [], []
-    for condition in study.conditions if with_stimuli else ():
-        poses = whole_take(condition)[frames]
-        sid = stimulus_id(study.name, study.seed, piece.piece_id, condition)
-        inputs = hashlib.sha256(
-            json.dumps(
-                [
-                    __version__,
-                    settings,
-                    files(condition),
-                    piece.piece_id,
-                    condition,
-                    excerpt.start_frame,
-                ]
-            ).encode()
-        ).hexdigest()
-        row = ManifestRow(
-            sid,
-            piece.piece_id,
-            condition,
-            piece.performer,
-            piece.take,
-            excerpt.start_s,
-            excerpt.duration_s,
-            f"{sid}.mp4",
-            "",
-            inputs,
-        )
+    hashes: dict[Path | None, str],
+) -> list[ClipJob]:
+    """The piece's stimulus clips, a condition each, over one audio track."""
+    study, piece = source.study, source.piece
+    audio = _audio(source, excerpt)
+    jobs = []
+    for condition in study.conditions:
+        poses = source.clip_motion(condition, excerpt)
+        inputs = _inputs_hash(study, piece, condition, condition, excerpt.start_frame, hashes)
+        row = source.stimulus_row(condition, excerpt, inputs)
         jobs.append(ClipJob(row, out_dir / row.file, poses, audio, study.fps, style))
+    return jobs
+
+
+def _extra_jobs(
+    source: PieceMotion,
+    excerpt: Excerpt,
+    extras: list[Extra],
+    out_dir: Path,
+    style: SkeletonStyle,
+    hashes: dict[Path | None, str],
+) -> tuple[list[ClipJob], list[Extra]]:
+    """The clips of the ``extras`` the piece has room for, each cut from a stretch apart from
+    the piece's stimulus ``excerpt``; returns them and the extras that need another piece."""
     cuts: dict[tuple[str, int], tuple[Excerpt, np.ndarray] | None] = {}
+    jobs, unplaced = [], []
     for extra in extras:
         key = (extra.kind, extra.index)
         if key not in cuts:  # a check's language versions show one excerpt
             try:
-                other = cut(
+                other = source.excerpt(
                     avoid=(excerpt.start_frame, excerpt.n_frames),
                     purpose=f"{extra.kind}{extra.index}",
                 )
             except InputError:  # no stretch apart from the stimulus: another piece, then
                 cuts[key] = None
             else:
-                cuts[key] = (other, audio_of(other))
+                cuts[key] = (other, _audio(source, other))
         if cuts[key] is None:
             unplaced.append(extra)
-            continue
-        other, sound = cuts[key]
-        span = slice(other.start_frame, other.start_frame + other.n_frames)
-        banner = None
-        if extra.kind == "check":
-            rng = np.random.default_rng(int(extra.item, 16))  # the moment: one for all languages
-            shown = min(round(3 * study.fps), other.n_frames // 2)
-            first = int(rng.integers(round(0.2 * other.n_frames), other.n_frames - shown + 1))
-            banner = Banner(extra.text, extra.language, first, shown)
-        sid = (
-            extra.item
-            if extra.kind == "practice"
-            else derived_id(study.name, study.seed, "check", str(extra.index), extra.language)
-        )
-        inputs = hashlib.sha256(
-            json.dumps(
-                [
-                    __version__,
-                    settings,
-                    files(extra.condition),
-                    piece.piece_id,
-                    _hashed(extra),
-                    other.start_frame,
-                ]
-            ).encode()
-        ).hexdigest()
-        row = ManifestRow(
-            sid,
-            piece.piece_id,
-            extra.condition,
-            piece.performer,
-            piece.take,
-            other.start_s,
-            other.duration_s,
-            f"{sid}.mp4",
-            "",
-            inputs,
-            kind=extra.kind,
-            item=extra.item,
-            answers=str(extra.answer) if extra.answer else "",
-            language=extra.language,
-            right_condition=extra.right_condition,
-        )
-        poses = whole_take(extra.condition)[span]
-        right = None
-        if study.design == "preference":
-            right = whole_take(extra.right_condition)[span]
-        elif study.design == "appropriateness":
-            right = poses[::-1].copy()
-        job = ClipJob(row, out_dir / row.file, poses, sound, study.fps, style, banner, right)
-        jobs.append(job)
+        else:
+            jobs.append(_extra_job(source, extra, *cuts[key], out_dir, style, hashes))
     return jobs, unplaced
+
+
+def _extra_job(
+    source: PieceMotion,
+    extra: Extra,
+    stretch: Excerpt,
+    sound: np.ndarray,
+    out_dir: Path,
+    style: SkeletonStyle,
+    hashes: dict[Path | None, str],
+) -> ClipJob:
+    """One practice clip, or one language's version of a check, over ``stretch``."""
+    study, piece = source.study, source.piece
+    banner = None
+    if extra.kind == "check":
+        rng = item_rng(extra.item)  # the moment: one for all languages
+        shown = min(round(3 * study.fps), stretch.n_frames // 2)
+        first = int(rng.integers(round(0.2 * stretch.n_frames), stretch.n_frames - shown + 1))
+        banner = Banner(extra.text, extra.language, first, shown)
+    sid = (
+        extra.item
+        if extra.kind == "practice"
+        else derived_id(study.name, study.seed, "check", str(extra.index), extra.language)
+    )
+    inputs = _inputs_hash(
+        study, piece, extra.condition, _hashed(extra), stretch.start_frame, hashes
+    )
+    row = ManifestRow(
+        sid, piece.piece_id, extra.condition, piece.performer, piece.take, stretch.start_s,
+        stretch.duration_s, f"{sid}.mp4", "", inputs, kind=extra.kind, item=extra.item,
+        answers=str(extra.answer) if extra.answer else "", language=extra.language,
+        right_condition=extra.right_condition,
+    )  # fmt: skip
+    poses = source.clip_motion(extra.condition, stretch)
+    right = None
+    if study.design == "preference":
+        right = source.clip_motion(extra.right_condition, stretch)
+    elif study.design == "appropriateness":
+        right = poses[::-1].copy()
+    return ClipJob(row, out_dir / row.file, poses, sound, study.fps, style, banner, right)
 
 
 def _hashed(extra: Extra) -> dict:
@@ -422,85 +339,44 @@ def _init(background: np.ndarray) -> None:
     _render.background = background
 
 
-def _checkpoints(study: Study) -> dict[str, Checkpoint]:
-    """Each generated system's checkpoint, checked for the study's frame rate."""
-    checkpoints = {}
-    for system in study.systems:
-        path = study.checkpoint(system)
-        checkpoints[system] = checkpoint = Checkpoint.load(path)
-        if abs(checkpoint.config.fps - study.fps) > 1e-9:
-            raise InputError(
-                f"{path} ({system}) runs at {checkpoint.config.fps:g} fps but the study at "
-                f"{study.fps:g}; expected the same frame rate.",
-                path,
-            )
-    return checkpoints
-
-
-def stimulus_motions(study: Study) -> list[tuple[ManifestRow, np.ndarray]]:
-    """Each stimulus clip of a rating design, as ``render`` makes it: its manifest row (without
-    the file's hash) and the poses its skeleton is drawn from, (frames, 8, 2) pixels. Nothing is
-    drawn, synthesised or written."""
-    if study.side_by_side:
-        raise InputError(
-            f"{study.path}: a {study.design} study shows two motions a clip; the measures are "
-            "computed for rating studies."
-        )
-    checkpoints = _checkpoints(study)
-    background = np.zeros((study.height, study.width, 3), np.uint8)  # not drawn on
-    style = SkeletonStyle(hand_marks=study.hand_marks)
-    motions = []
-    for piece in study.pieces:
-        made, _ = _piece_jobs(
-            study, piece, checkpoints, Path("."), background, style, [], True, False
-        )
-        motions += [(job.row, job.poses_px) for job in made]
-    return motions
-
-
-def render_study(
-    study: Study,
-    out_dir: str | Path | None = None,
-    jobs: int = 1,
-    force: bool = False,
-    progress: bool = True,
-) -> tuple[Path, int, int]:
-    """Render what is missing or changed; returns (manifest path, clips rendered, clips kept)."""
-    study.check_render_inputs()
-    workspace = Workspace.of(study.path)
-    out = workspace.stimuli_dir(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    checkpoints = _checkpoints(study)
+def _background(study: Study) -> np.ndarray:
+    """The still picture the skeletons are drawn over: the study's image, else the default."""
     if study.background:
-        background = load_background(study.background, study.width, study.height)
-    else:
-        background = default_background(study.width, study.height)
+        return load_background(study.background, study.width, study.height)
+    return default_background(study.width, study.height)
+
+
+def _clip_jobs(
+    study: Study,
+    checkpoints: dict[str, Checkpoint],
+    extras: dict[str, list[Extra]],
+    out_dir: Path,
+    progress: bool,
+) -> list[ClipJob]:
+    """Every piece's stimulus clips, then its practice and check clips (on another piece where
+    one is too short for a second stretch); every clip one motion."""
     style = SkeletonStyle(hand_marks=study.hand_marks)
-    previous = {}
-    manifest_path = workspace.manifest(out)
-    if manifest_path.exists() and not force:
-        previous = {r.stimulus_id: r for r in read_manifest(manifest_path)}
-    extras = plan_extras(study)
-    for language in {e.language for items in extras.values() for e in items if e.language}:
-        font_path(language)  # a missing font is said before anything is rendered
-    all_jobs, unplaced = [], []
-    for piece in tqdm(
-        study.pieces, desc="preparing", unit="piece", disable=not progress, leave=False
-    ):
-        made, rest = _piece_jobs(
-            study, piece, checkpoints, out, background, style, extras.get(piece.piece_id, [])
+    hashes: dict[Path | None, str] = {}
+    pieces: dict[str, tuple[PieceMotion, Excerpt]] = {}
+    jobs, unplaced = [], []
+    bar = tqdm(study.pieces, desc="preparing", unit="piece", disable=not progress, leave=False)
+    for piece in bar:
+        source = PieceMotion.read(study, piece, checkpoints)
+        excerpt = source.excerpt()
+        pieces[piece.piece_id] = (source, excerpt)
+        jobs += _stimulus_jobs(source, excerpt, out_dir, style, hashes)
+        made, rest = _extra_jobs(
+            source, excerpt, extras.get(piece.piece_id, []), out_dir, style, hashes
         )
-        all_jobs += made
+        jobs += made
         unplaced += [(piece.piece_id, extra) for extra in rest]
     for tried, extra in unplaced:  # a piece too short for a second stretch: the next that is not
         for piece in study.pieces[1:] + study.pieces[:1]:
             if piece.piece_id == tried:
                 continue
-            made, rest = _piece_jobs(
-                study, piece, checkpoints, out, background, style, [extra], with_stimuli=False
-            )
+            made, rest = _extra_jobs(*pieces[piece.piece_id], [extra], out_dir, style, hashes)
             if not rest:
-                all_jobs += made
+                jobs += made
                 break
         else:
             raise InputError(
@@ -509,21 +385,28 @@ def render_study(
                 "[survey] practice_trials and generated_checks set to 0.",
                 study.path,
             )
-    if study.side_by_side:
-        all_jobs = side_by_side_jobs(study, all_jobs, out)
-    all_jobs += sound_jobs(study, out, background)
-    rows, todo = [], []
-    for job in all_jobs:
-        old = previous.get(job.row.stimulus_id)
-        if (
-            old
-            and old.inputs_sha256 == job.row.inputs_sha256
-            and job.path.exists()
-            and file_sha256(job.path) == old.sha256
-        ):
-            rows.append(old)
-        else:
-            todo.append(job)
+    return jobs
+
+
+def _unchanged(job: ClipJob, previous: dict[str, ManifestRow]) -> ManifestRow | None:
+    """The previous manifest's row of a clip made from the same inputs, still on disk as it was
+    written; None when the clip must be rendered."""
+    old = previous.get(job.row.stimulus_id)
+    if (
+        old
+        and old.inputs_sha256 == job.row.inputs_sha256
+        and job.path.exists()
+        and file_sha256(job.path) == old.sha256
+    ):
+        return old
+    return None
+
+
+def _render_all(
+    todo: list[ClipJob], background: np.ndarray, jobs: int, progress: bool
+) -> list[ManifestRow]:
+    """Draw and encode ``todo`` (in ``jobs`` worker processes); their rows, in order."""
+    rows = []
     bar = tqdm(total=len(todo), desc="rendering", unit="clip", disable=not progress)
     if jobs > 1 and len(todo) > 1:
         with ProcessPoolExecutor(
@@ -538,6 +421,11 @@ def render_study(
             rows.append(_render(job))
             bar.update(1)
     bar.close()
+    return rows
+
+
+def _write_outputs(study: Study, out: Path, manifest_path: Path, rows: list[ManifestRow]) -> None:
+    """Pad every clip to one length, then write the manifest and the gallery."""
     # one byte length for every clip, so that no size gives a condition away (blinding.py)
     length = pad_clips(out / row.file for row in rows)
     rows = [replace(row, sha256=file_sha256(out / row.file)) for row in rows]
@@ -550,4 +438,36 @@ def render_study(
     }
     write_manifest(manifest_path, rows, provenance)
     write_gallery(rows, out, study.width, study.height)
+
+
+def render_study(
+    study: Study,
+    out_dir: str | Path | None = None,
+    jobs: int = 1,
+    force: bool = False,
+    progress: bool = True,
+) -> tuple[Path, int, int]:
+    """Render what is missing or changed; returns (manifest path, clips rendered, clips kept)."""
+    study.check_render_inputs()
+    workspace = Workspace.of(study.path)
+    out = workspace.stimuli_dir(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    checkpoints = load_checkpoints(study)
+    background = _background(study)
+    previous = {}
+    manifest_path = workspace.manifest(out)
+    if manifest_path.exists() and not force:
+        previous = {r.stimulus_id: r for r in read_manifest(manifest_path)}
+    extras = plan_extras(study)
+    for language in {e.language for items in extras.values() for e in items if e.language}:
+        font_path(language)  # a missing font is said before anything is rendered
+    all_jobs = _clip_jobs(study, checkpoints, extras, out, progress)
+    if study.side_by_side:
+        all_jobs = side_by_side_jobs(study, all_jobs, out)
+    all_jobs += sound_jobs(study, out, background)
+    kept = [(job, _unchanged(job, previous)) for job in all_jobs]
+    todo = [job for job, old in kept if old is None]
+    rows = [old for _, old in kept if old is not None]
+    rows += _render_all(todo, background, jobs, progress)
+    _write_outputs(study, out, manifest_path, rows)
     return manifest_path, len(todo), len(all_jobs) - len(todo)

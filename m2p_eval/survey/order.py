@@ -14,22 +14,20 @@ piece (``N`` is at most the number of pieces), every participant gets each condi
 
 from __future__ import annotations
 
-import hashlib
 import math
 import secrets
 
 import numpy as np
 
+from m2p_eval.study.seeding import study_hex, study_rng
 from m2p_eval.survey.config import Clip, SurveyConfig
 
 MAX_DRAWS = 100_000
 
 
 def participant_rng(config: SurveyConfig, participant_id: str) -> np.random.Generator:
-    digest = hashlib.sha256(
-        f"{config.study_name}\x00{config.study_seed}\x00{participant_id}".encode()
-    ).digest()
-    return np.random.default_rng(int.from_bytes(digest[:8], "little"))
+    """The generator of one participant's order (practice, trials, checks' places)."""
+    return study_rng(config.study_name, config.study_seed, participant_id)
 
 
 def participant_id_for(config: SurveyConfig, prolific_pid: str) -> str:
@@ -40,9 +38,7 @@ def participant_id_for(config: SurveyConfig, prolific_pid: str) -> str:
     studies keep random ones."""
     if not prolific_pid:
         return secrets.token_hex(8)
-    return hashlib.sha256(
-        f"{config.study_name}\x00{config.study_seed}\x00prolific\x00{prolific_pid}".encode()
-    ).hexdigest()[:16]
+    return study_hex(config.study_name, config.study_seed, "prolific", prolific_pid)
 
 
 def _apart(order: list[Clip], before: str) -> bool:
@@ -51,19 +47,13 @@ def _apart(order: list[Clip], before: str) -> bool:
     return all(a != b for a, b in zip(pieces, pieces[1:], strict=False))
 
 
-def study_rng(config: SurveyConfig, purpose: str) -> np.random.Generator:
-    digest = hashlib.sha256(
-        f"{config.study_name}\x00{config.study_seed}\x00{purpose}".encode()
-    ).digest()
-    return np.random.default_rng(int.from_bytes(digest[:8], "little"))
-
-
 def latin_cells(config: SurveyConfig) -> list[Clip]:
     """The study's stimuli in Latin-square order: row ``r`` pairs the ``i``-th piece (in an order
     drawn with the study's seed) with the ``(i + r) mod C``-th condition."""
     grid = config.cells
     pieces = sorted({piece for piece, _ in grid})
-    pieces = [pieces[i] for i in study_rng(config, "pieces").permutation(len(pieces))]
+    drawn = study_rng(config.study_name, config.study_seed, "pieces").permutation(len(pieces))
+    pieces = [pieces[i] for i in drawn]
     conditions = sorted({cell for _, cell in grid})
     n_conditions = len(conditions)
     return [

@@ -10,12 +10,12 @@ piece to a study does not move the others' excerpts.
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass
 
 import numpy as np
 
 from m2p_eval.errors import InputError
+from m2p_eval.study.seeding import excerpt_rng
 
 
 @dataclass(frozen=True)
@@ -63,11 +63,6 @@ def longest_silences(notes: np.ndarray, starts_s: np.ndarray, duration_s: float)
     return np.clip(hi - lo, 0.0, None).max(axis=1)
 
 
-def _piece_rng(seed: int, piece: str) -> np.random.Generator:
-    digest = hashlib.sha256(f"{seed}:{piece}".encode()).digest()
-    return np.random.default_rng(int.from_bytes(digest[:8], "little"))
-
-
 def choose_excerpt(
     notes: np.ndarray,
     piece: str,
@@ -111,6 +106,5 @@ def choose_excerpt(
             f"{where}piece {piece} has no {duration_s:g} s excerpt without a silence longer than "
             f"{max_silence_s:g} s (every excerpt has a silence of at least {silences.min():.1f} s)."
         )
-    name = piece if not purpose else f"{piece}\x00{purpose}"
-    start = int(good[_piece_rng(seed, name).integers(len(good))])
+    start = int(good[excerpt_rng(seed, piece, purpose).integers(len(good))])
     return Excerpt(piece, start, n_frames, fps)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from m2p_eval.errors import InputError
-from m2p_eval.stimuli.excerpt import choose_excerpt, longest_silences, sounding_intervals
+from m2p_eval.study.excerpt import choose_excerpt, longest_silences, sounding_intervals
 
 
 def test_overlapping_notes_merge_into_sounding_intervals():
