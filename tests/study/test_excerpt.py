@@ -7,6 +7,7 @@ import pytest
 
 from m2p_eval.errors import InputError
 from m2p_eval.study.excerpt import choose_excerpt, longest_silences, sounding_intervals
+from tests.helpers import random_notes
 
 
 def test_overlapping_notes_merge_into_sounding_intervals():
@@ -50,3 +51,14 @@ def test_a_piece_shorter_than_the_clip_and_one_with_silence_everywhere():
     sparse = np.array([[t, t + 0.1, 60, 64] for t in range(0, 60, 5)])
     with pytest.raises(InputError, match="no 15 s excerpt without a silence longer than 2 s"):
         choose_excerpt(sparse, "P2", 0, 450, 30, available_frames=1800)
+
+
+def test_excerpts_start_where_the_previous_main_started_them():
+    """Frozen values, drawn by the previous main's code (aa6e726, ``stimuli/excerpt.py`` with
+    its own generator) on these notes: the stimulus's excerpt and two stretches apart from it."""
+    notes = random_notes(20.0, seed=3)
+    starts = [
+        choose_excerpt(notes, "A_P01", 7, 90, 30.0, 600, purpose=purpose, avoid=avoid).start_frame
+        for purpose, avoid in (("", None), ("check0", (100, 90)), ("practice1", (100, 90)))
+    ]
+    assert starts == [448, 369, 455]

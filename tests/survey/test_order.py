@@ -150,3 +150,38 @@ def test_subsets_refused_when_they_cannot_be_balanced(tmp_path):
     too_many = tiny_survey_study(tmp_path / "a", pieces=2, survey="clips_per_participant = 3\n")
     with pytest.raises(InputError, match=r"clips_per_participant = 3.*2 piece\(s\).*at most 2"):
         read_survey_config(too_many)
+
+
+def _short(clip) -> str:
+    return "/".join(x for x in (clip.kind, clip.piece, clip.condition, clip.right_condition) if x)
+
+
+def test_orders_are_those_the_previous_main_drew(studies, three_systems, tmp_path):
+    """Frozen values, drawn by the previous main's code (aa6e726, before the seeded choices
+    moved to ``m2p_eval.study.seeding``) on these very studies: the same participant of the
+    same study keeps the order, the arrangement and the checks' places they always got."""
+    preference = read_survey_config(
+        tiny_survey_study(
+            tmp_path,
+            pieces=2,
+            checks=2,
+            conditions=("human", "beats", "nobeats"),
+            design="preference",
+        )
+    )
+    apart, _ = studies
+    assert [_short(c) for c in draw_sequence(apart, "abc")] == [
+        "practice/piece02/human", "trial/piece04/generated", "trial/piece02/generated",
+        "trial/piece03/human", "trial/piece02/human", "trial/piece01/human",
+        "trial/piece04/human", "trial/piece01/generated", "trial/piece03/generated",
+    ]  # fmt: skip
+    assert [_short(c) for c in draw_sequence(three_systems, "p1", 1)] == [
+        "practice/piece01/human", "trial/piece03/beats", "trial/piece04/nobeats",
+        "trial/piece02/human",
+    ]  # fmt: skip
+    assert [_short(c) for c in draw_sequence(preference, "abc")] == [
+        "practice/piece02/human", "trial/piece01/beats/human", "check/piece01/generated",
+        "trial/piece02/nobeats/human", "check/piece02/generated", "trial/piece01/beats/nobeats",
+        "trial/piece02/beats/human", "trial/piece01/nobeats/human", "trial/piece02/nobeats/beats",
+    ]  # fmt: skip
+    assert participant_id_for(apart, "PID-1") == "321f04290abcd417"
