@@ -137,15 +137,7 @@ def sound_jobs(study: Study, out_dir: Path, background: np.ndarray) -> list[Clip
         onsets = np.linspace(0.4, SOUND_S - 0.9, count)
         pitches = rng.choice([60, 62, 64, 65, 67, 69, 71, 72], count)
         notes = np.column_stack([onsets, onsets + 0.45, pitches, np.full(count, 64)])
-        audio = render_excerpt(
-            notes,
-            np.zeros((0, 3)),
-            0.0,
-            frames / study.fps,
-            velocity=study.velocity,
-            soundfont=study.soundfont,
-            sample_rate=SAMPLE_RATE,
-        )
+        audio = _synthesised(study, notes, np.zeros((0, 3)), 0.0, frames / study.fps)
         sid = derived_id(study.name, study.seed, "sound", str(version))
         inputs = hashlib.sha256(
             json.dumps([__version__, study.render_settings(), notes.tolist()]).encode()
@@ -181,18 +173,26 @@ def _inputs_hash(
     return hashlib.sha256(json.dumps(made).encode()).hexdigest()
 
 
-def _audio(source: PieceMotion, stretch: Excerpt) -> np.ndarray:
-    """The stretch's fixed-velocity audio, (samples, 2) at SAMPLE_RATE."""
-    study = source.study
+def _synthesised(
+    study: Study, notes: np.ndarray, pedal: np.ndarray, start_s: float, duration_s: float
+) -> np.ndarray:
+    """``duration_s`` seconds of the notes from ``start_s``, at the study's velocity with its
+    SoundFont, (samples, 2) at SAMPLE_RATE."""
     return render_excerpt(
-        source.performance.notes,
-        source.performance.pedal,
-        stretch.start_s,
-        stretch.duration_s,
+        notes,
+        pedal,
+        start_s,
+        duration_s,
         velocity=study.velocity,
         soundfont=study.soundfont,
         sample_rate=SAMPLE_RATE,
     )
+
+
+def _audio(source: PieceMotion, stretch: Excerpt) -> np.ndarray:
+    """A stretch of the piece's performance, synthesised (:func:`_synthesised`)."""
+    notes, pedal = source.performance.notes, source.performance.pedal
+    return _synthesised(source.study, notes, pedal, stretch.start_s, stretch.duration_s)
 
 
 def _stimulus_jobs(

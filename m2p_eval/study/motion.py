@@ -113,6 +113,7 @@ class PieceMotion:
         return self._motion[condition]
 
     def _motion_of(self, condition: str) -> np.ndarray:
+        """The recorded pose, or the condition's model run over the whole performance."""
         if condition == RECORDED:
             return self.recorded.xy
         study, frames = self.study, self.total_frames
@@ -129,9 +130,8 @@ class PieceMotion:
 
     def clip_motion(self, condition: str, excerpt: Excerpt) -> np.ndarray:
         """A condition's motion over the excerpt's frames, (n_frames, 8, 2) pixels."""
-        return self.whole_take(condition)[
-            excerpt.start_frame : excerpt.start_frame + excerpt.n_frames
-        ]
+        frames = slice(excerpt.start_frame, excerpt.start_frame + excerpt.n_frames)
+        return self.whole_take(condition)[frames]
 
     def stimulus_row(
         self, condition: str, excerpt: Excerpt, inputs_sha256: str = ""

@@ -10,6 +10,7 @@ from m2p_eval.data.takes import load_takes, read_takes
 from m2p_eval.evaluation.evaluate import evaluate_takes
 from m2p_eval.model.checkpoint import Checkpoint
 from m2p_eval.model.train import TrainConfig, mean_absolute_error, split_validation, train_model
+from m2p_eval.pose.joints import JOINT_NAMES
 from tests.helpers import SMALL_MODEL, small_virtual_pianist
 
 SMALL = SMALL_MODEL
@@ -52,17 +53,7 @@ def test_evaluate_command_prints_and_writes(trained, tmp_path, capsys):
     assert "speed_ratio" in printed and "head vertical displacement at downbeats" in printed
     assert "beat alignment (sigma 0.1 s" in printed and "wrists following the keyboard" in printed
     metrics = pd.read_csv(out / "metrics.csv", comment="#", index_col=0)
-    assert list(metrics.index) == [
-        "head",
-        "neck",
-        "r_shoulder",
-        "r_elbow",
-        "r_wrist",
-        "l_shoulder",
-        "l_elbow",
-        "l_wrist",
-        "all",
-    ]
+    assert list(metrics.index) == [*JOINT_NAMES, "all"]  # the order tests/pose/test_joints.py pins
     assert "energy_ratio" in metrics.columns
     per_take = pd.read_csv(out / "per_take.csv", comment="#")
     assert set(per_take["piece"]) == {"P01"} and len(per_take) == 4
