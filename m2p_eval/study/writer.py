@@ -9,15 +9,15 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from os import PathLike
 from pathlib import Path
+from typing import Any
 
 from m2p_eval.files import write_atomically
 from m2p_eval.study.ids import CONDITIONS
-from m2p_eval.study.schema import DEFAULT_CLIP_S, Study, read_study
-
-COMMENT_COLUMN = 31
+from m2p_eval.study.schema import DEFAULT_CLIP_S, Study, SurveySettings, read_study
+from m2p_eval.study.settings import COMMENT_COLUMN, template_lines
 
 
 def _quote(value: str) -> str:
@@ -41,28 +41,18 @@ def study_text(
     height: int = 480,
     models: dict[str, str] | None = None,
     design: str = "rating",
+    survey: Mapping[str, Any] | None = None,
+    texts: Mapping[str, Mapping[str, str]] | None = None,
 ) -> str:
     """A complete study file (``fps`` frames a second, ``width`` x ``height`` pixels);
-    ``models``: a checkpoint for each generated system, by condition name."""
-    conditions_line = "conditions = [" + ", ".join(_quote(c) for c in conditions) + "]"
-    if "human" not in conditions:
-        conditions_line += "   # no recorded poses: generated only"
+    ``models``: a checkpoint for each generated system, by condition name; ``survey``: values
+    of ``[survey]`` (by :class:`~m2p_eval.study.schema.SurveySettings` field) instead of the
+    ones ``study init`` writes; ``texts``: ``[survey.text.<language>]`` tables."""
     lines = [
         "# m2p-eval study file: what 'm2p-eval render' makes and 'm2p-eval serve' shows.",
         "# Paths are relative to this file's folder. docs/formats.md lists every key.",
         "",
-        "[study]",
-        f"name = {_quote(name)}",
-        f"seed = {seed}                       # draws the excerpts and the stimulus ids",
-        f"model = {_quote(model)}   # checkpoint for the generated condition",
-        f"background = {_quote(background)}                # a still of your camera (PNG/JPEG); empty: a drawn keyboard",
-        f"clip_s = {clip_s}                  # clip length in seconds (the paper: 15)",
-        _setting(f"fps = {fps:g}", "frames a second of the clips (the model's)"),
-        _setting(f"width = {width}", "pixels (even): the camera frame's"),
-        _setting(f"height = {height}", "pixels (even)"),
-        "velocity = 64                  # every note-on at this velocity (the paper: one fixed velocity)",
-        'soundfont = ""                 # a General MIDI .sf2; empty: TimGM6mb, shipped with pretty_midi',
-        conditions_line,
+        *_study_lines(name, seed, model, clip_s, conditions, background, fps, width, height),
         _setting(
             f"design = {_quote(design)}",
             "rating (one clip, 5 points) | preference | appropriateness (side by side)",
@@ -75,49 +65,68 @@ def study_text(
         lines += ["[study.models]                 # each generated system's checkpoint"]
         lines += [f"{name} = {_quote(path)}" for name, path in models.items()]
         lines += [""]
-    lines += [
+    lines += _survey_lines(survey or {}, texts or {})
+    for piece in pieces:
+        lines += _piece_lines(piece)
+    return "\n".join(lines)
+
+
+def _study_lines(
+    name: str,
+    seed: int,
+    model: str,
+    clip_s: float,
+    conditions: tuple[str, ...],
+    background: str,
+    fps: float,
+    width: int,
+    height: int,
+) -> list[str]:
+    """``[study]``'s lines up to ``conditions`` (a test checks that every key is written)."""
+    conditions_line = "conditions = [" + ", ".join(_quote(c) for c in conditions) + "]"
+    if "human" not in conditions:
+        conditions_line += "   # no recorded poses: generated only"
+    return [
+        "[study]",
+        f"name = {_quote(name)}",
+        f"seed = {seed}                       # draws the excerpts and the stimulus ids",
+        f"model = {_quote(model)}   # checkpoint for the generated condition",
+        f"background = {_quote(background)}                # a still of your camera (PNG/JPEG); empty: a drawn keyboard",
+        f"clip_s = {clip_s}                  # clip length in seconds (the paper: 15)",
+        _setting(f"fps = {fps:g}", "frames a second of the clips (the model's)"),
+        _setting(f"width = {width}", "pixels (even): the camera frame's"),
+        _setting(f"height = {height}", "pixels (even)"),
+        "velocity = 64                  # every note-on at this velocity (the paper: one fixed velocity)",
+        'soundfont = ""                 # a General MIDI .sf2; empty: TimGM6mb, shipped with pretty_midi',
+        conditions_line,
+    ]
+
+
+def _survey_lines(values: Mapping[str, Any], texts: Mapping[str, Mapping[str, str]]) -> list[str]:
+    """``[survey]``: every key from its declaration (:mod:`m2p_eval.study.survey_settings`)."""
+    lines = [
         "# What 'm2p-eval serve' shows participants.",
         "[survey]",
-        "replays = 0                    # extra plays allowed after the first (the paper: none)",
-        "min_watch_fraction = 1.0       # the server refuses an answer sooner than this share of the clip",
-        "separate_pieces = true         # never two clips of one piece one after the other",
-        "practice_trials = 1            # practice clips first (not analysed): render cuts them elsewhere",
-        "generated_checks = 2           # attention checks render makes (0: none, as the paper)",
-        'completion_code = ""           # one code for all (e.g. Prolific\'s); empty: a code each',
-        'completion_url = ""            # e.g. "https://app.prolific.com/submissions/complete?cc={code}"',
-        "sound_check = true             # first: how many notes do you hear? (twice wrong: screened out)",
-        'screened_code = ""             # the screened-out code (Prolific: a "screened out" code)',
-        'screened_url = ""              # e.g. "https://app.prolific.com/submissions/complete?cc={code}"',
-        "require_prolific = false       # true: no one enrols without Prolific's PROLIFIC_PID",
-        "max_participants = 0           # enrolment closes at this many (0: no limit)",
-        "release_unrated_after_min = 30 # who rated nothing for this long stops counting",
-        "# break_every = 14             # a pause screen every this many clips (default: about",
-        "#                              # every 5 minutes of clips; 0: no breaks)",
-        "max_video_reports = 2          # 'the video does not play' reports (each skips a clip)",
-        "target_participants = 0        # the admin view's target (0: max_participants)",
-        "dropped_after_min = 0          # silent this long: dropped (0: twice the expected time)",
-        "clips_per_participant = 0      # stimuli each participant sees (0: all); else a balanced",
-        "#                              # subset, each piece at most once (a Latin square)",
-        'languages = ["en", "ja"]       # chosen by the browser, switchable on every page',
-        "# [[survey.attention_checks]]  # a clip whose answer is known, for screening raters",
-        '# file = "checks/answer-1.mp4"',
-        "# answers = [1]",
-        "# [survey.text.en]             # any text of m2p_eval/study/texts/en.toml",
-        '# consent_body = "..."',
+        *template_lines(SurveySettings, values),
+    ]
+    for language, table in texts.items():
+        lines += [f"[survey.text.{language}]"]
+        lines += [f"{key} = {_quote(text)}" for key, text in table.items()]
+    return [*lines, ""]
+
+
+def _piece_lines(piece: Mapping[str, str]) -> list[str]:
+    """One ``[[pieces]]`` table."""
+    return [
+        "[[pieces]]",
+        f"id = {_quote(piece['id'])}",
+        f"performer = {_quote(piece.get('performer', ''))}",
+        f"take = {_quote(piece.get('take', ''))}",
+        f"midi = {_quote(piece['midi'])}",
+        f"pose = {_quote(piece.get('pose', ''))}     # recorded motion: the human condition",
+        f"beats = {_quote(piece.get('beats', ''))}",
         "",
     ]
-    for piece in pieces:
-        lines += [
-            "[[pieces]]",
-            f"id = {_quote(piece['id'])}",
-            f"performer = {_quote(piece.get('performer', ''))}",
-            f"take = {_quote(piece.get('take', ''))}",
-            f"midi = {_quote(piece['midi'])}",
-            f"pose = {_quote(piece.get('pose', ''))}     # recorded motion: the human condition",
-            f"beats = {_quote(piece.get('beats', ''))}",
-            "",
-        ]
-    return "\n".join(lines)
 
 
 def write_study(path: str | PathLike[str], text: str) -> Study:
