@@ -79,7 +79,8 @@ class Setting:
             return self.default_text
         if self.default is None:
             return "none"
-        return f"`{toml_value(self.default)}`" if self.kind == "text" else toml_value(self.default)
+        quoted = self.kind in ("text", "address")
+        return f"`{toml_value(self.default)}`" if quoted else toml_value(self.default)
 
 
 def setting(
