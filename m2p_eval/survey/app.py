@@ -47,7 +47,7 @@ def create_app(
     if not study:
         raise InputError("no study given; pass study.toml or set M2P_STUDY.")
     config = read_survey_config(study, stimuli or os.environ.get("M2P_STIMULI") or None)
-    url = db or os.environ.get("M2P_DB") or Workspace.of(config.study_path).database_url
+    url = db or os.environ.get("M2P_DB") or Workspace.of(config.study.path).database_url
     store = Store(make_engine(url))
     store.create(config)
     token = admin_token or os.environ.get("M2P_ADMIN_TOKEN")

@@ -147,13 +147,15 @@ def serve_command(args: argparse.Namespace) -> int:
     config = survey["config"]
     host = args.host if ":" not in args.host else f"[{args.host}]"
     base = f"http://{host}:{args.port}"
-    subset = f" of {len(config.cells)}, a balanced subset" if config.clips_per_participant else ""
-    design = f", {config.design} design" if config.side_by_side else ""
+    subset = (
+        f" of {len(config.cells)}, a balanced subset" if config.survey.clips_per_participant else ""
+    )
+    design = f", {config.study.design} design" if config.side_by_side else ""
     print(
-        f"m2p-eval survey {config.study_name!r}: {config.n_trials} clips a participant "
+        f"m2p-eval survey {config.study.name!r}: {config.n_trials} clips a participant "
         f"({config.n_practice} practice, {config.n_stimuli} stimuli{subset}{design}, "
         f"{len(config.of_kind('check'))} attention checks"
-        f"{', after a sound check' if config.sound_check else ''}); database {survey['database']}"
+        f"{', after a sound check' if config.survey.sound_check else ''}); database {survey['database']}"
     )
     print(
         f"  participants:  {base}/   (Prolific: {base}/?PROLIFIC_PID={{{{%PROLIFIC_PID%}}}}&STUDY_ID={{{{%STUDY_ID%}}}}&SESSION_ID={{{{%SESSION_ID%}}}})"
@@ -163,7 +165,7 @@ def serve_command(args: argparse.Namespace) -> int:
     print("  stop with Ctrl-C", flush=True)
     environment = {
         "M2P_STUDY": str(Path(args.study).resolve()),
-        "M2P_DB": args.db or Workspace.of(config.study_path).database_url,
+        "M2P_DB": args.db or Workspace.of(config.study.path).database_url,
         "M2P_ADMIN_TOKEN": survey["admin_token"],
         "M2P_SECRET_KEY": app.config["SECRET_KEY"],
     }

@@ -18,6 +18,8 @@ from m2p_eval.errors import InputError
 from m2p_eval.study import (
     RATING_LABELS,
     Question,
+    Study,
+    SurveySettings,
     Workspace,
     check_clips,
     clip_path,
@@ -25,7 +27,7 @@ from m2p_eval.study import (
     read_manifest,
     read_study,
 )
-from m2p_eval.study.schema import LANGUAGES, WATCH_TOLERANCE_S, default_texts
+from m2p_eval.study.schema import WATCH_TOLERANCE_S, default_texts
 
 __all__ = [
     "RATING_LABELS",
@@ -85,40 +87,21 @@ BREAK_AFTER_S = 300.0
 
 @dataclass(frozen=True)
 class SurveyConfig:
-    study_path: Path
-    study_name: str
-    study_seed: int
+    """A study as the survey serves it: the study file read (its ``[survey]`` settings as
+    :attr:`survey`) and the clips it shows, from the manifest and the study file."""
+
+    study: Study
     manifest_path: Path
     clips: dict[str, Clip]
-    replays: int = 0
-    min_watch_fraction: float = 1.0
-    separate_pieces: bool = True
-    practice_trials: int = 1
-    completion_code: str = ""
-    completion_url: str = ""
-    require_prolific: bool = False
-    ids_from_prolific: bool = False
-    max_participants: int = 0
-    release_unrated_after_min: float = 30.0
-    languages: tuple[str, ...] = LANGUAGES
-    texts: dict[str, dict[str, str]] = field(default_factory=dict)
-    questions: tuple[Question, ...] = ()
     #: One Last-Modified time for every clip (the manifest's, seconds since the epoch).
     clips_modified: float = 0.0
     #: The language versions of render's attention checks and the sound check's clips, by id.
     versions: dict[str, Clip] = field(default_factory=dict)
-    sound_check: bool = False
-    screened_code: str = ""
-    screened_url: str = ""
-    #: A pause screen after every this many clips (0: none; None: about every BREAK_AFTER_S).
-    break_every_clips: int | None = None
-    max_video_reports: int = 2
-    target_participants: int = 0
-    dropped_after_min: float = 0.0
-    #: Stimuli each participant rates (0: every one): a balanced subset (:mod:`.order`).
-    clips_per_participant: int = 0
-    #: The study's design (``rating``, ``preference``, ``appropriateness``).
-    design: str = "rating"
+
+    @property
+    def survey(self) -> SurveySettings:
+        """The study file's ``[survey]`` settings."""
+        return self.study.survey
 
     @cached_property
     def clip_s(self) -> float:
@@ -128,9 +111,10 @@ class SurveyConfig:
 
     @cached_property
     def break_every(self) -> int:
-        """Clips between two pause screens (0: no breaks)."""
-        if self.break_every_clips is not None:
-            return self.break_every_clips
+        """Clips between two pause screens (0: no breaks; ``[survey] break_every``, else about
+        every BREAK_AFTER_S seconds of clips)."""
+        if self.survey.break_every is not None:
+            return self.survey.break_every
         return max(1, round(BREAK_AFTER_S / (self.clip_s + ANSWER_S)))
 
     def seconds_left(self, position: int, n_trials: int) -> float:
@@ -145,12 +129,16 @@ class SurveyConfig:
     @property
     def dropped_after_s(self) -> float:
         """Seconds of silence after which the admin view counts a participant as dropped."""
-        return 60 * self.dropped_after_min if self.dropped_after_min else 2 * self.expected_s
+        return (
+            60 * self.survey.dropped_after_min
+            if self.survey.dropped_after_min
+            else 2 * self.expected_s
+        )
 
     @property
     def target(self) -> int:
         """Participants the study aims for (0: not set)."""
-        return self.target_participants or self.max_participants
+        return self.survey.target_participants or self.survey.max_participants
 
     @property
     def sounds(self) -> list[Clip]:
@@ -173,7 +161,7 @@ class SurveyConfig:
     def min_watch_s(self, clip_id: str) -> float:
         """Seconds after its page was first served before a rating of this clip is accepted."""
         clip = self.clips[clip_id]
-        return max(0.0, clip.duration_s * self.min_watch_fraction - WATCH_TOLERANCE_S)
+        return max(0.0, clip.duration_s * self.survey.min_watch_fraction - WATCH_TOLERANCE_S)
 
     def of_kind(self, kind: str) -> list[Clip]:
         return sorted((c for c in self.clips.values() if c.kind == kind), key=lambda c: c.clip_id)
@@ -181,12 +169,12 @@ class SurveyConfig:
     @property
     def n_practice(self) -> int:
         """Practice trials a participant gets (no more than there are practice clips)."""
-        return min(self.practice_trials, len(self.of_kind("practice")))
+        return min(self.survey.practice_trials, len(self.of_kind("practice")))
 
     @property
     def side_by_side(self) -> bool:
         """Whether each stimulus shows two motions (preference, appropriateness)."""
-        return self.design != "rating"
+        return self.study.side_by_side
 
     @cached_property
     def cells(self) -> dict[tuple[str, str], list[Clip]]:
@@ -199,7 +187,7 @@ class SurveyConfig:
     @property
     def n_stimuli(self) -> int:
         """Stimuli one participant rates: one of every cell, or ``clips_per_participant``."""
-        return self.clips_per_participant or len(self.cells)
+        return self.survey.clips_per_participant or len(self.cells)
 
     @property
     def n_trials(self) -> int:
@@ -277,44 +265,20 @@ def read_survey_config(
         clips[clip_id] = Clip(clip_id, "check", path, answers=check.answers)
 
     config = SurveyConfig(
-        study_path=study.path,
-        study_name=name,
-        study_seed=seed,
+        study=study,
         manifest_path=manifest,
         clips=clips,
-        replays=survey.replays,
-        min_watch_fraction=survey.min_watch_fraction,
-        separate_pieces=survey.separate_pieces,
-        practice_trials=survey.practice_trials,
-        completion_code=survey.completion_code,
-        completion_url=survey.completion_url,
-        require_prolific=survey.require_prolific,
-        ids_from_prolific=survey.ids_from_prolific,
-        max_participants=survey.max_participants,
-        release_unrated_after_min=survey.release_unrated_after_min,
-        languages=survey.languages,
-        texts=survey.texts,
-        questions=survey.questions,
         clips_modified=int(manifest.stat().st_mtime),
         versions=versions,
-        sound_check=survey.sound_check,
-        screened_code=survey.screened_code,
-        screened_url=survey.screened_url,
-        break_every_clips=survey.break_every,
-        max_video_reports=survey.max_video_reports,
-        target_participants=survey.target_participants,
-        dropped_after_min=survey.dropped_after_min,
-        clips_per_participant=survey.clips_per_participant,
-        design=study.design,
     )
-    if config.sound_check and not config.sounds:
+    if survey.sound_check and not config.sounds:
         raise InputError(
             f"{where} sound_check = true, but {manifest} has no sound-check clips; render the "
             "study again ('m2p-eval render'), or set it to false."
         )
-    if config.clips_per_participant:
+    if survey.clips_per_participant:
         _check_subsets(config, trials, where)
-    elif config.separate_pieces:
+    elif survey.separate_pieces:
         pieces = [c.piece for c in trials]
         most = max(pieces.count(p) for p in set(pieces))
         if most > math.ceil(len(pieces) / 2):
@@ -329,9 +293,9 @@ def _check_subsets(config: SurveyConfig, trials: list[Clip], where: str) -> None
     """Balanced subsets need every piece in every condition, and no more clips than pieces."""
     pieces = sorted({c.piece for c in trials})
     conditions = sorted({c.cell for c in trials})
-    if config.clips_per_participant > len(pieces):
+    if config.survey.clips_per_participant > len(pieces):
         raise InputError(
-            f"{where} clips_per_participant = {config.clips_per_participant}, but the study has "
+            f"{where} clips_per_participant = {config.survey.clips_per_participant}, but the study has "
             f"{len(pieces)} piece(s) and a participant sees each piece at most once; expected "
             f"at most {len(pieces)} (or 0: every clip)."
         )

@@ -144,7 +144,7 @@ def overview(store: Store, config: SurveyConfig, show_means: bool = False) -> di
         "positions": _positions(people),
         "durations": _durations(people),
         "pairs": _pairs(tables["trials"], config)
-        if not (config.clips_per_participant or config.side_by_side)
+        if not (config.survey.clips_per_participant or config.side_by_side)
         else [],
         "votes": votes(tables["trials"], config),
         "clips": _clips(tables["trials"], tables["reports"], show_means),
@@ -185,7 +185,7 @@ def _flags(rows: list, reports: int, reported: set) -> list[tuple[str, dict]]:
 
 def _funnel(people: list[Person], config: SurveyConfig) -> list[dict]:
     """Per step: how many reached it, and how many dropped out there."""
-    steps = [s for s in STEPS if s != "sound" or config.sound_check]
+    steps = [s for s in STEPS if s != "sound" or config.survey.sound_check]
     order = {step: i for i, step in enumerate(steps)}
     rows = []
     for index, step in enumerate(steps):

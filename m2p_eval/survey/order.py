@@ -27,7 +27,7 @@ MAX_DRAWS = 100_000
 
 def participant_rng(config: SurveyConfig, participant_id: str) -> np.random.Generator:
     digest = hashlib.sha256(
-        f"{config.study_name}\x00{config.study_seed}\x00{participant_id}".encode()
+        f"{config.study.name}\x00{config.study.seed}\x00{participant_id}".encode()
     ).digest()
     return np.random.default_rng(int.from_bytes(digest[:8], "little"))
 
@@ -41,7 +41,7 @@ def participant_id_for(config: SurveyConfig, prolific_pid: str) -> str:
     if not prolific_pid:
         return secrets.token_hex(8)
     return hashlib.sha256(
-        f"{config.study_name}\x00{config.study_seed}\x00prolific\x00{prolific_pid}".encode()
+        f"{config.study.name}\x00{config.study.seed}\x00prolific\x00{prolific_pid}".encode()
     ).hexdigest()[:16]
 
 
@@ -53,7 +53,7 @@ def _apart(order: list[Clip], before: str) -> bool:
 
 def study_rng(config: SurveyConfig, purpose: str) -> np.random.Generator:
     digest = hashlib.sha256(
-        f"{config.study_name}\x00{config.study_seed}\x00{purpose}".encode()
+        f"{config.study.name}\x00{config.study.seed}\x00{purpose}".encode()
     ).digest()
     return np.random.default_rng(int.from_bytes(digest[:8], "little"))
 
@@ -76,7 +76,7 @@ def latin_cells(config: SurveyConfig) -> list[Clip]:
 def balanced_subset(config: SurveyConfig, slot: int) -> list[tuple[str, str]]:
     """The (piece, cell)s of assignment slot ``slot`` (0, 1, ...): ``clips_per_participant``."""
     cells = latin_cells(config)
-    n = config.clips_per_participant
+    n = config.survey.clips_per_participant
     return [cells[(slot * n + k) % len(cells)] for k in range(n)]
 
 
@@ -87,7 +87,7 @@ def _one_of(clips: list[Clip], rng: np.random.Generator) -> Clip:
 def slots_per_cycle(config: SurveyConfig) -> int:
     """Slots after which every cell has been given equally often."""
     cells = len(config.cells)
-    return cells // math.gcd(config.clips_per_participant, cells)
+    return cells // math.gcd(config.survey.clips_per_participant, cells)
 
 
 def draw_sequence(config: SurveyConfig, participant_id: str, slot: int = 0) -> list[Clip]:
@@ -97,15 +97,17 @@ def draw_sequence(config: SurveyConfig, participant_id: str, slot: int = 0) -> l
     rng = participant_rng(config, participant_id)
     pool = config.of_kind("practice")
     practice = [pool[i] for i in rng.choice(len(pool), config.n_practice, replace=False)]
-    if not (config.side_by_side or config.clips_per_participant):
+    if not (config.side_by_side or config.survey.clips_per_participant):
         trials = config.of_kind("trial")  # every clip (drawn as it always was)
     else:  # one clip a cell; a side-by-side pair in either arrangement, at random
-        chosen = balanced_subset(config, slot) if config.clips_per_participant else config.cells
+        chosen = (
+            balanced_subset(config, slot) if config.survey.clips_per_participant else config.cells
+        )
         trials = [_one_of(config.cells[cell], rng) for cell in chosen]
     last_piece = practice[-1].piece if practice else ""
     for _ in range(MAX_DRAWS):
         order = [trials[i] for i in rng.permutation(len(trials))]
-        if not config.separate_pieces or _apart(order, last_piece):
+        if not config.survey.separate_pieces or _apart(order, last_piece):
             break
     else:  # only when the pieces cannot be kept apart, which read_survey_config refuses
         raise RuntimeError("could not keep the clips of each piece apart")

@@ -291,15 +291,15 @@ class Store:
                     f"{', '.join(missing)}); export its ratings with that version, and use a new "
                     "--db for this one."
                 )
-        study = f"{config.study_name} (seed {config.study_seed})"
+        study = f"{config.study.name} (seed {config.study.seed})"
         held = self.setting("study", study)
         if held != study:
             raise InputError(
                 f"the database holds the study {held!r}, not {study!r}; use another --db."
             )
         _retried(lambda: self._record_clips(config), sa.exc.IntegrityError)
-        self.put_setting("replays", str(config.replays))  # for export: what the study allowed
-        self.put_setting("design", config.design)
+        self.put_setting("replays", str(config.survey.replays))  # for export: what it allowed
+        self.put_setting("design", config.study.design)
 
     def _record_clips(self, config: SurveyConfig) -> None:
         with self.engine.begin() as conn:
@@ -385,14 +385,14 @@ class Store:
         rated something or were seen lately: :meth:`counted_participants`), so that a dropped
         participant's subset goes to the next one; else 0."""
         stamp = now()
-        code = config.completion_code or f"M2P-{secrets.token_hex(4).upper()}"
+        code = config.survey.completion_code or f"M2P-{secrets.token_hex(4).upper()}"
         try:
             with self.engine.begin() as conn:
-                if config.max_participants or config.clips_per_participant:
+                if config.survey.max_participants or config.survey.clips_per_participant:
                     self._serialise(conn)
-                if config.max_participants:
+                if config.survey.max_participants:
                     self._check_capacity(conn, config)
-                slot = self._free_slot(conn, config) if config.clips_per_participant else 0
+                slot = self._free_slot(conn, config) if config.survey.clips_per_participant else 0
                 sequence = draw(slot)
                 conn.execute(
                     sa.insert(participants).values(
@@ -418,7 +418,7 @@ class Store:
                         for i, c in enumerate(sequence)
                     ],
                 )
-                if config.clips_per_participant:
+                if config.survey.clips_per_participant:
                     conn.execute(
                         sa.insert(assignments).values(participant_id=participant_id, slot=slot)
                     )
@@ -438,14 +438,14 @@ class Store:
     def _check_capacity(self, conn: Connection, config: SurveyConfig) -> None:
         """Raise EnrolmentClosed when ``max_participants`` count: those who rated something or
         were seen within ``release_unrated_after_min``."""
-        if self.counted_participants(conn, config) >= config.max_participants:
+        if self.counted_participants(conn, config) >= config.survey.max_participants:
             raise EnrolmentClosed()
 
     @staticmethod
     def _counted(config: SurveyConfig) -> sa.ColumnElement[bool]:
         """Who counts: rated something, or was seen within ``release_unrated_after_min``."""
         rated = sa.select(ratings.c.participant_id).distinct()
-        cutoff = stamp_before(60 * config.release_unrated_after_min)
+        cutoff = stamp_before(60 * config.survey.release_unrated_after_min)
         return sa.or_(
             participants.c.participant_id.in_(rated), participants.c.last_seen_at >= cutoff
         )
@@ -473,10 +473,10 @@ class Store:
     def enrolment_open(self, config: SurveyConfig) -> bool:
         """Whether the study has room for a new participant (``max_participants``; whether the
         experimenter closed enrolment is :meth:`enrolment_paused`)."""
-        if not config.max_participants:
+        if not config.survey.max_participants:
             return True
         with self.engine.begin() as conn:
-            return self.counted_participants(conn, config) < config.max_participants
+            return self.counted_participants(conn, config) < config.survey.max_participants
 
     # -- the experimenter's switches and record ----------------------------------------------
     def enrolment_paused(self) -> bool:

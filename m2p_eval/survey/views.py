@@ -109,7 +109,7 @@ def _wants_json() -> bool:
 
 def _text(key: str) -> str:
     """A participant's text in their language (the first language before it is known)."""
-    texts = g.get("t") or _config().texts[_config().languages[0]]
+    texts = g.get("t") or _config().survey.texts[_config().survey.languages[0]]
     return texts[key]
 
 
@@ -120,16 +120,19 @@ def register(app: Flask) -> None:
     def _language() -> None:
         config = _config()
         chosen = request.args.get("lang")
-        if chosen in config.languages:
+        if chosen in config.survey.languages:
             session["lang"] = chosen
             if session.get("pid"):  # results.csv's language: the one the participant chose last
                 _store().set_language(session["pid"], chosen)
         language = session.get("lang")
-        if language not in config.languages:
-            language = request.accept_languages.best_match(config.languages) or config.languages[0]
+        if language not in config.survey.languages:
+            language = (
+                request.accept_languages.best_match(config.survey.languages)
+                or config.survey.languages[0]
+            )
         g.lang = language
-        g.t = config.texts[language]
-        g.other_languages = [lang for lang in config.languages if lang != language]
+        g.t = config.survey.texts[language]
+        g.other_languages = [lang for lang in config.survey.languages if lang != language]
 
     @app.context_processor
     def _context() -> dict[str, Any]:
@@ -138,7 +141,7 @@ def register(app: Flask) -> None:
             "lang": g.get("lang", "en"),
             "paragraphs": _paragraphs,
             "other_languages": g.get("other_languages", []),
-            "texts": _config().texts,
+            "texts": _config().survey.texts,
             "a": ADMIN_TEXTS[g.get("lang", "en")],
         }
 
@@ -184,7 +187,7 @@ def register(app: Flask) -> None:
         """The page that turns a new participant away, or None: no Prolific id where one is
         required, or the study full (``max_participants``)."""
         config = _config()
-        if config.require_prolific and not session.get("prolific", {}).get("PROLIFIC_PID"):
+        if config.survey.require_prolific and not session.get("prolific", {}).get("PROLIFIC_PID"):
             return _closed("prolific_required", 403)
         if _store().enrolment_paused():
             return _closed("study_closed", 403)
@@ -227,7 +230,7 @@ def register(app: Flask) -> None:
         config = _config()
         prolific_pid = session.get("prolific", {}).get("PROLIFIC_PID", "")
         participant_id = participant_id_for(
-            config, prolific_pid if config.ids_from_prolific else ""
+            config, prolific_pid if config.survey.ids_from_prolific else ""
         )
         try:
             participant_id = _store().enrol(
@@ -251,7 +254,7 @@ def register(app: Flask) -> None:
             return redirect(url_for("consent"))
         if person.step != "about":
             return _to_step(person)
-        questions = _config().questions
+        questions = _config().survey.questions
         if request.method == "GET":
             return _page("about.html", questions=questions, values={}, errors={})
         values, errors = {}, {}
@@ -278,8 +281,10 @@ def register(app: Flask) -> None:
         if person.step != "instructions":
             return _to_step(person)
         if request.method == "POST":
-            _store().set_step(person.participant_id, "sound" if _config().sound_check else "trials")
-            if _config().sound_check:
+            _store().set_step(
+                person.participant_id, "sound" if _config().survey.sound_check else "trials"
+            )
+            if _config().survey.sound_check:
                 return redirect(url_for("sound"))
             return redirect(url_for("trial"))
         return _page("instructions.html")
@@ -310,14 +315,14 @@ def register(app: Flask) -> None:
             time_left=g.t["time_left"].format(minutes=minutes)
             if minutes >= 1
             else g.t["time_left_short"],
-            reports_left=max(0, config.max_video_reports - reported),
+            reports_left=max(0, config.survey.max_video_reports - reported),
             position=current.position,
             clip=current.clip_id,
             src=url_for("clip", clip_id=config.shown_as(current.clip_id, g.lang)),
             next_src=url_for("clip", clip_id=config.shown_as(next_clip, g.lang))
             if next_clip
             else "",
-            replays=config.replays,
+            replays=config.survey.replays,
             progress=round(100 * current.position / max(person.n_trials, 1)),
             side_by_side=config.side_by_side,
         )
@@ -373,7 +378,7 @@ def register(app: Flask) -> None:
                 position,
                 clip,
                 details,
-                config.max_video_reports,
+                config.survey.max_video_reports,
                 config.break_every,
             )
         except RatingRefused as refused:
@@ -413,7 +418,7 @@ def register(app: Flask) -> None:
         if person.step != "done":
             return redirect(url_for(STEP_PAGES[person.step]))
         config = _config()
-        url = config.completion_url.replace("{code}", person.completion_code)
+        url = config.survey.completion_url.replace("{code}", person.completion_code)
         return _page(
             "done.html",
             code=person.completion_code,
@@ -453,8 +458,10 @@ def register(app: Flask) -> None:
         if person.step != "screened":
             return _to_step(person)
         config = _config()
-        code = config.screened_code
-        return _page("screened.html", code=code, url=config.screened_url.replace("{code}", code))
+        code = config.survey.screened_code
+        return _page(
+            "screened.html", code=code, url=config.survey.screened_url.replace("{code}", code)
+        )
 
     @app.get("/clips/<clip_id>.mp4")
     def clip(clip_id: str):
@@ -477,7 +484,7 @@ def register(app: Flask) -> None:
             known.path,
             mimetype="video/mp4",
             conditional=True,
-            etag=derived_id(config.study_name, config.study_seed, "etag", clip_id, known.sha256),
+            etag=derived_id(config.study.name, config.study.seed, "etag", clip_id, known.sha256),
             last_modified=config.clips_modified,
             max_age=7 * 24 * 3600,
         )

@@ -326,7 +326,7 @@ def test_enrolment_closes_and_reopens_and_those_in_carry_on(running):
 def test_the_admin_pages_carry_no_participant_chrome(running):
     app, admin, _token, _people, config = running
     page = admin.get("/admin").get_data(as_text=True)
-    assert config.texts["en"]["title"] not in page  # "Piano motion study": the participants'
+    assert config.survey.texts["en"]["title"] not in page  # "Piano motion study": the participants'
     assert "survey.css" not in page and "admin.css" in page
     assert re.search(r'<meta http-equiv="refresh" content="\d+">', page)
     assert re.search(r'id="as-of">As of \d\d:\d\d:\d\d UTC', page)

@@ -49,8 +49,12 @@ def test_texts_exist_in_both_languages_with_the_papers_scale():
 
 def test_defaults_and_overrides(clips):
     config = read_survey_config(_study(clips, ""))
-    assert (config.replays, config.separate_pieces, config.practice_trials) == (0, True, 1)
-    assert [q.question_id for q in config.questions] == [
+    assert (
+        config.survey.replays,
+        config.survey.separate_pieces,
+        config.survey.practice_trials,
+    ) == (0, True, 1)
+    assert [q.question_id for q in config.survey.questions] == [
         "age_group",
         "instrument_experience",
         "piano_experience",
@@ -67,10 +71,12 @@ def test_defaults_and_overrides(clips):
         )
     )
     assert (
-        config.texts["en"]["consent_heading"] == "Welcome"
-        and config.texts["ja"]["consent_heading"] != "Welcome"
+        config.survey.texts["en"]["consent_heading"] == "Welcome"
+        and config.survey.texts["ja"]["consent_heading"] != "Welcome"
     )
-    assert [q.question_id for q in config.questions] == ["headphones"] and config.n_trials == 4
+    assert [q.question_id for q in config.survey.questions] == [
+        "headphones"
+    ] and config.n_trials == 4
 
 
 @pytest.mark.parametrize(

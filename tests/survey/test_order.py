@@ -37,7 +37,9 @@ def test_participant_ids_from_prolific_are_the_studys_own_and_others_random(stud
     config, other = studies
     derived = participant_id_for(config, "PID-1")
     assert derived == participant_id_for(config, "PID-1") != participant_id_for(config, "PID-2")
-    assert derived != participant_id_for(replace(config, study_seed=config.study_seed + 1), "PID-1")
+    assert derived != participant_id_for(
+        replace(config, study=replace(config.study, seed=config.study.seed + 1)), "PID-1"
+    )
     drawn = {participant_id_for(config, "") for _ in range(50)}
     assert len(drawn) == 50 and all(re.fullmatch(r"[0-9a-f]{16}", i) for i in drawn | {derived})
 
@@ -136,7 +138,8 @@ def test_balanced_subsets_of_every_size_stay_balanced(tmp_path):
 
     base = read_survey_config(tiny_survey_study(tmp_path, pieces=5, practices=0))
     for n in range(1, 6):
-        config = replace(base, clips_per_participant=n)
+        survey = replace(base.survey, clips_per_participant=n)
+        config = replace(base, study=replace(base.study, survey=survey))
         cycle = slots_per_cycle(config)
         counts = Counter(cell for slot in range(cycle) for cell in balanced_subset(config, slot))
         assert len(counts) == 10 and set(counts.values()) == {cycle * n // 10}
