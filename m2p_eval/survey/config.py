@@ -17,6 +17,7 @@ from pathlib import Path
 from m2p_eval.errors import InputError
 from m2p_eval.study import (
     RATING_LABELS,
+    ManifestRow,
     Question,
     Study,
     SurveySettings,
@@ -39,33 +40,43 @@ __all__ = [
 ]
 
 
+#: The row of a clip the study file names (practice_clips, attention_checks): no manifest row.
+NO_ROW = ManifestRow("", "", "", "", "", 0.0, 0.0, "", "", "")
+
+
+def _from_row(column: str) -> property:
+    """A clip's value of one manifest column (``""`` or 0 for a file the study file names)."""
+    return property(lambda clip: getattr(clip.row, column), doc=f"manifest.csv's ``{column}``.")
+
+
 @dataclass(frozen=True)
 class Clip:
     """One video the survey can show, known to participants only by ``clip_id``.
 
     ``kind`` is ``trial`` (a stimulus of the manifest, analysed), ``practice`` (not analysed) or
-    ``check`` (an attention check, answered correctly by any rating in ``answers``).
+    ``check`` (an attention check, answered correctly by any rating in ``answers``). What the
+    manifest says of it is its ``row``, read as ``clip.piece``, ``clip.duration_s`` (seconds;
+    0 where the survey does not know it), ``clip.language`` and ``clip.item`` (a check
+    version's), ``clip.right_condition`` (side by side: the right half's) and so on.
     """
 
     clip_id: str
     kind: str
     path: Path
-    piece: str = ""
-    condition: str = ""
-    performer: str = ""
-    take: str = ""
-    sha256: str = ""
     answers: tuple[int, ...] = ()
-    #: The clip's length in seconds (the manifest's; 0 where the survey does not know it).
-    duration_s: float = 0.0
-    #: A check version's language (of its drawn instruction) and check id, else empty.
-    language: str = ""
-    item: str = ""
-    #: Side-by-side designs: the right half's condition (``condition`` is the left's) and, for
-    #: appropriateness, the piece each half's motion was made for (manifest.csv's columns).
-    right_condition: str = ""
-    left_source: str = ""
-    right_source: str = ""
+    row: ManifestRow = NO_ROW
+
+    piece = _from_row("piece")
+    condition = _from_row("condition")
+    performer = _from_row("performer")
+    take = _from_row("take")
+    sha256 = _from_row("sha256")
+    duration_s = _from_row("duration_s")
+    language = _from_row("language")
+    item = _from_row("item")
+    right_condition = _from_row("right_condition")
+    left_source = _from_row("left_source")
+    right_source = _from_row("right_source")
 
     @property
     def cell(self) -> str:
@@ -205,29 +216,15 @@ def read_manifest_clips(path: Path, verify: bool = True) -> tuple[list[Clip], di
     kinds = {"stimulus": "trial", "practice": "practice", "check": "check", "sound": "sound"}
     for row in rows:
         file = clip_path(path, row)  # absolute: Flask resolves relative paths elsewhere
-        clip = Clip(
-            row.stimulus_id,
-            kinds[row.kind],
-            file,
-            piece=row.piece,
-            condition=row.condition,
-            performer=row.performer,
-            take=row.take,
-            sha256=row.sha256,
-            answers=tuple(int(a) for a in row.answers.split(",") if a),
-            duration_s=row.duration_s,
-            language=row.language,
-            item=row.item,
-            right_condition=row.right_condition,
-            left_source=row.left_source,
-            right_source=row.right_source,
-        )
+        answers = tuple(int(a) for a in row.answers.split(",") if a)
+        clip = Clip(row.stimulus_id, kinds[row.kind], file, answers, row)
         if row.kind in ("check", "sound"):  # served by their own ids, not held in a sequence
             versions[row.stimulus_id] = clip
             if row.kind == "sound":
                 continue
             if row.item not in {c.clip_id for c in clips}:  # the check itself, by its item id
-                clips.append(replace(clip, clip_id=row.item, sha256=row.item, language="", item=""))
+                check = replace(row, stimulus_id=row.item, sha256=row.item, language="", item="")
+                clips.append(replace(clip, clip_id=row.item, row=check))
         else:
             clips.append(clip)
     return clips, versions
