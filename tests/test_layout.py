@@ -116,7 +116,8 @@ def occurrences(pattern: str) -> list[str]:
 
 
 def test_the_once_duplicated_helpers_exist_once():
-    assert occurrences(r"tomllib") == ["study.schema"]  # the one reader of study.toml
+    # the one reader of study.toml, and of the survey's own texts (m2p_eval/study/texts/)
+    assert occurrences(r"tomllib") == ["study.schema", "study.survey_texts"]
     assert occurrences(r"hmac\.new\(") == ["study.ids"]  # the id scheme
     assert occurrences(r"def \w*sha256\w*\(") == ["provenance"]  # a file's sha256
     assert occurrences(r"CONDITIONS = \(") == ["study.ids"]

@@ -1,7 +1,8 @@
 """The demo: a whole perception study on the built-in virtual pianist, rated by simulated raters.
 
-Each step is the real command a user would type (``synth-data``, ``train``, ``study init``,
-``render``, ``export``, ``analyze``), and the survey runs under its production server on
+Each step calls the library function behind the command a user would type (``synth-data``,
+``train``, ``study init`` with the demo's ``[survey]`` values, ``render``, ``export``; ``analyze``
+as the command for now), and the survey runs under its production server on
 localhost, taken over HTTP by :class:`~m2p_eval.survey.simulate.SimulatedParticipant` with
 :class:`~m2p_eval.demo.raters.MotionRater` answers. Every output says that the data are synthetic
 and the raters simulated.
@@ -9,13 +10,12 @@ and the raters simulated.
 
 from __future__ import annotations
 
-import re
 import sys
 import time
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from types import ModuleType
 
 from tqdm import tqdm
 
@@ -45,20 +45,55 @@ DESIGN_STEPS = {
 }
 
 
-def _step(number: int, total: int, text: str) -> None:
-    print(f"\n[{number}/{total}] {text}", flush=True)
+#: The demo's study: simulated raters answer as soon as they have the clip (they do not watch in
+#: real time), cannot read a check's text nor hear the sound check, and get the same orders
+#: every run (ids from their Prolific ids).
+SURVEY = {
+    "min_watch_fraction": 0.0,
+    "generated_checks": 0,
+    "sound_check": False,
+    "ids_from_prolific": True,
+}
+#: The demo's survey says what it is.
+TEXTS = {
+    "en": {"title": "Piano motion study (demo: synthetic data)"},
+    "ja": {"title": "ピアノ演奏動作の調査（デモ：合成データ）"},
+}
+STEPS = 7
 
 
-def _run(commands: ModuleType, argv: list[str]) -> None:
-    """Run a step as the command ``m2p-eval ARGV`` of the stage whose ``commands`` module it is."""
-    try:
-        status = run_command(commands, argv)
-    except InputError as error:
-        raise InputError(f"the demo's step 'm2p-eval {' '.join(argv)}' failed: {error}") from None
-    finally:
-        sys.stdout.flush()  # keep the steps' lines in order when the output goes to a file
-    if status != 0:
-        raise InputError(f"the demo's step 'm2p-eval {' '.join(argv)}' failed (status {status}).")
+@dataclass(frozen=True)
+class DemoPlan:
+    """One run of the demo: where it writes and what it makes."""
+
+    out: Path
+    participants: int
+    size: DemoSize
+    seed: int
+    jobs: int
+    design: str
+    conditions: int
+    objective: str
+
+    @property
+    def data(self) -> Path:
+        return self.out / "data"
+
+    @property
+    def model(self) -> Path:
+        return self.out / "model.pt"
+
+    @property
+    def no_beats(self) -> Path:
+        return self.out / "model_no_beats.pt"
+
+    @property
+    def study(self) -> Path:
+        return self.out / "study.toml"
+
+
+def _step(number: int, text: str) -> None:
+    print(f"\n[{number}/{STEPS}] {text}", flush=True)
 
 
 def run_demo(
@@ -74,9 +109,106 @@ def run_demo(
     """The whole study; ``design`` rating (the paper's), preference or appropriateness;
     ``conditions`` 2 (recorded, the model) or 3 (and the model trained without the beat branch;
     the side-by-side designs' default); ``objective`` the models' training objective."""
-    from m2p_eval.analysis import commands as analysis_commands
-    from m2p_eval.analysis.mixed import has_mixed_model
-    from m2p_eval.data import commands as data_commands
+    if participants < 2:
+        raise InputError(f"--participants {participants}: a paired analysis needs at least 2.")
+    conditions = conditions or (2 if design == "rating" else 3)
+    if conditions not in (2, 3):
+        raise InputError(f"--conditions {conditions}: expected 2 or 3.")
+    size = QUICK if quick else FULL
+    plan = DemoPlan(out, participants, size, seed, jobs, design, conditions, objective)
+    started = time.perf_counter()
+    out.mkdir(parents=True, exist_ok=True)
+    _make_data(plan)
+    _train_models(plan)
+    _write_study(plan)
+    workspace = _render_clips(plan)
+    database_url = _take_survey(plan, workspace)
+    _export_ratings(plan, database_url)
+    _step(7, f"the analysis: {DESIGN_STEPS[design]}")
+    _analyse(plan, quick)
+    _write_readme(out, participants, size, seed, design, conditions, objective)
+    _say_where(plan, workspace, (time.perf_counter() - started) / 60)
+    return 0
+
+
+def _make_data(plan: DemoPlan) -> None:
+    from m2p_eval.data.virtual_pianist import SynthConfig, synthesize_dataset
+
+    _step(1, "the virtual pianist: a synthetic data set of MIDI, beats and poses")
+    low, _, high = plan.size.takes.partition("-")
+    config = SynthConfig(
+        performers=plan.size.performers,
+        pieces=plan.size.pieces,
+        takes_min=int(low),
+        takes_max=int(high or low),
+        seed=plan.seed,
+    )
+    path = synthesize_dataset(plan.data, config)
+    print(
+        f"wrote {path}: a synthetic virtual-pianist data set (not real pianists), seed {plan.seed}"
+    )
+
+
+def _train_models(plan: DemoPlan) -> None:
+    from m2p_eval.model.commands import train_and_save
+    from m2p_eval.model.config import TrainConfig, with_objective
+
+    models = "MIDI2Pose" if plan.conditions == 2 else "MIDI2Pose with and without its beat branch"
+    _step(
+        2,
+        f"training {models} ({plan.size.epochs} epochs on 2 CPU cores, objective {plan.objective})",
+    )
+    training = with_objective(TrainConfig(epochs=plan.size.epochs, seed=plan.seed), plan.objective)
+    train_and_save(plan.data, plan.model, training)
+    if plan.conditions == 3:
+        train_and_save(plan.data, plan.no_beats, training, use_beats=False)
+
+
+def _write_study(plan: DemoPlan) -> None:
+    from m2p_eval.study.initialize import PieceChoice, init_study
+
+    _step(3, "the study file: one take a performer and piece that the model never trained on")
+    if plan.conditions == 2:
+        models = {"generated": str(plan.model)}
+    else:
+        models = {"beats": str(plan.model), "no-beats": str(plan.no_beats)}
+    made = init_study(
+        plan.data,
+        plan.study,
+        models,
+        name="virtual-pianist demo",
+        seed=plan.seed,
+        clip_s=plan.size.clip_s,
+        design=plan.design,
+        choice=PieceChoice(unseen=True),
+        survey=SURVEY,
+        texts=TEXTS,
+    )
+    conditions = made.study.conditions
+    print(
+        f"wrote {plan.study}: {len(made.study.pieces)} pieces x {len(conditions)} conditions "
+        f"({', '.join(conditions)}), {made.width}x{made.height} px at {made.fps:g} fps"
+    )
+
+
+def _render_clips(plan: DemoPlan):
+    """Step 4: the study's clips and manifest; returns the study's workspace."""
+    from m2p_eval.stimuli.render import render_study
+    from m2p_eval.study import Workspace, read_study
+
+    side_by_side = plan.design != "rating"
+    shown = (
+        "two motions side by side" if side_by_side else "one excerpt a piece for every condition"
+    )
+    _step(4, f"rendering the clips ({plan.size.clip_s:g} s, H.264/AAC, {shown})")
+    manifest, rendered, kept = render_study(read_study(plan.study), jobs=plan.jobs)
+    print(f"wrote {manifest}: {rendered} clips rendered, {kept} unchanged and kept")
+    sys.stdout.flush()  # keep the steps' lines in order when the output goes to a file
+    return Workspace.of(plan.study)
+
+
+def _raters(plan: DemoPlan, workspace) -> Callable[[int], object]:
+    """The simulated rater number ``k`` of the demo's design."""
     from m2p_eval.demo.raters import (
         EnergyCache,
         FitRater,
@@ -86,168 +218,95 @@ def run_demo(
         energy_of_halves,
         reference_energy,
     )
-    from m2p_eval.model import commands as model_commands
-    from m2p_eval.stimuli import commands as stimuli_commands
-    from m2p_eval.study import Workspace, clip_path, read_manifest
-    from m2p_eval.study import commands as study_commands
-    from m2p_eval.survey.export import export_results
-    from m2p_eval.survey.server import production_server
-    from m2p_eval.survey.simulate import SimulatedParticipant
-    from m2p_eval.survey.storage import Store, make_engine
+    from m2p_eval.study import clip_path, read_manifest
 
-    if participants < 2:
-        raise InputError(f"--participants {participants}: a paired analysis needs at least 2.")
-    conditions = conditions or (2 if design == "rating" else 3)
-    if conditions not in (2, 3):
-        raise InputError(f"--conditions {conditions}: expected 2 or 3.")
-    side_by_side = design != "rating"
-    size = QUICK if quick else FULL
-    started = time.perf_counter()
-    out.mkdir(parents=True, exist_ok=True)
-    data, model, study = out / "data", out / "model.pt", out / "study.toml"
-    no_beats = out / "model_no_beats.pt"
-    total = 7
-
-    _step(1, total, "the virtual pianist: a synthetic data set of MIDI, beats and poses")
-    _run(
-        data_commands,
-        [
-            "synth-data",
-            str(data),
-            "--performers",
-            str(size.performers),
-            "--pieces",
-            str(size.pieces),
-            "--takes",
-            size.takes,
-            "--seed",
-            str(seed),
-        ],
-    )
-
-    models = "MIDI2Pose" if conditions == 2 else "MIDI2Pose with and without its beat branch"
-    _step(
-        2, total, f"training {models} ({size.epochs} epochs on 2 CPU cores, objective {objective})"
-    )
-    train = ["train", str(data), "--epochs", str(size.epochs), "--seed", str(seed)]
-    train += ["--objective", objective]
-    _run(model_commands, [*train, "-o", str(model)])
-    if conditions == 3:
-        _run(model_commands, [*train, "-o", str(no_beats), "--no-beat"])
-
-    _step(
-        3, total, "the study file: one take a performer and piece that the model never trained on"
-    )
-    _run(
-        study_commands,
-        [
-            "study",
-            "init",
-            str(data),
-            *(
-                ["--model", str(model)]
-                if conditions == 2
-                else ["--model", f"beats={model}", "--model", f"no-beats={no_beats}"]
-            ),
-            "--design",
-            design,
-            "--clip-s",
-            f"{size.clip_s:g}",
-            "--unseen",
-            "-o",
-            str(study),
-            "--name",
-            "virtual-pianist demo",
-            "--seed",
-            str(seed),
-        ],
-    )
-    # simulated raters answer as soon as they have the clip, and cannot read
-    text = study.read_text(encoding="utf-8")
-    for key, value in (
-        ("min_watch_fraction", "0.0       # simulated raters do not watch in real time"),
-        ("generated_checks", "0           # simulated raters cannot read a check's text"),
-        (
-            "sound_check",
-            "false            # nor hear the sound check\n"
-            "ids_from_prolific = true     # the same simulated raters, the same orders, every run",
-        ),
-    ):
-        text = re.sub(rf"(?m)^{key} = .*$", f"{key} = {value}", text)
-    study.write_text(text, encoding="utf-8")
-    with study.open("a", encoding="utf-8") as stream:
-        stream.write(
-            "\n# The demo's survey says what it is.\n[survey.text.en]\n"
-            'title = "Piano motion study (demo: synthetic data)"\n'
-            "[survey.text.ja]\n"
-            'title = "ピアノ演奏動作の調査（デモ：合成データ）"\n'
-        )
-
-    shown = (
-        "two motions side by side" if side_by_side else "one excerpt a piece for every condition"
-    )
-    _step(4, total, f"rendering the clips ({size.clip_s:g} s, H.264/AAC, {shown})")
-    _run(stimuli_commands, ["render", str(study), "--jobs", str(jobs)])
-    workspace = Workspace.of(study)
-    rows = [r for r in read_manifest(workspace.manifest()) if r.kind == "stimulus"]
-
-    _step(5, total, f"the survey on localhost, taken by {participants} simulated raters over HTTP")
-    if design == "rating":
+    if plan.design == "rating":
+        rows = [r for r in read_manifest(workspace.manifest()) if r.kind == "stimulus"]
         cache = EnergyCache()
         reference = reference_energy([clip_path(workspace.manifest(), r) for r in rows], cache)
+        return lambda k: MotionRater(k, reference, cache, seed=plan.seed)
+    measured = energy_of_halves() if plan.design == "preference" else alignment_of_halves()
+    kind = PreferenceRater if plan.design == "preference" else FitRater
+    return lambda k: kind(k, measured, seed=plan.seed)
 
-        def rater(k: int):
-            return MotionRater(k, reference, cache, seed=seed)
-    else:
-        measured = energy_of_halves() if design == "preference" else alignment_of_halves()
-        kind = PreferenceRater if design == "preference" else FitRater
 
-        def rater(k: int):
-            return kind(k, measured, seed=seed)
+def _take_survey(plan: DemoPlan, workspace) -> str:
+    """Step 5: the survey under its production server, taken by the simulated raters over
+    HTTP; returns the database's URL."""
+    from m2p_eval.survey.server import production_server
+    from m2p_eval.survey.simulate import SimulatedParticipant
 
+    _step(5, f"the survey on localhost, taken by {plan.participants} simulated raters over HTTP")
+    rater = _raters(plan, workspace)
     database = workspace.database.with_name("simulated.sqlite")
     for stale in database.parent.glob("simulated.sqlite*"):
         stale.unlink()
     url = f"sqlite:///{database.resolve()}"
-    with production_server(study.resolve(), url, workers=2) as (base, _server):
+    with production_server(plan.study.resolve(), url, workers=2) as (base, _server):
         people = [
             SimulatedParticipant(
                 base,
                 rater(k),
                 prolific_pid=f"simulated-rater-{k + 1:02d}",
                 fetch_clips=True,
-                seed=seed * 1000 + k,
+                seed=plan.seed * 1000 + k,
             )
-            for k in range(participants)
+            for k in range(plan.participants)
         ]
         with (
-            ThreadPoolExecutor(max_workers=min(6, participants)) as pool,
-            tqdm(total=participants, desc="simulated raters", unit="rater", file=sys.stderr) as bar,
+            ThreadPoolExecutor(max_workers=min(6, plan.participants)) as pool,
+            tqdm(
+                total=plan.participants, desc="simulated raters", unit="rater", file=sys.stderr
+            ) as bar,
         ):
             for _ in pool.map(lambda person: person.run(), people):
                 bar.update()
+    return url
 
-    _step(6, total, "exporting the ratings")
-    store = Store(make_engine(url))
+
+def _export_ratings(plan: DemoPlan, database_url: str) -> None:
+    from m2p_eval.survey.export import export_results
+    from m2p_eval.survey.storage import Store, make_engine
+
+    _step(6, "exporting the ratings")
+    store = Store(make_engine(database_url))
     try:
-        counts = export_results(store, out / "results.csv", note=NOTE)
+        counts = export_results(store, plan.out / "results.csv", note=NOTE)
     finally:
         store.engine.dispose()
     print(
-        f"wrote {out / 'results.csv'}: {counts['rows']} ratings from {counts['participants']} simulated raters"
+        f"wrote {plan.out / 'results.csv'}: {counts['rows']} ratings from "
+        f"{counts['participants']} simulated raters"
     )
 
-    _step(7, total, f"the analysis: {DESIGN_STEPS[design]}")
-    margin = ["--equivalence-margin", "0.5"] if design == "rating" and conditions == 2 else []
-    if design == "rating" and has_mixed_model():  # the ordinal mixed model of every piece
-        margin += ["--mixed-model", "--mixed-draws", "200" if quick else "2000"]
-    if design == "rating":  # every clip's motion measured and ranked against its ratings
-        margin += ["--study", str(study)]
-    analyze = ["analyze", str(out / "results.csv"), "-o", str(out / "analysis"), *margin]
-    _run(analysis_commands, [*analyze, "--note", NOTE])
 
-    _write_readme(out, participants, size, seed, design, conditions, objective)
-    minutes = (time.perf_counter() - started) / 60
+def _analyse(plan: DemoPlan, quick: bool) -> None:
+    """Step 7, the analysis, through the ``analyze`` command (for now: its library function
+    is on its way)."""
+    from m2p_eval.analysis import commands as analysis_commands
+    from m2p_eval.analysis.mixed import has_mixed_model
+
+    rating, two = plan.design == "rating", plan.conditions == 2
+    options = ["--equivalence-margin", "0.5"] if rating and two else []
+    if rating and has_mixed_model():  # the ordinal mixed model of every piece
+        options += ["--mixed-model", "--mixed-draws", "200" if quick else "2000"]
+    if rating:  # every clip's motion measured and ranked against its ratings
+        options += ["--study", str(plan.study)]
+    results, analysis = plan.out / "results.csv", plan.out / "analysis"
+    argv = ["analyze", str(results), "-o", str(analysis), *options, "--note", NOTE]
+    try:
+        status = run_command(analysis_commands, argv)
+    except InputError as error:
+        raise InputError(f"the demo's step 'm2p-eval {' '.join(argv)}' failed: {error}") from None
+    finally:
+        sys.stdout.flush()  # keep the steps' lines in order when the output goes to a file
+    if status != 0:
+        raise InputError(f"the demo's step 'm2p-eval {' '.join(argv)}' failed (status {status}).")
+
+
+def _say_where(plan: DemoPlan, workspace, minutes: float) -> None:
+    """The closing lines: where everything is, and how to rate the clips yourself."""
+    out, study = plan.out, plan.study
     print(
         f"\ndemo finished in {minutes:.1f} min; all of it is {NOTE}.\n"
         f"  report:   {out / 'analysis' / 'report.html'}  (and report.md)\n"
@@ -258,7 +317,6 @@ def run_demo(
         f"  m2p-eval serve {study}      # then open http://127.0.0.1:5000/ (laptop or phone)\n"
         f"  m2p-eval export {study} -o my_results.csv && m2p-eval analyze my_results.csv -o my_analysis/"
     )
-    return 0
 
 
 def _write_readme(

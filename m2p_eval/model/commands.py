@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 from m2p_eval.command import add_command, add_seed
@@ -148,11 +149,16 @@ def train_config_from(args: argparse.Namespace) -> TrainConfig:
 
 
 def model_config_from(args: argparse.Namespace, fps: float) -> ModelConfig:
-    if args.tau < 3:
-        raise InputError(f"--tau must be at least 3 frames, not {args.tau}.")
-    config = ModelConfig(
-        fps=fps, window_half=args.tau, use_beats=not getattr(args, "no_beat", False)
-    )
+    return network_config(fps, args.tau, use_beats=not getattr(args, "no_beat", False))
+
+
+def network_config(
+    fps: float, window_half: int = NETWORK.window_half, use_beats: bool = True
+) -> ModelConfig:
+    """The network for takes at ``fps`` frames a second, a window of ``window_half`` frames."""
+    if window_half < 3:
+        raise InputError(f"--tau must be at least 3 frames, not {window_half}.")
+    config = ModelConfig(fps=fps, window_half=window_half, use_beats=use_beats)
     return config.fitted()  # the paper's layers, with narrower time kernels for a short window
 
 
@@ -185,44 +191,68 @@ def add_train(sub: argparse._SubParsersAction) -> None:
 
 
 def train_command(args: argparse.Namespace) -> int:
+    train_and_save(
+        args.data,
+        args.output,
+        train_config_from(args),
+        use_beats=not args.no_beat,
+        window_half=args.tau,
+        performer=args.performer,
+        hold_out_pieces=args.hold_out_piece or (),
+    )
+    return 0
+
+
+def train_and_save(
+    data: str | Path,
+    output: str | Path,
+    training: TrainConfig,
+    *,
+    use_beats: bool = True,
+    window_half: int = NETWORK.window_half,
+    performer: str | None = None,
+    hold_out_pieces: Sequence[str] = (),
+) -> None:
+    """``train``'s work without its options (the demo's step): train on the takes of ``data``
+    (a ``performer``'s only, without ``hold_out_pieces``) and write the checkpoint ``output``
+    and its log beside it."""
     from m2p_eval.data.takes import fingerprint, load_takes, read_takes, select_takes
     from m2p_eval.model.train import split_validation, train_model
     from m2p_eval.provenance import made_by
 
-    takes = read_takes(args.data)
-    chosen = select_takes(takes, performer=args.performer, exclude_pieces=args.hold_out_piece or ())
-    if args.performer and not any(t.performer == args.performer for t in takes):
+    takes = read_takes(data)
+    chosen = select_takes(takes, performer=performer, exclude_pieces=hold_out_pieces)
+    if performer and not any(t.performer == performer for t in takes):
         performers = sorted({t.performer for t in takes})
         raise InputError(
-            f"no takes of performer {args.performer!r}; the data set has {', '.join(performers)}."
+            f"no takes of performer {performer!r}; the data set has {', '.join(performers)}."
         )
-    for piece in args.hold_out_piece or ():
+    for piece in hold_out_pieces:
         if not any(t.piece == piece for t in takes):
-            raise InputError(f"--hold-out-piece {piece}: no takes of that piece in {args.data}.")
+            raise InputError(f"--hold-out-piece {piece}: no takes of that piece in {data}.")
     if not chosen:
         raise InputError("no takes are left to train on after --performer / --hold-out-piece.")
-    train_config = train_config_from(args)
-    model_config = model_config_from(args, chosen[0].fps)
-    data = load_takes(chosen, model_config.fps)
-    train, validation = split_validation(data, train_config.seed)
-    output = Path(args.output)
+    network = network_config(chosen[0].fps, window_half, use_beats)
+    loaded = load_takes(chosen, network.fps)
+    train, validation = split_validation(loaded, training.seed)
+    output = Path(output)
     log_path = output.with_name(output.stem + "_log.csv")
     print(
         f"training on {len(train)} takes ({sum(d.n_frames for d in train)} frames), validating on "
-        f"{len(validation)}; {'with' if model_config.use_beats else 'without'} beat features, "
-        f"tau {model_config.window_half} frames, {train_config.epochs} epochs, "
-        f"objective {train_config.objective}, seed {train_config.seed}",
+        f"{len(validation)}; {'with' if network.use_beats else 'without'} beat features, "
+        f"tau {network.window_half} frames, {training.epochs} epochs, "
+        f"objective {training.objective}, seed {training.seed}",
         file=sys.stderr,
     )
-    checkpoint = train_model(train, validation, model_config, train_config, log_path=log_path)
+    checkpoint = train_model(train, validation, network, training, log_path=log_path)
     checkpoint.training_data = {
-        "data": str(args.data),
+        "data": str(data),
         "fingerprint_sha256": fingerprint(chosen),
         "train_takes": ",".join(d.take.take_id for d in train),
         "validation_takes": ",".join(d.take.take_id for d in validation),
-        "performer": args.performer or "all",
-        "held_out_pieces": ",".join(args.hold_out_piece or []) or "none",
-        "seed": str(train_config.seed),
+        "performer": performer or "all",
+        "held_out_pieces": ",".join(hold_out_pieces) or "none",
+        "seed": str(training.seed),
         "command": " ".join(sys.argv),
         "made_by": made_by("train"),
     }
@@ -230,7 +260,6 @@ def train_command(args: argparse.Namespace) -> int:
     best = checkpoint.history["best_epoch"]
     score = checkpoint.history["best_validation_mae"]
     print(f"wrote {output} (best epoch {best}, validation MAE {score:.4f}) and the log {log_path}")
-    return 0
 
 
 def add_generate(sub: argparse._SubParsersAction) -> None:

@@ -305,6 +305,9 @@ def template_lines(cls: type, values: Mapping[str, Any] | None = None) -> list[s
     value of ``values``, by field name, replacing the written one), then the commented
     examples of its sub-tables."""
     values = values or {}
+    unknown = sorted(set(values) - {name for name, _ in settings_of(cls)})
+    if unknown:
+        raise ValueError(f"{cls.__name__} has no setting(s) {', '.join(unknown)}")
     plain, examples = [], []
     for name, each in settings_of(cls):
         if each.example:

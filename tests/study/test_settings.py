@@ -185,3 +185,8 @@ def test_read_settings_refuses_unknown_keys_and_misdeclared_settings(tmp_path):
         setting(3, "how many")
     with pytest.raises(ValueError, match="documentation"):
         setting(3, low=0, high=1)
+
+
+def test_study_init_refuses_values_of_no_setting():
+    with pytest.raises(ValueError, match="SurveySettings has no setting"):
+        study_text("s", 0, "m.pt", [PIECE], survey={"min_watch": 0.0})
