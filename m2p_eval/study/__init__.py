@@ -6,6 +6,7 @@ Every stage after the model reads a study through this package and nothing else:
 """
 
 from m2p_eval.study.ids import CONDITION_NAME, CONDITIONS, RECORDED, derived_id, stimulus_id
+from m2p_eval.study.initialize import NewStudy, PieceChoice, init_study
 from m2p_eval.study.manifest import (
     ManifestRow,
     check_clips,
@@ -32,6 +33,8 @@ __all__ = [
     "RATING_LABELS",
     "AttentionCheck",
     "ManifestRow",
+    "NewStudy",
+    "PieceChoice",
     "Question",
     "Study",
     "StudyPiece",
@@ -40,6 +43,7 @@ __all__ = [
     "check_clips",
     "clip_path",
     "derived_id",
+    "init_study",
     "read_manifest",
     "read_study",
     "stimulus_id",

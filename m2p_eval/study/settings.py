@@ -36,6 +36,13 @@ _TYPE_TEXT = {
     "path": "path",
 }
 
+_ALLOWED_TEXT = {
+    "flag": "true/false",
+    "text": "any",
+    "address": "starts with `http://` or `https://`",
+    "path": "an existing file",
+}
+
 
 @dataclass(frozen=True)
 class Setting:
@@ -69,8 +76,7 @@ class Setting:
             return self.allowed_text
         if self.kind in ("whole", "number"):
             return f"{_plain(self.low)} to {_plain(self.high)}"
-        return {"flag": "true/false", "text": "any", "address": "starts with `http://` or "
-                "`https://`", "path": "an existing file"}[self.kind]  # fmt: skip
+        return _ALLOWED_TEXT[self.kind]
 
     @property
     def default_shown(self) -> str:

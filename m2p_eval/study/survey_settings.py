@@ -33,7 +33,7 @@ class AttentionCheck:
     answers: tuple[int, ...]
 
 
-_PROLIFIC_URL = '# e.g. "https://app.prolific.com/submissions/complete?cc={code}"'
+_PROLIFIC_URL = 'e.g. "https://app.prolific.com/submissions/complete?cc={code}"'
 
 
 @dataclass(frozen=True)
@@ -112,7 +112,7 @@ class SurveySettings:
         "",
         "where the last page sends the participant; `{code}` is replaced by the completion code",
         kind="address",
-        note=_PROLIFIC_URL[2:],
+        note=_PROLIFIC_URL,
     )
     sound_check: bool = setting(
         False,
@@ -133,7 +133,7 @@ class SurveySettings:
         "",
         "where the screened-out page sends them; `{code}` is replaced by `screened_code`",
         kind="address",
-        note=_PROLIFIC_URL[2:],
+        note=_PROLIFIC_URL,
     )
     require_prolific: bool = setting(
         False,
