@@ -144,3 +144,24 @@ def test_manifest_problems_are_named(tmp_path, capsys):
     assert "manifest.csv does not exist; render the study first" in err and "Traceback" not in err
     assert main(["serve", str(tmp_path / "none.toml")]) == 2
     assert "none.toml does not exist" in capsys.readouterr().err
+
+
+def test_clips_hold_their_manifest_rows_and_the_study_holds_its_settings(clips):
+    from m2p_eval.study import Workspace, read_manifest, read_study
+
+    study_path = _study(clips, "replays = 2\nbreak_every = 3")
+    config = read_survey_config(study_path)
+    assert config.study == read_study(study_path) and config.survey.replays == 2
+    assert config.break_every == 3 and config.study.name == "tiny"
+    rows = {r.stimulus_id: r for r in read_manifest(Workspace.of(study_path).manifest())}
+    trials = config.of_kind("trial")
+    assert trials and all(clip.row == rows[clip.clip_id] for clip in trials)
+    for clip in trials:  # what the survey reads of a clip is its row's, column by column
+        row = rows[clip.clip_id]
+        assert (clip.piece, clip.condition, clip.take, clip.sha256, clip.duration_s) == (
+            row.piece,
+            row.condition,
+            row.take,
+            row.sha256,
+            row.duration_s,
+        )
