@@ -35,7 +35,7 @@ def clip(clip_id: str):
         known.path,
         mimetype="video/mp4",
         conditional=True,
-        etag=derived_id(config.study_name, config.study_seed, "etag", clip_id, known.sha256),
+        etag=derived_id(config.study.name, config.study.seed, "etag", clip_id, known.sha256),
         last_modified=config.clips_modified,
         max_age=CLIP_MAX_AGE_S,
     )

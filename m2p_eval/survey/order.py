@@ -27,7 +27,7 @@ MAX_DRAWS = 100_000
 
 def participant_rng(config: SurveyConfig, participant_id: str) -> np.random.Generator:
     """The generator of one participant's order (practice, trials, checks' places)."""
-    return study_rng(config.study_name, config.study_seed, participant_id)
+    return study_rng(config.study.name, config.study.seed, participant_id)
 
 
 def participant_id_for(config: SurveyConfig, prolific_pid: str) -> str:
@@ -38,7 +38,7 @@ def participant_id_for(config: SurveyConfig, prolific_pid: str) -> str:
     studies keep random ones."""
     if not prolific_pid:
         return secrets.token_hex(8)
-    return study_hex(config.study_name, config.study_seed, "prolific", prolific_pid)
+    return study_hex(config.study.name, config.study.seed, "prolific", prolific_pid)
 
 
 def _apart(order: list[Clip], before: str) -> bool:
@@ -52,7 +52,7 @@ def latin_cells(config: SurveyConfig) -> list[Clip]:
     drawn with the study's seed) with the ``(i + r) mod C``-th condition."""
     grid = config.cells
     pieces = sorted({piece for piece, _ in grid})
-    drawn = study_rng(config.study_name, config.study_seed, "pieces").permutation(len(pieces))
+    drawn = study_rng(config.study.name, config.study.seed, "pieces").permutation(len(pieces))
     pieces = [pieces[i] for i in drawn]
     conditions = sorted({cell for _, cell in grid})
     n_conditions = len(conditions)
@@ -66,7 +66,7 @@ def latin_cells(config: SurveyConfig) -> list[Clip]:
 def balanced_subset(config: SurveyConfig, slot: int) -> list[tuple[str, str]]:
     """The (piece, cell)s of assignment slot ``slot`` (0, 1, ...): ``clips_per_participant``."""
     cells = latin_cells(config)
-    n = config.clips_per_participant
+    n = config.survey.clips_per_participant
     return [cells[(slot * n + k) % len(cells)] for k in range(n)]
 
 
@@ -77,7 +77,7 @@ def _one_of(clips: list[Clip], rng: np.random.Generator) -> Clip:
 def slots_per_cycle(config: SurveyConfig) -> int:
     """Slots after which every cell has been given equally often."""
     cells = len(config.cells)
-    return cells // math.gcd(config.clips_per_participant, cells)
+    return cells // math.gcd(config.survey.clips_per_participant, cells)
 
 
 def draw_sequence(config: SurveyConfig, participant_id: str, slot: int = 0) -> list[Clip]:
@@ -87,15 +87,17 @@ def draw_sequence(config: SurveyConfig, participant_id: str, slot: int = 0) -> l
     rng = participant_rng(config, participant_id)
     pool = config.of_kind("practice")
     practice = [pool[i] for i in rng.choice(len(pool), config.n_practice, replace=False)]
-    if not (config.side_by_side or config.clips_per_participant):
+    if not (config.side_by_side or config.survey.clips_per_participant):
         trials = config.of_kind("trial")  # every clip (drawn as it always was)
     else:  # one clip a cell; a side-by-side pair in either arrangement, at random
-        chosen = balanced_subset(config, slot) if config.clips_per_participant else config.cells
+        chosen = (
+            balanced_subset(config, slot) if config.survey.clips_per_participant else config.cells
+        )
         trials = [_one_of(config.cells[cell], rng) for cell in chosen]
     last_piece = practice[-1].piece if practice else ""
     for _ in range(MAX_DRAWS):
         order = [trials[i] for i in rng.permutation(len(trials))]
-        if not config.separate_pieces or _apart(order, last_piece):
+        if not config.survey.separate_pieces or _apart(order, last_piece):
             break
     else:  # only when the pieces cannot be kept apart, which read_survey_config refuses
         raise RuntimeError("could not keep the clips of each piece apart")

@@ -87,7 +87,7 @@ def _enrolment_closed():
     """The page that turns a new participant away, or None: no Prolific id where one is
     required, or the study full (``max_participants``)."""
     state = survey_state()
-    if state.config.require_prolific and not session.get("prolific", {}).get("PROLIFIC_PID"):
+    if state.config.survey.require_prolific and not session.get("prolific", {}).get("PROLIFIC_PID"):
         return _closed("prolific_required", 403)
     if state.store.enrolment_paused():
         return _closed("study_closed", 403)
@@ -131,7 +131,7 @@ def agree():
     config = survey_state().config
     prolific = session.get("prolific", {})
     participant_id = participant_id_for(
-        config, prolific.get("PROLIFIC_PID", "") if config.ids_from_prolific else ""
+        config, prolific.get("PROLIFIC_PID", "") if config.survey.ids_from_prolific else ""
     )
     try:
         participant_id = survey_state().store.enrol(
@@ -154,7 +154,7 @@ def about():
     person, elsewhere = _at_step("about")
     if elsewhere:
         return elsewhere
-    questions = survey_state().config.questions
+    questions = survey_state().config.survey.questions
     if request.method == "GET":
         return page("about.html", questions=questions, values={}, errors={})
     values, errors = {}, {}
@@ -180,7 +180,7 @@ def instructions():
     if elsewhere:
         return elsewhere
     if request.method == "POST":
-        sound_check = survey_state().config.sound_check
+        sound_check = survey_state().config.survey.sound_check
         survey_state().store.set_step(person.participant_id, "sound" if sound_check else "trials")
         return redirect(url_for("participant.sound" if sound_check else "participant.trial"))
     return page("instructions.html")
@@ -214,14 +214,14 @@ def trial():
         time_left=g.t["time_left"].format(minutes=minutes)
         if minutes >= 1
         else g.t["time_left_short"],
-        reports_left=max(0, config.max_video_reports - reported),
+        reports_left=max(0, config.survey.max_video_reports - reported),
         position=current.position,
         clip=current.clip_id,
         src=shown,
         next_src=url_for("media.clip", clip_id=config.shown_as(next_clip, g.lang))
         if next_clip
         else "",
-        replays=config.replays,
+        replays=config.survey.replays,
         progress=round(100 * current.position / max(person.n_trials, 1)),
         side_by_side=config.side_by_side,
     )
@@ -272,7 +272,7 @@ def report():
         raise InvalidRequest("details must be text.")
     details = "".join(ch for ch in details if ch.isprintable())
     done, left = survey_state().store.report_video(
-        participant_id, position, clip, details, config.max_video_reports, config.break_every
+        participant_id, position, clip, details, config.survey.max_video_reports, config.break_every
     )
     current_app.logger.warning(
         "video reported as not playing (participant %s, trial %d): %s",
@@ -310,7 +310,7 @@ def done():
         return redirect(url_for("participant.consent"))
     if person.step != "done":
         return redirect(url_for(STEP_PAGES[person.step]))
-    url = survey_state().config.completion_url.replace("{code}", person.completion_code)
+    url = survey_state().config.survey.completion_url.replace("{code}", person.completion_code)
     return page(
         "done.html",
         code=person.completion_code,
@@ -348,8 +348,8 @@ def screened():
     if elsewhere:
         return elsewhere
     config = survey_state().config
-    code = config.screened_code
-    return page("screened.html", code=code, url=config.screened_url.replace("{code}", code))
+    code = config.survey.screened_code
+    return page("screened.html", code=code, url=config.survey.screened_url.replace("{code}", code))
 
 
 def _whole(data: dict, key: str, low: int, high: int, required: bool = False) -> int | None:

@@ -74,7 +74,7 @@ def refusal(error: SurveyRefusal) -> tuple[Response, int]:
 def text(key: str) -> str:
     """A participant's text in their language (the first language before it is known)."""
     config = survey_state().config
-    texts = g.get("t") or config.texts[config.languages[0]]
+    texts = g.get("t") or config.survey.texts[config.survey.languages[0]]
     return texts[key]
 
 
@@ -84,16 +84,19 @@ def _language() -> None:
     state = survey_state()
     config = state.config
     chosen = request.args.get("lang")
-    if chosen in config.languages:
+    if chosen in config.survey.languages:
         session["lang"] = chosen
         if session.get("pid"):
             state.store.set_language(session["pid"], chosen)
     language = session.get("lang")
-    if language not in config.languages:
-        language = request.accept_languages.best_match(config.languages) or config.languages[0]
+    if language not in config.survey.languages:
+        language = (
+            request.accept_languages.best_match(config.survey.languages)
+            or config.survey.languages[0]
+        )
     g.lang = language
-    g.t = config.texts[language]
-    g.other_languages = [lang for lang in config.languages if lang != language]
+    g.t = config.survey.texts[language]
+    g.other_languages = [lang for lang in config.survey.languages if lang != language]
 
 
 def _context() -> dict[str, Any]:
@@ -102,7 +105,7 @@ def _context() -> dict[str, Any]:
         "lang": g.get("lang", "en"),
         "paragraphs": paragraphs,
         "other_languages": g.get("other_languages", []),
-        "texts": survey_state().config.texts,
+        "texts": survey_state().config.survey.texts,
         "a": ADMIN_TEXTS[g.get("lang", "en")],
     }
 

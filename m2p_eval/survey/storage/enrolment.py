@@ -36,14 +36,14 @@ class Enrolment(StoreBase):
         participant's subset goes to the next one; else 0. :class:`EnrolmentClosed` when the
         study is full."""
         stamp = self.now()
-        code = config.completion_code or f"M2P-{secrets.token_hex(4).upper()}"
+        code = config.survey.completion_code or f"M2P-{secrets.token_hex(4).upper()}"
         try:
             with self.engine.begin() as conn:
-                if config.max_participants or config.clips_per_participant:
+                if config.survey.max_participants or config.survey.clips_per_participant:
                     self._serialise(conn)
-                if config.max_participants:
+                if config.survey.max_participants:
                     self._check_capacity(conn, config)
-                slot = self._free_slot(conn, config) if config.clips_per_participant else 0
+                slot = self._free_slot(conn, config) if config.survey.clips_per_participant else 0
                 sequence = draw(slot)
                 conn.execute(
                     sa.insert(participants).values(
@@ -69,7 +69,7 @@ class Enrolment(StoreBase):
                         for i, c in enumerate(sequence)
                     ],
                 )
-                if config.clips_per_participant:
+                if config.survey.clips_per_participant:
                     conn.execute(
                         sa.insert(assignments).values(participant_id=participant_id, slot=slot)
                     )
@@ -100,13 +100,13 @@ class Enrolment(StoreBase):
     def _check_capacity(self, conn: Connection, config: SurveyConfig) -> None:
         """Raise EnrolmentClosed when ``max_participants`` count: those who rated something or
         were seen within ``release_unrated_after_min``."""
-        if self.counted_participants(conn, config) >= config.max_participants:
+        if self.counted_participants(conn, config) >= config.survey.max_participants:
             raise EnrolmentClosed()
 
     def _counted(self, config: SurveyConfig) -> sa.ColumnElement[bool]:
         """Who counts: rated something, or was seen within ``release_unrated_after_min``."""
         rated = sa.select(ratings.c.participant_id).distinct()
-        cutoff = self.stamp_before(60 * config.release_unrated_after_min)
+        cutoff = self.stamp_before(60 * config.survey.release_unrated_after_min)
         return sa.or_(
             participants.c.participant_id.in_(rated), participants.c.last_seen_at >= cutoff
         )
@@ -135,7 +135,7 @@ class Enrolment(StoreBase):
     def enrolment_open(self, config: SurveyConfig) -> bool:
         """Whether the study has room for a new participant (``max_participants``; whether the
         experimenter closed enrolment is :meth:`enrolment_paused`)."""
-        if not config.max_participants:
+        if not config.survey.max_participants:
             return True
         with self.engine.begin() as conn:
-            return self.counted_participants(conn, config) < config.max_participants
+            return self.counted_participants(conn, config) < config.survey.max_participants

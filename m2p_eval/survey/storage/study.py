@@ -36,15 +36,17 @@ class StudyRecords(StoreBase):
                     f"{', '.join(missing)}); export its ratings with that version, and use a new "
                     "--db for this one."
                 )
-        study = f"{config.study_name} (seed {config.study_seed})"
+        study = f"{config.study.name} (seed {config.study.seed})"
         held = self.setting("study", study)
         if held != study:
             raise InputError(
                 f"the database holds the study {held!r}, not {study!r}; use another --db."
             )
         retried(lambda: self._record_clips(config), sa.exc.IntegrityError)
-        self.put_setting("replays", str(config.replays))  # for export: what the study allowed
-        self.put_setting("design", config.design)
+        self.put_setting(
+            "replays", str(config.survey.replays)
+        )  # for export: what the study allowed
+        self.put_setting("design", config.study.design)
 
     def _record_clips(self, config: SurveyConfig) -> None:
         with self.engine.begin() as conn:
