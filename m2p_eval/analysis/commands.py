@@ -1,10 +1,12 @@
-"""``m2p-eval analyze results.csv``: its options, beside :mod:`m2p_eval.analysis.analyze`."""
+"""``m2p-eval analyze results.csv``: its options (``add_analyze``, an argparse table, the one
+function here over 80 lines) and the thin layer from them to :func:`m2p_eval.analysis.analyze`
+and :func:`m2p_eval.analysis.write`."""
 
 from __future__ import annotations
 
 import argparse
 
-from m2p_eval.analysis.settings import BARS, CORRECTIONS, ZERO_METHODS, AnalysisSettings
+from m2p_eval.analysis.settings import BARS, CORRECTIONS, ZERO_METHODS, AnalysisSettings, Reading
 from m2p_eval.command import add_command
 
 DEFAULTS = AnalysisSettings()
@@ -144,9 +146,63 @@ def add_analyze(sub: argparse._SubParsersAction) -> None:
 
 
 def analyze_command(args: argparse.Namespace) -> int:
-    from m2p_eval.analysis.analyze import analyze_command as analyze
+    """argparse -> settings -> :func:`analyze` -> :func:`write` -> what the command prints."""
+    from m2p_eval.analysis.analyze import analyze
+    from m2p_eval.analysis.imports import parse_columns, read_labels
+    from m2p_eval.analysis.outputs import parse_formats, write
+    from m2p_eval.analysis.ratings import parse_condition_map
 
-    return analyze(args)
+    formats = parse_formats(args.format)
+    settings = AnalysisSettings(
+        alpha=args.alpha,
+        correction=args.correction,
+        zero_method=args.zero_method,
+        continuity=args.continuity,
+        equivalence_margin=args.equivalence_margin,
+        exclude_flagged=args.exclude_failed_checks,
+        fast_ms=args.fast_ms,
+        power=args.power,
+        power_difference=args.power_difference,
+        simulations=args.simulations,
+        seed=args.seed,
+        mixed_model=args.mixed_model,
+        mixed_draws=args.mixed_draws,
+        study=args.study,
+        bars=args.bars,
+        note=args.note,
+    )
+    settings.check()
+    reading = Reading(
+        columns=parse_columns(args.columns),
+        labels=read_labels(args.labels) if args.labels else {},
+        condition_map=parse_condition_map(args.condition_map),
+        keep=args.keep,
+        wide_key=args.wide,
+    )
+    analysis = analyze(
+        args.results, settings, reading, progress=lambda line: print(line, flush=True)
+    )
+    out = write(analysis, args.out, formats)
+    for line in analysis.console:
+        print(line)
+    if analysis.design == "paired":
+        _print_flags(analysis, settings, out)
+    print(f"wrote {args.out}/: {analysis.files(formats)}")
+    return 0
+
+
+def _print_flags(analysis, settings: AnalysisSettings, out) -> None:
+    """The note, and who was flagged or excluded, below the paired design's table."""
+    if settings.note:
+        print(f"note: {settings.note}")
+    if analysis.excluded:
+        excluded = analysis.excluded
+        print(f"excluded {len(excluded)} flagged participant(s): {', '.join(excluded)}")
+    elif len(analysis.flags):
+        print(
+            f"{len(analysis.flags)} participant(s) flagged (kept; --exclude-failed-checks drops "
+            f"them): see {out / 'flags.csv'}"
+        )
 
 
 COMMANDS = {"analyze": add_analyze}

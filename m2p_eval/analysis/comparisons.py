@@ -26,7 +26,7 @@ import numpy as np
 import pandas as pd
 from scipy.stats import binomtest
 
-from m2p_eval.analysis.perception import adjust
+from m2p_eval.analysis.corrections import adjust
 
 #: Bootstrap resamples of the participants, for the strengths' and MAS intervals.
 BOOTSTRAP = 2000

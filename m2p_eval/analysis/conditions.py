@@ -28,9 +28,10 @@ import numpy as np
 import pandas as pd
 from scipy.stats import friedmanchisquare, kruskal, mannwhitneyu
 
-from m2p_eval.analysis.perception import adjust, natural_key
+from m2p_eval.analysis.corrections import adjust
 from m2p_eval.analysis.settings import AnalysisSettings
 from m2p_eval.analysis.signed_rank import signed_rank
+from m2p_eval.study.screening import natural_key
 
 FRIEDMAN_COLUMNS = (
     "piece",

@@ -60,7 +60,17 @@ def read_results(
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path} does not exist; expected the survey's results.csv.")
-    raw = path.read_bytes()
+    return parse_results(path.read_bytes(), path, condition_map, keep, options)
+
+
+def parse_results(
+    raw: bytes,
+    path: Path,
+    condition_map: dict[str, str] | None = None,
+    keep: str | None = None,
+    options: ImportOptions | None = None,
+) -> tuple[pd.DataFrame, dict[str, object]]:
+    """:func:`read_results` of a file's bytes (``path`` names it in messages and facts)."""
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError:

@@ -10,7 +10,8 @@ import pandas as pd
 import pytest
 
 from m2p_eval import cli
-from m2p_eval.analysis.perception import CORRECTIONS, adjust
+from m2p_eval.analysis.corrections import adjust
+from m2p_eval.analysis.settings import CORRECTIONS
 from m2p_eval.analysis.signed_rank import ZERO_METHODS, signed_rank
 from m2p_eval.cli import main
 from tests.helpers import tiny_survey_study

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.stats import rankdata, wilcoxon
 
-from m2p_eval.analysis.perception import signed_rank_p_rows
+from m2p_eval.analysis.human_vs_generated import signed_rank_p_rows
 from m2p_eval.analysis.signed_rank import exact_null_counts, signed_rank
 
 

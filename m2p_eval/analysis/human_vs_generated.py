@@ -1,5 +1,5 @@
-"""The perception study's statistics: per-piece paired tests, corrections, equivalence, the
-overall effect, rater screening and power by simulation.
+"""The paper's two-condition paired statistics: per-piece signed-rank tests of human against
+generated ratings, equivalence, the overall effect and power by simulation.
 
 Differences are ``human - generated`` ratings of one participant for one piece (1 = clearly
 generated ... 5 = clearly human), so a positive difference means the recorded motion was rated
@@ -9,21 +9,17 @@ more human-like.
 from __future__ import annotations
 
 import math
-import re
 
 import numpy as np
 import pandas as pd
 from scipy.stats import rankdata
 
-from m2p_eval.analysis.settings import CORRECTIONS, AnalysisSettings
+from m2p_eval.analysis.corrections import adjust
+from m2p_eval.analysis.settings import AnalysisSettings
 from m2p_eval.analysis.signed_rank import EXACT_LIMIT, exact_null_counts, signed_rank
-from m2p_eval.study.schema import WATCH_TOLERANCE_S
+from m2p_eval.study.screening import natural_key
 
 POWER_GRID = (6, 8, 10, 12, 15, 18, 20, 25, 30, 40, 50, 60, 80, 100, 150, 200)
-
-
-def natural_key(text: str) -> list:
-    return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", str(text))]
 
 
 def paired(frame: pd.DataFrame) -> tuple[dict[str, pd.DataFrame], dict[str, int]]:
@@ -43,27 +39,6 @@ def paired(frame: pd.DataFrame) -> tuple[dict[str, pd.DataFrame], dict[str, int]
         pieces[piece] = both[["human", "generated"]].astype(int).reset_index()
         unpaired[piece] = int(len(rows) - len(both))
     return pieces, unpaired
-
-
-def adjust(p_values: list[float] | np.ndarray, method: str) -> np.ndarray:
-    """Adjusted p-values: Holm's step-down, Bonferroni, or Benjamini-Hochberg (capped at 1)."""
-    p = np.asarray(p_values, dtype=float)
-    m = p.size
-    if method == "none" or m == 0:
-        return p.copy()
-    if method == "bonferroni":
-        return np.minimum(1.0, p * m)
-    order = np.argsort(p, kind="stable")
-    ranked = p[order]
-    if method == "holm":
-        stepped = np.maximum.accumulate((m - np.arange(m)) * ranked)
-    elif method == "fdr_bh":
-        stepped = np.minimum.accumulate((m / np.arange(m, 0, -1)) * ranked[::-1])[::-1]
-    else:
-        raise ValueError(f"correction must be one of {CORRECTIONS}, not {method!r}")
-    adjusted = np.empty(m)
-    adjusted[order] = np.minimum(1.0, stepped)
-    return adjusted
 
 
 def tost(differences: np.ndarray, margin: float, zero_method: str, continuity: bool) -> float:
@@ -208,106 +183,6 @@ def overall(frame: pd.DataFrame, settings: AnalysisSettings) -> dict[str, object
         "rank_biserial": result.rank_biserial if result else math.nan,
         "answers": counts,
     }
-
-
-def rater_flags(frame: pd.DataFrame, settings: AnalysisSettings) -> pd.DataFrame:
-    """Participants to look at: failed attention checks, the same answer to every clip,
-    implausibly fast answers, clips not watched to the end. One row per flagged participant."""
-    reasons: dict[str, list[str]] = {}
-
-    def add(participant: str, reason: str) -> None:
-        reasons.setdefault(participant, []).append(reason)
-
-    if "checks_failed" in frame.columns:
-        checks = (
-            frame.groupby("participant_id")[["checks_failed", "checks_total"]].max()
-            if ("checks_total" in frame.columns)
-            else frame.groupby("participant_id")[["checks_failed"]]
-            .max()
-            .assign(checks_total=np.nan)
-        )
-        for participant, row in checks.iterrows():
-            if row["checks_failed"] > 0:
-                total = "" if pd.isna(row["checks_total"]) else f" of {int(row['checks_total'])}"
-                add(participant, f"failed {int(row['checks_failed'])}{total} attention check(s)")
-    for participant, ratings in frame.groupby("participant_id")["rating"]:
-        if len(ratings) >= 4 and ratings.nunique() == 1:
-            add(participant, f"gave all {len(ratings)} clips the same answer ({ratings.iloc[0]})")
-    server = {"server_watch_s", "clip_s"} <= set(frame.columns) and (
-        pd.to_numeric(frame["clip_s"], errors="coerce") > 0
-    ).any()
-    if server:  # the server's clock: from serving the trial page to storing its answer
-        after_end_ms = 1000 * (
-            pd.to_numeric(frame["server_watch_s"], errors="coerce")
-            - pd.to_numeric(frame["clip_s"], errors="coerce")
-        )
-        too_soon = after_end_ms < -1000 * WATCH_TOLERANCE_S
-        for participant, count in frame[too_soon].groupby("participant_id").size().items():
-            add(participant, f"answered {count} clip(s) before the clip could end (server clock)")
-        medians = after_end_ms.groupby(frame["participant_id"]).median()
-        browser = (
-            frame.groupby("participant_id")["response_ms"].median()
-            if "response_ms" in frame.columns
-            else pd.Series(dtype=float)
-        )
-        for participant, median in medians.items():
-            if pd.notna(median) and median < settings.fast_ms:
-                said = browser.get(participant)
-                beside = (
-                    "" if said is None or pd.isna(said) else f"; the browser said {said:.0f} ms"
-                )
-                add(
-                    participant,
-                    f"answered {median:.0f} ms after the clip's end (median, server clock; under "
-                    f"{settings.fast_ms:.0f} ms{beside})",
-                )
-    elif "response_ms" in frame.columns:  # only what the browser reported
-        medians = frame.groupby("participant_id")["response_ms"].median()
-        for participant, median in medians.items():
-            if pd.notna(median) and median < settings.fast_ms:
-                add(
-                    participant,
-                    f"answered {median:.0f} ms after the clip ended (median, as the browser "
-                    f"reported; under {settings.fast_ms:.0f} ms)",
-                )
-    allowed = (
-        pd.to_numeric(frame["replays_allowed"], errors="coerce").fillna(0)
-        if "replays_allowed" in frame.columns
-        else pd.Series(0, index=frame.index)
-    )
-    if "page_loads" in frame.columns:
-        loads = pd.to_numeric(frame["page_loads"], errors="coerce")
-        again = frame[loads > 1].groupby("participant_id").size()
-        for participant, count in again.items():
-            add(participant, f"saw {count} clip(s) again by reloading the page (server count)")
-    if "plays" in frame.columns:
-        plays = pd.to_numeric(frame["plays"], errors="coerce")
-        extra = frame[plays > 1 + allowed].groupby("participant_id").size()
-        for participant, count in extra.items():
-            add(
-                participant,
-                f"played {count} clip(s) more often than the study allows (the browser's count)",
-            )
-    if "early_ratings" in frame.columns:
-        early = pd.to_numeric(frame["early_ratings"], errors="coerce")
-        tries = early.groupby(frame["participant_id"]).sum()
-        for participant, count in tries[tries > 0].items():
-            add(participant, f"tried {int(count)} time(s) to answer before a clip ended (refused)")
-    if "watched_s" in frame.columns and frame["watched_s"].notna().any():
-        key = "stimulus_id" if "stimulus_id" in frame.columns else None
-        groups = [key] if key else ["piece", "condition"]
-        length = frame.groupby(groups)["watched_s"].transform("median")
-        short = frame["watched_s"] < settings.min_watched_fraction * length
-        for participant, count in frame[short].groupby("participant_id").size().items():
-            add(
-                participant,
-                f"watched {count} clip(s) less than {settings.min_watched_fraction:.0%} through",
-            )
-    rows = [
-        {"participant_id": p, "reasons": "; ".join(r)}
-        for p, r in sorted(reasons.items(), key=lambda item: natural_key(item[0]))
-    ]
-    return pd.DataFrame(rows, columns=["participant_id", "reasons"])
 
 
 def signed_rank_p_rows(

@@ -7,16 +7,10 @@ import pandas as pd
 import pytest
 from scipy.stats import false_discovery_control
 
-from m2p_eval.analysis.perception import (
-    AnalysisSettings,
-    adjust,
-    overall,
-    paired,
-    per_piece,
-    power_curve,
-    rater_flags,
-    tost,
-)
+from m2p_eval.analysis.corrections import adjust
+from m2p_eval.analysis.human_vs_generated import overall, paired, per_piece, power_curve, tost
+from m2p_eval.analysis.settings import AnalysisSettings
+from m2p_eval.study.screening import rater_flags
 from m2p_eval.analysis.signed_rank import signed_rank
 
 
@@ -135,7 +129,7 @@ def test_rater_flags_name_each_problem():
                     "checks_total": 2,
                 }
             )
-    flags = rater_flags(pd.DataFrame(rows), AnalysisSettings()).set_index("participant_id")[
+    flags = rater_flags(pd.DataFrame(rows)).set_index("participant_id")[
         "reasons"
     ]
     assert set(flags.index) == {"same", "quick", "skipped", "careless"}

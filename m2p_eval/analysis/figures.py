@@ -1,5 +1,9 @@
-"""The perception study's figures: the paper's Figure 3 (per-piece means and SDs of both
-conditions, asterisks where they differ), the answers per condition, and power curves.
+"""Every design's figures: the paper's Figure 3 (per-piece means and SDs of both conditions,
+asterisks where they differ), the answers per condition, power curves, every condition's
+ratings, the preference matrix, the appropriateness scores and the objective measures.
+
+Each function draws one figure and returns its files' bytes, ``{"png": ..., "pdf": ...}``
+(:data:`FigureFiles`); :func:`m2p_eval.analysis.outputs.write` writes them.
 
 Sized for a journal column and a slide alike: 10-11 pt text, bars at least 0.18 in wide, saved
 as PNG (200 dpi) and PDF (vector), each with what made it in its metadata.
@@ -9,7 +13,6 @@ from __future__ import annotations
 
 import io
 from collections.abc import Mapping
-from pathlib import Path
 
 import matplotlib
 
@@ -17,8 +20,6 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
-
-from m2p_eval.files import write_atomically  # noqa: E402
 
 SCALE = (
     "clearly\ngenerated",
@@ -30,10 +31,13 @@ SCALE = (
 COLOURS = {"human": "#3b6ea8", "generated": "#e08a2c"}
 
 
-def _save(
-    figure, stem: Path, description: str, formats: tuple[str, ...] = ("png", "pdf")
-) -> list[Path]:
-    written = []
+#: A figure's files: format ("png", "pdf") -> bytes.
+FigureFiles = dict[str, bytes]
+
+
+def _save(figure, description: str, formats: tuple[str, ...] = ("png", "pdf")) -> FigureFiles:
+    """The figure as PNG (200 dpi) and PDF bytes, ``description`` in their metadata; closed."""
+    files: FigureFiles = {}
     for fmt in formats:
         buffer = io.BytesIO()
         if fmt == "png":
@@ -42,20 +46,19 @@ def _save(
         else:
             metadata = {"Creator": description, "Subject": description, "CreationDate": None}
             figure.savefig(buffer, format="pdf", metadata=metadata, bbox_inches="tight")
-        written.append(write_atomically(stem.with_suffix(f".{fmt}"), buffer.getvalue()))
+        files[fmt] = buffer.getvalue()
     plt.close(figure)
-    return written
+    return files
 
 
 def figure3(
     table: pd.DataFrame,
-    stem: Path,
     description: str,
     alpha: float,
     correction: str,
     note: str = "",
     bars: str = "sd",
-) -> list[Path]:
+) -> FigureFiles:
     """Per piece, human and generated mean rating with SD error bars (the paper's), or with
     ``bars="ci"`` each condition's mean opinion score over all its ratings with its Student-t
     95% interval; * where significant."""
@@ -140,10 +143,10 @@ def figure3(
                 color="#555555",
                 va="top",
             )
-        return _save(figure, stem, description)
+        return _save(figure, description)
 
 
-def answers_figure(counts: pd.DataFrame, stem: Path, description: str) -> list[Path]:
+def answers_figure(counts: pd.DataFrame, description: str) -> FigureFiles:
     """Stacked bars: the share of each of the five answers, one bar a row of ``counts`` (a
     condition, or a piece and condition)."""
     shares = counts.div(counts.sum(axis=1).replace(0, 1), axis=0) * 100
@@ -178,12 +181,12 @@ def answers_figure(counts: pd.DataFrame, stem: Path, description: str) -> list[P
             loc="lower center",
             bbox_to_anchor=(0.5, 1.0),
         )
-        return _save(figure, stem, description)
+        return _save(figure, description)
 
 
 def power_figure(
-    grid: tuple[int, ...], curves: Mapping[str, list[float]], stem: Path, description: str
-) -> list[Path]:
+    grid: tuple[int, ...], curves: Mapping[str, list[float]], description: str
+) -> FigureFiles:
     with plt.rc_context({"font.size": 10.5, "pdf.fonttype": 42}):
         figure, ax = plt.subplots(figsize=(6.5, 3.2))
         for index, (label, curve) in enumerate(curves.items()):
@@ -207,12 +210,12 @@ def power_figure(
         ax.set_ylabel("power")
         ax.spines[["top", "right"]].set_visible(False)
         ax.legend(frameon=False, fontsize=8)
-        return _save(figure, stem, description)
+        return _save(figure, description)
 
 
 def conditions_figure(
-    frame: pd.DataFrame, order: list[str], friedman: pd.DataFrame, stem: Path, description: str
-) -> list[Path]:
+    frame: pd.DataFrame, order: list[str], friedman: pd.DataFrame, description: str
+) -> FigureFiles:
     """Per piece, every condition's mean rating (error bars: SD), * where Friedman's test finds
     the conditions differ (the legend above the axes, clear of the asterisks)."""
     pieces = list(friedman["piece"])
@@ -238,12 +241,12 @@ def conditions_figure(
         fontsize=8, ncols=min(k, 4), loc="lower center", bbox_to_anchor=(0.5, 1.0), frameon=False
     )
     axis.spines[["top", "right"]].set_visible(False)
-    return _save(figure, stem, description)
+    return _save(figure, description)
 
 
 def preference_matrix(
-    pairs: pd.DataFrame, strengths: pd.DataFrame, stem: Path, description: str
-) -> list[Path]:
+    pairs: pd.DataFrame, strengths: pd.DataFrame, description: str
+) -> FigureFiles:
     """A GENEA-style significance matrix: the cell in row ``a``, column ``b`` gives how often
     ``a`` was preferred to ``b`` (ties split), green where ``a`` is significantly preferred, red
     where ``b`` is, grey where neither; rows and columns ordered by Bradley-Terry strength; beside
@@ -294,10 +297,10 @@ def preference_matrix(
     bars.set_xlabel("Bradley-Terry strength\n(log-odds, 95% CI)", fontsize=9)
     bars.spines[["top", "right", "left"]].set_visible(False)
     figure.tight_layout()
-    return _save(figure, stem, description)
+    return _save(figure, description)
 
 
-def appropriateness_figure(table: pd.DataFrame, stem: Path, description: str) -> list[Path]:
+def appropriateness_figure(table: pd.DataFrame, description: str) -> FigureFiles:
     """Each condition's mean appropriateness score with its bootstrap 95 % interval (0: chance,
     +2: the matched motion always clearly preferred); * where the sign test finds a preference."""
     k = len(table)
@@ -316,16 +319,15 @@ def appropriateness_figure(table: pd.DataFrame, stem: Path, description: str) ->
     axis.set_ylabel("mean appropriateness score\n(+2 matched clearly preferred)", fontsize=9)
     axis.spines[["top", "right"]].set_visible(False)
     figure.tight_layout()
-    return _save(figure, stem, description)
+    return _save(figure, description)
 
 
 def measures_figure(
     clips: pd.DataFrame,
     table: pd.DataFrame,
     measures: tuple[str, ...],
-    stem: Path,
     description: str,
-) -> list[Path]:
+) -> FigureFiles:
     """A scatter a measure: each clip's measure against its mean rating, a colour a condition,
     Kendall's tau in the title."""
     taus = table[table["level"] == "clip"].set_index("measure")["tau"]
@@ -352,4 +354,4 @@ def measures_figure(
             ax.set_ylabel("mean rating")
         axes[0, 0].legend(frameon=False, fontsize=8)
         figure.tight_layout()
-        return _save(figure, stem, description)
+        return _save(figure, description)

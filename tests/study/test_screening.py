@@ -1,0 +1,144 @@
+"""One rule decides who is flagged: a study with careless, fast, reloading and honest
+participants, taken over the survey's routes, is screened alike by /admin's monitor, by
+``m2p-eval export`` and by ``m2p-eval analyze`` (flags.csv); and each rule on its own."""
+
+from __future__ import annotations
+
+from datetime import datetime, timedelta, timezone
+
+import pandas as pd
+import pytest
+import sqlalchemy as sa
+
+from m2p_eval.cli import main
+from m2p_eval.study.screening import FLAG_KEYS, SCREENING, flag_participants, screen
+from tests.helpers import tiny_survey_study
+from tests.survey_client import Participant
+
+
+def _watched_long_ago(app, person: Participant, position: int) -> None:
+    """As if the trial's page had been served a minute ago: the clip watched to its end."""
+    from m2p_eval.survey.storage import trials
+
+    with person.client.session_transaction() as session:
+        pid = session["pid"]
+    stamp = (datetime.now(timezone.utc) - timedelta(seconds=60)).isoformat(timespec="milliseconds")
+    with app.extensions["m2p_survey"]["store"].engine.begin() as conn:
+        conn.execute(
+            sa.update(trials)
+            .where(trials.c.participant_id == pid, trials.c.position == position)
+            .values(presented_at=stamp.replace("+00:00", "Z"))
+        )
+
+
+def _take(app, rating_of, fast: bool = False, reloads: int = 0) -> str:
+    """One participant through every trial; returns their participant id."""
+    person = Participant(app)
+    person.enrol()
+    while (current := person.trial()) is not None:
+        position, clip = current
+        for _ in range(reloads if position == 0 else 0):
+            assert person.client.get("/trial").status_code == 200  # the page served again
+        if not fast:
+            _watched_long_ago(app, person, position)
+        response = person.rate(position, clip, rating_of(position), watched_s=1.0)
+        assert response.status_code == 200, response.get_data(as_text=True)
+    with person.client.session_transaction() as session:
+        return session["pid"]
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    """Five participants: two honest, one careless (3 to everything), one fast (answers as
+    the clip ends), one who reloads a trial page five times."""
+    from m2p_eval.survey.app import create_app
+
+    root = tmp_path_factory.mktemp("screening")
+    path = tiny_survey_study(root, pieces=3, practices=0)
+    app = create_app(path, admin_token="t", announce=False)
+    people = {
+        "honest": _take(app, lambda k: 1 + k % 5),
+        "honest too": _take(app, lambda k: 5 - k % 4),
+        "careless": _take(app, lambda k: 3),
+        "fast": _take(app, lambda k: 2 + k % 3, fast=True),
+        "reloading": _take(app, lambda k: 1 + (k * 2) % 5, reloads=5),
+    }
+    admin = app.test_client()
+    admin_view = admin.get("/admin/progress.json", headers={"Authorization": "Bearer t"})
+    app.extensions["m2p_survey"]["store"].engine.dispose()
+    return path, people, admin_view.get_json()
+
+
+def _monitor_flags(view: dict) -> dict[str, list[str]]:
+    return {p["participant_id"]: [k for k, _ in p["flags"]] for p in view["people"] if p["flags"]}
+
+
+def test_admin_export_and_analyze_flag_the_same_participants(study, tmp_path, capsys):
+    path, people, view = study
+    expected = {
+        people["careless"]: ["same"],
+        people["fast"]: ["fast"],
+        people["reloading"]: ["reloads"],
+    }
+    assert _monitor_flags(view) == expected
+    assert view["counts"]["flagged"] == 3
+    results = tmp_path / "results.csv"
+    assert main(["export", str(path), "-o", str(results)]) == 0
+    printed = capsys.readouterr().out
+    for who, keys in expected.items():
+        line = next(line for line in printed.splitlines() if line.strip().startswith(who))
+        assert {"same": "same answer", "fast": "after the clip's end", "reloads": "reloaded"}[
+            keys[0]
+        ] in line
+    assert "3 participant(s) flagged" in printed
+    for honest in (people["honest"], people["honest too"]):
+        assert honest not in printed
+    assert main(["analyze", str(results), "-o", str(tmp_path / "analysis")]) == 0
+    flags = pd.read_csv(tmp_path / "analysis" / "flags.csv", comment="#")
+    assert sorted(flags["participant_id"]) == sorted(expected)
+    by_id = dict(zip(flags["participant_id"], flags["reasons"], strict=True))
+    assert "the same answer (3)" in by_id[people["careless"]]
+    assert "reloaded 5 trial page(s)" in by_id[people["reloading"]]
+
+
+def test_the_admin_page_shows_each_reason_in_its_words(study):
+    from m2p_eval.survey.admin_texts import ADMIN_TEXTS
+
+    for texts in ADMIN_TEXTS.values():
+        for key in FLAG_KEYS:  # every reason the screening gives has its words in each language
+            assert f"flag_{key}" in texts, key
+            texts[f"flag_{key}"].format(n=2, s="+0.1", answer=3, fraction="100%")
+
+
+def _rows(**columns) -> pd.DataFrame:
+    frame = pd.DataFrame(columns)
+    frame.insert(0, "participant_id", [f"p{k // 4}" for k in range(len(frame))])
+    return frame
+
+
+def test_each_rule_at_its_limit():
+    n = 8  # two participants of four ratings each
+    base = dict(rating=[1, 2, 3, 4] * 2, clip_s=["2.000"] * n, stimulus_id=list("abcd") * 2)
+    limit = SCREENING.fast_answer_s
+    # p0's median answer just under the limit after the clip's end, p1's at it
+    watch = [2 + limit - 0.01] * 4 + [2 + limit] * 4
+    flagged = screen(_rows(**base, server_watch_s=watch))
+    assert list(flagged) == ["p0"] and flagged["p0"][0].key == "fast"
+    # watched: the whole clip less the tolerance is watched, a hair less is not
+    tolerance = SCREENING.watch_tolerance_s
+    watched = [2 - tolerance] * 4 + [2 - tolerance - 0.01] + [2.0] * 3
+    assert [f.key for f in screen(_rows(**base, watched_s=watched))["p1"]] == ["watched"]
+    assert list(screen(_rows(**base, watched_s=watched))) == ["p1"]
+    # reloads: three extra page loads pass, four do not
+    loads = [2, 2, 2, 1] + [2, 2, 2, 2]
+    assert list(screen(_rows(**base, page_loads=loads))) == ["p1"]
+    # the same answer needs four clips; three are not enough
+    same = pd.DataFrame({"participant_id": ["a"] * 3 + ["b"] * 4, "rating": [3] * 7})
+    assert list(flag_participants(same)["participant_id"]) == ["b"]
+
+
+def test_the_survey_and_the_screening_agree_on_watching():
+    from m2p_eval.study.schema import WATCH_TOLERANCE_S, SurveySettings
+
+    assert SurveySettings().min_watch_fraction == SCREENING.watched_fraction
+    assert SCREENING.watch_tolerance_s == WATCH_TOLERANCE_S
