@@ -13,16 +13,36 @@ are importable too; each returns a DataFrame with the columns its docstring name
 
 from __future__ import annotations
 
-import pandas as pd
+import importlib
 
-from m2p_eval.analysis.analyze import analyze
-from m2p_eval.analysis.comparisons import mas_table, pair_table, strengths
-from m2p_eval.analysis.conditions import compare_conditions, compare_unpaired
-from m2p_eval.analysis.corrections import adjust
-from m2p_eval.analysis.human_vs_generated import per_piece, power_analysis
-from m2p_eval.analysis.outputs import Analysis, write
-from m2p_eval.analysis.settings import AnalysisSettings, Reading
-from m2p_eval.analysis.signed_rank import signed_rank
+#: Where each public name lives; imported on first use, so that the command line's parsers
+#: (which read :mod:`m2p_eval.analysis.settings`) stay light.
+_PUBLIC = {
+    "Analysis": "outputs",
+    "AnalysisSettings": "settings",
+    "Reading": "settings",
+    "adjust": "corrections",
+    "analyze": "pipeline",
+    "compare_conditions": "conditions",
+    "compare_unpaired": "conditions",
+    "mas_table": "comparisons",
+    "pair_table": "comparisons",
+    "per_piece": "human_vs_generated",
+    "power_analysis": "human_vs_generated",
+    "strengths": "comparisons",
+    "write": "outputs",
+}
+
+
+def __getattr__(name: str):
+    if name == "flag_participants":
+        from m2p_eval.study.screening import flag_participants
+
+        return flag_participants
+    if name in _PUBLIC:
+        return getattr(importlib.import_module(f"m2p_eval.analysis.{_PUBLIC[name]}"), name)
+    raise AttributeError(f"module 'm2p_eval.analysis' has no attribute {name!r}")
+
 
 __all__ = [
     "Analysis",
@@ -33,17 +53,17 @@ __all__ = [
     "compare_conditions",
     "compare_unpaired",
     "example_ratings",
+    "flag_participants",
     "mas_table",
     "pair_table",
     "per_piece",
     "power_analysis",
-    "signed_rank",
     "strengths",
     "write",
 ]
 
 
-def example_ratings() -> pd.DataFrame:
+def example_ratings():
     """Six participants' ratings of the human and the generated clip of two pieces (made up
     for the examples: piece1's generated motion rated lower by everyone, piece2's alike).
 
@@ -52,6 +72,8 @@ def example_ratings() -> pd.DataFrame:
     0             p1  piece1      human       5
     1             p1  piece1  generated       2
     """
+    import pandas as pd
+
     human = {"piece1": [5, 4, 4, 5, 3, 3], "piece2": [3, 4, 2, 5, 3, 4]}
     generated = {"piece1": [2, 3, 1, 2, 2, 1], "piece2": [4, 3, 3, 4, 4, 2]}
     rows = [

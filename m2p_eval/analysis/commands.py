@@ -147,9 +147,9 @@ def add_analyze(sub: argparse._SubParsersAction) -> None:
 
 def analyze_command(args: argparse.Namespace) -> int:
     """argparse -> settings -> :func:`analyze` -> :func:`write` -> what the command prints."""
-    from m2p_eval.analysis.analyze import analyze
     from m2p_eval.analysis.imports import parse_columns, read_labels
     from m2p_eval.analysis.outputs import parse_formats, write
+    from m2p_eval.analysis.pipeline import analyze
     from m2p_eval.analysis.ratings import parse_condition_map
 
     formats = parse_formats(args.format)

@@ -3,10 +3,11 @@ its defaults and choices here, so they are written once."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from m2p_eval.errors import InputError
+from m2p_eval.study.screening import SCREENING, Limits
 
 #: Corrections for multiple comparisons over pieces.
 CORRECTIONS = ("none", "holm", "bonferroni", "fdr_bh")
@@ -28,8 +29,8 @@ class AnalysisSettings:
     ``simulations`` studies a size for a ``power_difference`` (rating points); ``mixed_model``
     fits the ordinal mixed model with ``mixed_draws`` NUTS draws a chain; ``study`` (a study.toml)
     measures every clip's motion; ``bars`` is the figure's error bars; ``note`` a line atop the
-    report and the figure. ``fast_ms`` and ``min_watched_fraction`` are the screening's limits
-    (:data:`m2p_eval.study.screening.SCREENING`).
+    report and the figure. ``fast_ms`` is the screening's fast-answer limit in milliseconds; the
+    others are :data:`m2p_eval.study.screening.SCREENING`'s.
     """
 
     alpha: float = 0.05
@@ -38,8 +39,8 @@ class AnalysisSettings:
     continuity: bool = False
     equivalence_margin: float | None = None
     exclude_flagged: bool = False
-    fast_ms: float = 400.0  # a median answer sooner than this after the clip ended is flagged
-    min_watched_fraction: float = 0.9
+    #: a median answer sooner than this after the clip ended is flagged (the screening's limit)
+    fast_ms: float = 1000 * SCREENING.fast_answer_s
     power: bool = False
     power_difference: float = 0.5
     simulations: int = 1000
@@ -49,6 +50,10 @@ class AnalysisSettings:
     study: str | Path | None = None
     bars: str = "sd"
     note: str | None = None
+
+    def screening(self) -> Limits:
+        """The screening's limits with this analysis' ``fast_ms``."""
+        return replace(SCREENING, fast_answer_s=self.fast_ms / 1000)
 
     def check(self) -> None:
         """Refuse settings no analysis can use, in one sentence naming the option."""

@@ -49,6 +49,8 @@ TABLE_COLUMNS = (
 )
 MIXED_FILES = "mixed_model.csv, mixed_answers.csv, mixed_answers.png/.pdf"
 MEASURE_FILES = "measures.csv, measure_correlations.csv, measures.png/.pdf"
+#: Where the screening's rules are stated.
+SCREENING_RULES = "m2p_eval.study.screening"
 ANSWER_NAMES = (
     "clearly generated",
     "probably generated",
@@ -399,15 +401,18 @@ def _answers_blocks(whole: dict) -> list[Block]:
 
 def _rater_blocks(inputs: Inputs, table: pd.DataFrame) -> list[Block]:
     """The raters analysed, the screening's rules, who was flagged, who rated one clip only."""
-    settings, excluded = inputs.settings, inputs.excluded
+    limits, excluded = inputs.settings.screening(), inputs.excluded
     blocks: list[Block] = [
         ("h2", "Raters"),
         (
             "p",
-            f"{inputs.participants} participants analysed; rules: a failed attention check, the "
-            "same answer to every clip, a median answer under "
-            f"{settings.fast_ms:.0f} ms after the clip ended, a clip watched less than "
-            f"{settings.min_watched_fraction:.0%} through. "
+            f"{inputs.participants} participants analysed; rules ({SCREENING_RULES}): a "
+            "failed attention check, the same answer to every clip, answers refused or stored "
+            "before the clip could end, a median answer under "
+            f"{limits.fast_answer_s * 1000:.0f} ms after the clip ended, more than "
+            f"{limits.reloads_flagged} trial pages reloaded, more plays than allowed, a clip "
+            f"watched less than {limits.watched_fraction:.0%} through (less "
+            f"{limits.watch_tolerance_s:g} s), a video reported as not playing. "
             + (
                 f"Excluded (--exclude-failed-checks): {len(excluded)}."
                 if excluded

@@ -1,117 +1,261 @@
-"""Which participants deserve a look, and why (step 1: the analysis' rule, moved)."""
+"""Which participants deserve a look, and why: the one rule ``/admin`` (the survey's monitor),
+``m2p-eval export`` and ``m2p-eval analyze`` (flags.csv) all apply.
+
+It reads ratings in results.csv's shape (a DataFrame, one row a rating of a study clip; every
+column but ``participant_id`` and ``rating`` is used when present, as text or numbers), so the
+running survey, its export and another tool's file are screened alike. A participant is
+flagged, with one :class:`Flag` a reason, for:
+
+- ``checks``: a failed attention check (``checks_failed``; a check reported as not playing
+  counts as failed);
+- ``same``: the same answer to every clip, over at least ``same_answer_clips`` clips;
+- ``early``: answers the server refused as sooner than the clip (``early_ratings``);
+- ``before_end``: answers stored before the clip could have ended, by the server's clock
+  (``server_watch_s`` shorter than ``clip_s`` by more than the watch tolerance);
+- ``fast``: a median answer less than ``fast_answer_s`` after the clip's end, by the server's
+  clock (``server_watch_s - clip_s``) over at least ``min_timed_answers`` answers; without the
+  server's columns, by the browser's ``response_ms``;
+- ``reloads``: more than ``reloads_flagged`` trial pages served again (``page_loads - 1``);
+- ``plays``: clips played more often than the study allows (``plays``, ``replays_allowed``);
+- ``watched``: clips the browser says were played less than ``watched_fraction`` through, less
+  the watch tolerance (``watched_s`` against ``clip_s``, or else the clip's median
+  ``watched_s``);
+- ``reports``: videos the participant reported as not playing (``clips_reported``).
+
+The limits (:data:`SCREENING`) and why each is where it is:
+
+- ``fast_answer_s = 0.4`` s after the clip's end. Choosing among five answers takes a person at
+  least a choice reaction time (about 0.4-0.5 s) after the clip's last frame; the server's
+  clock, from serving the trial page to storing the answer, also counts the page's and the
+  video's loading, so an honest median is later still. The monitor used to subtract the watch
+  tolerance (flagging only medians before -0.1 s), which let through answers given the moment
+  the clip ended; the analysis used 0.4 s: 0.4 s it is, for both.
+- ``watched_fraction = 1.0`` less ``WATCH_TOLERANCE_S`` (0.5 s): the paper's raters watch each
+  clip whole, the survey's ``min_watch_fraction`` is 1.0 by default and its server refuses an
+  answer before ``duration x fraction - WATCH_TOLERANCE_S``; the same tolerance absorbs the
+  browser's coarse ``timeupdate`` clock. The analysis' former 90 % let a tenth of a clip go
+  unseen.
+- ``reloads_flagged = 3``: a reload or two come from a stalled video, a phone's locked screen or
+  a flaky network; more than three is a pattern (the monitor's limit; the analysis used to flag
+  any reload).
+- ``same_answer_clips = 4`` and ``min_timed_answers = 3``: below these a same answer or a median
+  says little (both limits were already shared or the monitor's).
+"""
 
 from __future__ import annotations
 
+import math
 import re
-
-import numpy as np
-import pandas as pd
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from m2p_eval.study.schema import WATCH_TOLERANCE_S
 
+if TYPE_CHECKING:  # pandas is imported where the rules run: the limits stay light to import
+    import pandas as pd
+
+#: The reasons, in the order a participant's are listed; each is a ``flag_<key>`` admin text.
+FLAG_KEYS = (
+    "checks",
+    "same",
+    "early",
+    "before_end",
+    "fast",
+    "reloads",
+    "plays",
+    "watched",
+    "reports",
+)
+
+
+@dataclass(frozen=True)
+class Limits:
+    """The screening's limits (see the module's docstring for why each is where it is)."""
+
+    fast_answer_s: float = 0.4
+    min_timed_answers: int = 3
+    watched_fraction: float = 1.0
+    watch_tolerance_s: float = WATCH_TOLERANCE_S
+    same_answer_clips: int = 4
+    reloads_flagged: int = 3
+
+
+#: The limits /admin, export and analyze apply.
+SCREENING = Limits()
+
+
+@dataclass(frozen=True)
+class Flag:
+    """One reason to look at a participant: ``key`` (``flag_<key>`` in the admin texts),
+    ``values`` (what those texts show) and ``text`` (the reason in English, for flags.csv)."""
+
+    key: str
+    values: dict[str, object] = field(default_factory=dict)
+    text: str = ""
+
 
 def natural_key(text: str) -> list:
-    """A sort key that orders "p2" before "p10"."""
+    """A sort key that orders "p2" before "p10".
+
+    >>> sorted(["p10", "p2", "p1"], key=natural_key)
+    ['p1', 'p2', 'p10']
+    """
     return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", str(text))]
 
 
-def rater_flags(
-    frame: pd.DataFrame, fast_ms: float = 400.0, min_watched_fraction: float = 0.9
-) -> pd.DataFrame:
-    """Participants to look at: failed attention checks, the same answer to every clip,
-    implausibly fast answers, clips not watched to the end. One row per flagged participant."""
-    reasons: dict[str, list[str]] = {}
+def screen(frame: pd.DataFrame, limits: Limits = SCREENING) -> dict[str, list[Flag]]:
+    """Each flagged participant's reasons, in :data:`FLAG_KEYS` order; participants in
+    natural order ("p2" before "p10"); the unflagged left out.
 
-    def add(participant: str, reason: str) -> None:
-        reasons.setdefault(participant, []).append(reason)
+    >>> import pandas as pd
+    >>> ratings = pd.DataFrame({"participant_id": ["a"] * 4 + ["b"] * 4,
+    ...                         "rating": [3, 3, 3, 3, 1, 5, 2, 4]})
+    >>> {who: [flag.key for flag in flags] for who, flags in screen(ratings).items()}
+    {'a': ['same']}
+    """
+    found: dict[str, list[Flag]] = {}
+    for rule in RULES:
+        for participant, flag in rule(frame, limits):
+            found.setdefault(str(participant), []).append(flag)
+    return {p: found[p] for p in sorted(found, key=natural_key)}
 
-    if "checks_failed" in frame.columns:
-        checks = (
-            frame.groupby("participant_id")[["checks_failed", "checks_total"]].max()
-            if ("checks_total" in frame.columns)
-            else frame.groupby("participant_id")[["checks_failed"]]
-            .max()
-            .assign(checks_total=np.nan)
-        )
-        for participant, row in checks.iterrows():
-            if row["checks_failed"] > 0:
-                total = "" if pd.isna(row["checks_total"]) else f" of {int(row['checks_total'])}"
-                add(participant, f"failed {int(row['checks_failed'])}{total} attention check(s)")
-    for participant, ratings in frame.groupby("participant_id")["rating"]:
-        if len(ratings) >= 4 and ratings.nunique() == 1:
-            add(participant, f"gave all {len(ratings)} clips the same answer ({ratings.iloc[0]})")
-    server = {"server_watch_s", "clip_s"} <= set(frame.columns) and (
-        pd.to_numeric(frame["clip_s"], errors="coerce") > 0
-    ).any()
-    if server:  # the server's clock: from serving the trial page to storing its answer
-        after_end_ms = 1000 * (
-            pd.to_numeric(frame["server_watch_s"], errors="coerce")
-            - pd.to_numeric(frame["clip_s"], errors="coerce")
-        )
-        too_soon = after_end_ms < -1000 * WATCH_TOLERANCE_S
-        for participant, count in frame[too_soon].groupby("participant_id").size().items():
-            add(participant, f"answered {count} clip(s) before the clip could end (server clock)")
-        medians = after_end_ms.groupby(frame["participant_id"]).median()
-        browser = (
-            frame.groupby("participant_id")["response_ms"].median()
-            if "response_ms" in frame.columns
-            else pd.Series(dtype=float)
-        )
-        for participant, median in medians.items():
-            if pd.notna(median) and median < fast_ms:
-                said = browser.get(participant)
-                beside = (
-                    "" if said is None or pd.isna(said) else f"; the browser said {said:.0f} ms"
-                )
-                add(
-                    participant,
-                    f"answered {median:.0f} ms after the clip's end (median, server clock; under "
-                    f"{fast_ms:.0f} ms{beside})",
-                )
-    elif "response_ms" in frame.columns:  # only what the browser reported
-        medians = frame.groupby("participant_id")["response_ms"].median()
-        for participant, median in medians.items():
-            if pd.notna(median) and median < fast_ms:
-                add(
-                    participant,
-                    f"answered {median:.0f} ms after the clip ended (median, as the browser "
-                    f"reported; under {fast_ms:.0f} ms)",
-                )
-    allowed = (
-        pd.to_numeric(frame["replays_allowed"], errors="coerce").fillna(0)
-        if "replays_allowed" in frame.columns
-        else pd.Series(0, index=frame.index)
-    )
-    if "page_loads" in frame.columns:
-        loads = pd.to_numeric(frame["page_loads"], errors="coerce")
-        again = frame[loads > 1].groupby("participant_id").size()
-        for participant, count in again.items():
-            add(participant, f"saw {count} clip(s) again by reloading the page (server count)")
-    if "plays" in frame.columns:
-        plays = pd.to_numeric(frame["plays"], errors="coerce")
-        extra = frame[plays > 1 + allowed].groupby("participant_id").size()
-        for participant, count in extra.items():
-            add(
-                participant,
-                f"played {count} clip(s) more often than the study allows (the browser's count)",
-            )
-    if "early_ratings" in frame.columns:
-        early = pd.to_numeric(frame["early_ratings"], errors="coerce")
-        tries = early.groupby(frame["participant_id"]).sum()
-        for participant, count in tries[tries > 0].items():
-            add(participant, f"tried {int(count)} time(s) to answer before a clip ended (refused)")
-    if "watched_s" in frame.columns and frame["watched_s"].notna().any():
-        key = "stimulus_id" if "stimulus_id" in frame.columns else None
-        groups = [key] if key else ["piece", "condition"]
-        length = frame.groupby(groups)["watched_s"].transform("median")
-        short = frame["watched_s"] < min_watched_fraction * length
-        for participant, count in frame[short].groupby("participant_id").size().items():
-            add(
-                participant,
-                f"watched {count} clip(s) less than {min_watched_fraction:.0%} through",
-            )
+
+def flag_participants(frame: pd.DataFrame, limits: Limits = SCREENING) -> pd.DataFrame:
+    """The flagged participants as a table: ``participant_id``, ``reasons`` (in English, "; "
+    between them) — analyze's flags.csv.
+
+    >>> import pandas as pd
+    >>> ratings = pd.DataFrame({"participant_id": ["a"] * 4, "rating": [3, 3, 3, 3]})
+    >>> flag_participants(ratings).to_dict("records")
+    [{'participant_id': 'a', 'reasons': 'gave all 4 clips the same answer (3)'}]
+    """
+    import pandas as pd
+
     rows = [
-        {"participant_id": p, "reasons": "; ".join(r)}
-        for p, r in sorted(reasons.items(), key=lambda item: natural_key(item[0]))
+        {"participant_id": who, "reasons": "; ".join(flag.text for flag in flags)}
+        for who, flags in screen(frame, limits).items()
     ]
     return pd.DataFrame(rows, columns=["participant_id", "reasons"])
+
+
+def _number(frame: pd.DataFrame, column: str) -> pd.Series:
+    """A column as numbers (text from a CSV included; blanks are nan); nan where absent."""
+    import pandas as pd
+
+    if column not in frame.columns:
+        return pd.Series(float("nan"), index=frame.index)
+    return pd.to_numeric(frame[column], errors="coerce")
+
+
+def _by_participant(frame: pd.DataFrame, values: pd.Series):
+    return values.groupby(frame["participant_id"].astype(str), sort=False)
+
+
+def _checks(frame: pd.DataFrame, limits: Limits) -> Iterator[tuple[str, Flag]]:
+    failed = _by_participant(frame, _number(frame, "checks_failed")).max()
+    total = _by_participant(frame, _number(frame, "checks_total")).max()
+    for participant, n in failed[failed > 0].items():
+        of = "" if math.isnan(total[participant]) else f" of {int(total[participant])}"
+        yield participant, Flag("checks", {"n": int(n)}, f"failed {int(n)}{of} attention check(s)")
+
+
+def _same(frame: pd.DataFrame, limits: Limits) -> Iterator[tuple[str, Flag]]:
+    for participant, ratings in _by_participant(frame, frame["rating"].astype(str)):
+        if len(ratings) >= limits.same_answer_clips and ratings.nunique() == 1:
+            answer, n = ratings.iloc[0], len(ratings)
+            text = f"gave all {n} clips the same answer ({answer})"
+            yield participant, Flag("same", {"answer": answer, "n": n}, text)
+
+
+def _early(frame: pd.DataFrame, limits: Limits) -> Iterator[tuple[str, Flag]]:
+    tries = _by_participant(frame, _number(frame, "early_ratings")).sum()
+    for participant, n in tries[tries > 0].items():
+        text = f"tried {int(n)} time(s) to answer before a clip ended (refused)"
+        yield participant, Flag("early", {"n": int(n)}, text)
+
+
+def _after_end_s(frame: pd.DataFrame) -> pd.Series | None:
+    """Seconds from the clip's end to the answer by the server's clock; None without it."""
+    clip_s = _number(frame, "clip_s")
+    if "server_watch_s" not in frame.columns or not (clip_s > 0).any():
+        return None
+    # to the millisecond results.csv keeps, so 2.400 - 2.000 is 0.4, not 0.39999...
+    return (_number(frame, "server_watch_s") - clip_s.where(clip_s > 0)).round(3)
+
+
+def _before_end(frame: pd.DataFrame, limits: Limits) -> Iterator[tuple[str, Flag]]:
+    after_end = _after_end_s(frame)
+    if after_end is None:
+        return
+    counts = _by_participant(frame, after_end < -limits.watch_tolerance_s).sum()
+    for participant, n in counts[counts > 0].items():
+        text = f"answered {int(n)} clip(s) before the clip could end (server clock)"
+        yield participant, Flag("before_end", {"n": int(n)}, text)
+
+
+def _fast(frame: pd.DataFrame, limits: Limits) -> Iterator[tuple[str, Flag]]:
+    after_end = _after_end_s(frame)
+    clock = "server clock"
+    if after_end is None:  # only what the browser reported
+        after_end, clock = _number(frame, "response_ms") / 1000, "as the browser reported"
+    timed = _by_participant(frame, after_end)
+    medians, counts = timed.median(), timed.count()
+    browser = _by_participant(frame, _number(frame, "response_ms")).median()
+    limit_ms = 1000 * limits.fast_answer_s
+    for participant, median in medians.items():
+        if counts[participant] < limits.min_timed_answers or not median < limits.fast_answer_s:
+            continue
+        said = browser[participant]
+        beside = (
+            ""
+            if clock != "server clock" or math.isnan(said)
+            else f"; the browser said {said:.0f} ms"
+        )
+        text = (
+            f"answered {1000 * median:.0f} ms after the clip's end (median, {clock}; under "
+            f"{limit_ms:.0f} ms{beside})"
+        )
+        yield participant, Flag("fast", {"s": f"{median:+.1f}"}, text)
+
+
+def _reloads(frame: pd.DataFrame, limits: Limits) -> Iterator[tuple[str, Flag]]:
+    again = _by_participant(frame, (_number(frame, "page_loads") - 1).clip(lower=0)).sum()
+    for participant, n in again[again > limits.reloads_flagged].items():
+        text = f"reloaded {int(n)} trial page(s), seeing clips again (server count)"
+        yield participant, Flag("reloads", {"n": int(n)}, text)
+
+
+def _plays(frame: pd.DataFrame, limits: Limits) -> Iterator[tuple[str, Flag]]:
+    allowed = _number(frame, "replays_allowed").fillna(0)
+    extra = _by_participant(frame, _number(frame, "plays") > 1 + allowed).sum()
+    for participant, n in extra[extra > 0].items():
+        text = f"played {int(n)} clip(s) more often than the study allows (the browser's count)"
+        yield participant, Flag("plays", {"n": int(n)}, text)
+
+
+def _watched(frame: pd.DataFrame, limits: Limits) -> Iterator[tuple[str, Flag]]:
+    watched = _number(frame, "watched_s")
+    if not watched.notna().any():
+        return
+    clip_s = _number(frame, "clip_s")
+    key = ["stimulus_id"] if "stimulus_id" in frame.columns else ["piece", "condition"]
+    typical = watched.groupby([frame[c] for c in key]).transform("median")
+    length = clip_s.where(clip_s > 0, typical)
+    short = watched < (limits.watched_fraction * length - limits.watch_tolerance_s).round(3)
+    counts = _by_participant(frame, short).sum()
+    fraction = f"{limits.watched_fraction:.0%}"
+    for participant, n in counts[counts > 0].items():
+        text = f"watched {int(n)} clip(s) less than {fraction} through (the browser's count)"
+        yield participant, Flag("watched", {"n": int(n), "fraction": fraction}, text)
+
+
+def _reports(frame: pd.DataFrame, limits: Limits) -> Iterator[tuple[str, Flag]]:
+    reported = _by_participant(frame, _number(frame, "clips_reported")).max()
+    for participant, n in reported[reported > 0].items():
+        text = f"reported {int(n)} video(s) as not playing"
+        yield participant, Flag("reports", {"n": int(n)}, text)
+
+
+#: The rules, in :data:`FLAG_KEYS` order.
+RULES = (_checks, _same, _early, _before_end, _fast, _reloads, _plays, _watched, _reports)

@@ -232,4 +232,26 @@ def export_command(args: argparse.Namespace) -> int:
         f"participant(s), {counts['completed']} completed",
         file=sys.stdout,
     )
+    _print_flagged(Path(args.output))
     return 0
+
+
+def _print_flagged(results: Path) -> None:
+    """Who in the exported ratings deserves a look, and why: the rule /admin and analyze's
+    flags.csv apply (:mod:`m2p_eval.study.screening`)."""
+    import io
+
+    import pandas as pd
+
+    from m2p_eval.provenance import strip_header
+    from m2p_eval.study.screening import flag_participants
+
+    _, body = strip_header(results.read_text(encoding="utf-8"))
+    frame = pd.read_csv(io.StringIO(body), dtype=str, keep_default_na=False)
+    flags = flag_participants(frame) if len(frame) else frame
+    if not len(flags):
+        print("no participant flagged")
+        return
+    print(f"{len(flags)} participant(s) flagged (analyze lists them in flags.csv):")
+    for row in flags.itertuples():
+        print(f"  {row.participant_id}: {row.reasons}")

@@ -2,7 +2,8 @@
 the study takes, who looks suspicious (from the server's own clock), how many complete pairs each
 piece has, and which clips fail to play.
 
-Everything is computed from :meth:`Store.monitor_rows` (one read); nothing here writes.
+Everything is computed from :meth:`Store.monitor_rows` (one read), but the flags: those are
+:mod:`m2p_eval.study.screening`'s, over the rows results.csv holds; nothing here writes.
 """
 
 from __future__ import annotations
@@ -13,14 +14,9 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 
 from m2p_eval.study.ids import RECORDED
-from m2p_eval.study.schema import WATCH_TOLERANCE_S
 from m2p_eval.survey.config import SurveyConfig
-from m2p_eval.survey.storage import Store, check_passed, now, seconds_between
+from m2p_eval.survey.storage import Store, now, seconds_between
 
-#: A median answer sooner than this after the clip's end (server clock) is flagged (seconds).
-FAST_ANSWER_S = 0.4
-#: Trial pages served more often than this, over a participant's trials, are flagged.
-RELOADS_FLAGGED = 3
 #: The steps of a participant's way, in order (a pause is part of the trials).
 STEPS = ("about", "instructions", "sound", "trials", "done")
 
@@ -79,14 +75,10 @@ def overview(store: Store, config: SurveyConfig, show_means: bool = False) -> di
     tables = store.monitor_rows()
     stamp = now()
     dropped_after_s = config.dropped_after_s
-    trials_of = defaultdict(list)
-    for row in tables["trials"]:
-        trials_of[row.participant_id].append(row)
     paused_s: dict[str, float] = defaultdict(float)
     for (participant, _position), seconds in store.break_seconds().items():
         paused_s[participant] += seconds
-    reports_of = Counter(r.participant_id for r in tables["reports"])
-    reported = {(r.participant_id, r.position) for r in tables["reports"]}
+    flagged = _screened(store)
     people: list[Person] = []
     for row in tables["participants"]:
         end = row.completed_at or row.last_seen_at
@@ -120,9 +112,7 @@ def overview(store: Store, config: SurveyConfig, show_means: bool = False) -> di
                 browser=browser,
                 language=row.language,
                 completion_code=row.completion_code,
-                flags=_flags(
-                    trials_of[row.participant_id], reports_of[row.participant_id], reported
-                ),
+                flags=flagged.get(row.participant_id, []),
             )
         )
     statuses = Counter(p.status for p in people)
@@ -153,34 +143,22 @@ def overview(store: Store, config: SurveyConfig, show_means: bool = False) -> di
     }
 
 
-def _flags(rows: list, reports: int, reported: set) -> list[tuple[str, dict]]:
-    """Why a participant deserves a look, from what the server saw itself (a reported attention
-    check counts as failed: reporting cannot skip one)."""
-    flags = []
-    refused = sum(r.early_ratings for r in rows)
-    if refused:
-        flags.append(("early", {"n": refused}))
-    rated = [r for r in rows if r.rating is not None]
-    after_end = [
-        seconds_between(r.presented_at, r.rated_at) - r.duration_s
-        for r in rated
-        if r.presented_at and r.duration_s
-    ]
-    if len(after_end) >= 3 and statistics.median(after_end) < FAST_ANSWER_S - WATCH_TOLERANCE_S:
-        flags.append(("fast", {"s": f"{statistics.median(after_end):+.1f}"}))
-    failed = sum(r.kind == "check" and not check_passed(r.rating, r.check_answers) for r in rated)
-    failed += sum(r.kind == "check" and (r.participant_id, r.position) in reported for r in rows)
-    if failed:
-        flags.append(("checks", {"n": failed}))
-    answers = [r.rating for r in rated if r.kind == "trial"]
-    if len(answers) >= 4 and len(set(answers)) == 1:
-        flags.append(("same", {"answer": answers[0], "n": len(answers)}))
-    reloads = sum(max(0, r.page_loads - 1) for r in rows)
-    if reloads > RELOADS_FLAGGED:
-        flags.append(("reloads", {"n": reloads}))
-    if reports:
-        flags.append(("reports", {"n": reports}))
-    return flags
+def _screened(store: Store) -> dict[str, list[tuple[str, dict]]]:
+    """Why each participant deserves a look: :mod:`m2p_eval.study.screening`'s rule (the one
+    export and analyze apply) over the ratings as results.csv holds them."""
+    import io
+
+    import pandas as pd
+
+    from m2p_eval.provenance import strip_header
+    from m2p_eval.study.screening import screen
+    from m2p_eval.survey.export import results_csv
+
+    _, body = strip_header(results_csv(store)[0])
+    frame = pd.read_csv(io.StringIO(body), dtype=str, keep_default_na=False)
+    if frame.empty:
+        return {}
+    return {who: [(f.key, f.values) for f in flags] for who, flags in screen(frame).items()}
 
 
 def _funnel(people: list[Person], config: SurveyConfig) -> list[dict]:

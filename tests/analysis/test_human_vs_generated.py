@@ -1,4 +1,4 @@
-"""Per-piece pairing, corrections, equivalence, rater flags and power, on small tables made here."""
+"""Per-piece pairing, corrections, equivalence and power, on small tables made here."""
 
 from __future__ import annotations
 
@@ -10,7 +10,6 @@ from scipy.stats import false_discovery_control
 from m2p_eval.analysis.corrections import adjust
 from m2p_eval.analysis.human_vs_generated import overall, paired, per_piece, power_curve, tost
 from m2p_eval.analysis.settings import AnalysisSettings
-from m2p_eval.study.screening import rater_flags
 from m2p_eval.analysis.signed_rank import signed_rank
 
 
@@ -104,40 +103,6 @@ def test_equivalence_needs_evidence_not_just_no_difference():
         "different",
         "inconclusive",
     ]
-
-
-def test_rater_flags_name_each_problem():
-    rows = []
-    for participant, ratings, response_ms, watched, failed in [
-        ("fine", [1, 4, 2, 5, 3, 2], 1500, 15.0, 0),
-        ("same", [3, 3, 3, 3, 3, 3], 1500, 15.0, 0),
-        ("quick", [1, 4, 2, 5, 3, 2], 120, 15.0, 0),
-        ("skipped", [1, 4, 2, 5, 3, 2], 1500, 6.0, 0),
-        ("careless", [1, 4, 2, 5, 3, 2], 1500, 15.0, 1),
-    ]:
-        for k, rating in enumerate(ratings):
-            rows.append(
-                {
-                    "participant_id": participant,
-                    "piece": f"P{k // 2}",
-                    "condition": ("human", "generated")[k % 2],
-                    "stimulus_id": f"s{k}",
-                    "rating": rating,
-                    "response_ms": response_ms,
-                    "watched_s": watched if k == 0 else 15.0,
-                    "checks_failed": failed,
-                    "checks_total": 2,
-                }
-            )
-    flags = rater_flags(pd.DataFrame(rows)).set_index("participant_id")[
-        "reasons"
-    ]
-    assert set(flags.index) == {"same", "quick", "skipped", "careless"}
-    assert "same answer (3)" in flags["same"] and "120 ms" in flags["quick"]
-    assert (
-        "1 clip(s) less than 90% through" in flags["skipped"]
-        and "failed 1 of 2 attention" in flags["careless"]
-    )
 
 
 def test_power_is_alpha_without_an_effect_and_high_with_one():

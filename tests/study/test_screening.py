@@ -50,7 +50,7 @@ def _take(app, rating_of, fast: bool = False, reloads: int = 0) -> str:
 @pytest.fixture(scope="module")
 def study(tmp_path_factory):
     """Five participants: two honest, one careless (3 to everything), one fast (answers as
-    the clip ends), one who reloads a trial page five times."""
+    the clip starts), one who reloads a trial page five times."""
     from m2p_eval.survey.app import create_app
 
     root = tmp_path_factory.mktemp("screening")
@@ -77,7 +77,7 @@ def test_admin_export_and_analyze_flag_the_same_participants(study, tmp_path, ca
     path, people, view = study
     expected = {
         people["careless"]: ["same"],
-        people["fast"]: ["fast"],
+        people["fast"]: ["before_end", "fast"],  # answers as the 1 s clip starts
         people["reloading"]: ["reloads"],
     }
     assert _monitor_flags(view) == expected
@@ -87,7 +87,7 @@ def test_admin_export_and_analyze_flag_the_same_participants(study, tmp_path, ca
     printed = capsys.readouterr().out
     for who, keys in expected.items():
         line = next(line for line in printed.splitlines() if line.strip().startswith(who))
-        assert {"same": "same answer", "fast": "after the clip's end", "reloads": "reloaded"}[
+        assert {"same": "same answer", "before_end": "before the clip", "reloads": "reloaded"}[
             keys[0]
         ] in line
     assert "3 participant(s) flagged" in printed
@@ -142,3 +142,35 @@ def test_the_survey_and_the_screening_agree_on_watching():
 
     assert SurveySettings().min_watch_fraction == SCREENING.watched_fraction
     assert SCREENING.watch_tolerance_s == WATCH_TOLERANCE_S
+
+
+def test_rater_flags_name_each_problem():
+    rows = []
+    for participant, ratings, response_ms, watched, failed in [
+        ("fine", [1, 4, 2, 5, 3, 2], 1500, 15.0, 0),
+        ("same", [3, 3, 3, 3, 3, 3], 1500, 15.0, 0),
+        ("quick", [1, 4, 2, 5, 3, 2], 120, 15.0, 0),
+        ("skipped", [1, 4, 2, 5, 3, 2], 1500, 6.0, 0),
+        ("careless", [1, 4, 2, 5, 3, 2], 1500, 15.0, 1),
+    ]:
+        for k, rating in enumerate(ratings):
+            rows.append(
+                {
+                    "participant_id": participant,
+                    "piece": f"P{k // 2}",
+                    "condition": ("human", "generated")[k % 2],
+                    "stimulus_id": f"s{k}",
+                    "rating": rating,
+                    "response_ms": response_ms,
+                    "watched_s": watched if k == 0 else 15.0,
+                    "checks_failed": failed,
+                    "checks_total": 2,
+                }
+            )
+    flags = flag_participants(pd.DataFrame(rows)).set_index("participant_id")["reasons"]
+    assert set(flags.index) == {"same", "quick", "skipped", "careless"}
+    assert "same answer (3)" in flags["same"] and "120 ms" in flags["quick"]
+    assert (
+        "1 clip(s) less than 100% through" in flags["skipped"]
+        and "failed 1 of 2 attention" in flags["careless"]
+    )

@@ -128,6 +128,7 @@ def running(tmp_path):
 
     careless = _person(app)  # the same answer everywhere, the check failed, one early answer
     careless.enrol()
+    _rate(app, careless, lambda current: 3, 2)  # the practice trials, which screening leaves out
     position, clip = careless.trial()
     assert careless.rate(position, clip, 3).status_code == 425  # sooner than the clip: refused
     _rate(app, careless, lambda current: 1 if current[1] == check else 3)

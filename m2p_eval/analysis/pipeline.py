@@ -23,7 +23,7 @@ from m2p_eval.analysis.ratings import parse_results, read_results
 from m2p_eval.analysis.sections import Inputs, Progress
 from m2p_eval.analysis.settings import AnalysisSettings, Reading
 from m2p_eval.errors import InputError
-from m2p_eval.study.screening import rater_flags
+from m2p_eval.study.screening import flag_participants
 
 #: What a DataFrame of ratings is called in messages and provenance.
 DATAFRAME = "<DataFrame>"
@@ -103,7 +103,7 @@ def _read(
     else:
         source = str(ratings)
         frame, facts = read_results(ratings, condition_map, reading.keep, options)
-    flags = rater_flags(frame, settings.fast_ms, settings.min_watched_fraction)
+    flags = flag_participants(frame, settings.screening())
     excluded = flags["participant_id"].tolist() if settings.exclude_flagged else []
     if excluded:
         frame = frame[~frame["participant_id"].isin(excluded)]
