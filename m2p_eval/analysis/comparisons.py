@@ -71,7 +71,20 @@ def outcomes(frame: pd.DataFrame) -> pd.DataFrame:
 
 
 def pair_table(frame: pd.DataFrame, order: list[str], alpha: float) -> pd.DataFrame:
-    """Every pair of conditions (in ``order``) that was compared: shares and sign tests."""
+    """Every pair of conditions (in ``order``) that was compared: shares and sign tests.
+
+    Columns: ``first, second, n`` (answers), ``first_wins, ties, second_wins``,
+    ``first_share`` (0-1, a tie half a win), ``p_value`` (two-sided sign test, SciPy's
+    ``binomtest``, ties left out), ``p_holm`` (Holm over the pairs), ``significant``.
+
+    >>> import pandas as pd
+    >>> answers = pd.DataFrame({"participant_id": [f"p{k}" for k in range(6)],
+    ...     "piece": "piece1", "left_condition": "human", "right_condition": "beats",
+    ...     "rating": [1, 2, 1, 4, 2, 1]})  # 1, 2: the left (human) preferred
+    >>> pair_table(answers, ["human", "beats"], 0.05)[["first_wins", "second_wins", "p_value"]]
+       first_wins  second_wins  p_value
+    0           5            1  0.21875
+    """
     done = outcomes(frame)
     rows = []
     for first, second in combinations(order, 2):

@@ -8,7 +8,12 @@ from m2p_eval.analysis.settings import CORRECTIONS
 
 
 def adjust(p_values: list[float] | np.ndarray, method: str) -> np.ndarray:
-    """Adjusted p-values: Holm's step-down, Bonferroni, or Benjamini-Hochberg (capped at 1)."""
+    """Adjusted p-values: Holm's step-down (Holm 1979), Bonferroni, or Benjamini-Hochberg's
+    false discovery rate (1995), capped at 1, in the order given; as R's ``p.adjust``.
+
+    >>> adjust([0.01, 0.04, 0.03], "holm").tolist()
+    [0.03, 0.06, 0.06]
+    """
     p = np.asarray(p_values, dtype=float)
     m = p.size
     if method == "none" or m == 0:

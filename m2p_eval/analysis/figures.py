@@ -29,6 +29,8 @@ SCALE = (
     "clearly\nhuman",
 )
 COLOURS = {"human": "#3b6ea8", "generated": "#e08a2c"}
+#: The asterisk above a piece whose ratings differ.
+STAR = {"ha": "center", "va": "bottom", "fontsize": 15, "fontweight": "bold"}
 
 
 #: A figure's files: format ("png", "pdf") -> bytes.
@@ -70,44 +72,24 @@ def figure3(
         bar = 0.38
         tops = np.zeros(n)
         for offset, condition in ((-bar / 2, "human"), (bar / 2, "generated")):
-            if bars == "ci":
-                means = table[f"mos_{condition}"].to_numpy(float)
-                sds = np.nan_to_num(
-                    np.vstack(
-                        [
-                            means - table[f"mos_low_{condition}"].to_numpy(float),
-                            table[f"mos_high_{condition}"].to_numpy(float) - means,
-                        ]
-                    )
-                )
-                tops = np.fmax(tops, np.nan_to_num(means + sds[1]))
-            else:
-                means = table[f"mean_{condition}"].to_numpy(float)
-                sds = np.nan_to_num(table[f"sd_{condition}"].to_numpy(float))
-                tops = np.fmax(tops, np.nan_to_num(means + sds))
-            heights = np.nan_to_num(means - 1, nan=0.0)
+            means, errors = _bar_values(table, condition, bars)
+            tops = np.fmax(
+                tops, np.nan_to_num(means + errors[1] if bars == "ci" else means + errors)
+            )
             ax.bar(
                 x + offset,
-                heights,
+                np.nan_to_num(means - 1, nan=0.0),
                 bar,
                 bottom=1,
                 color=COLOURS[condition],
                 label=condition,
-                yerr=sds,
+                yerr=errors,
                 capsize=2.5,
                 error_kw={"elinewidth": 0.9, "capthick": 0.9},
             )
         for i, row in enumerate(table.itertuples()):
             if row.significant:
-                ax.text(
-                    i,
-                    min(tops[i] + 0.08, 5.25),
-                    "*",
-                    ha="center",
-                    va="bottom",
-                    fontsize=15,
-                    fontweight="bold",
-                )
+                ax.text(i, min(tops[i] + 0.08, 5.25), "*", **STAR)
         ax.set_xticks(
             x, table["piece"], rotation=45 if n > 8 else 0, ha="right" if n > 8 else "center"
         )
@@ -144,6 +126,17 @@ def figure3(
                 va="top",
             )
         return _save(figure, description)
+
+
+def _bar_values(table: pd.DataFrame, condition: str, bars: str) -> tuple[np.ndarray, np.ndarray]:
+    """A condition's bar heights (ratings) and error bars: the SD, or with ``bars="ci"`` the
+    mean opinion score's 95% interval (below and above); nan errors drawn as none."""
+    if bars == "ci":
+        means = table[f"mos_{condition}"].to_numpy(float)
+        low, high = (table[f"mos_{k}_{condition}"].to_numpy(float) for k in ("low", "high"))
+        return means, np.nan_to_num(np.vstack([means - low, high - means]))
+    means = table[f"mean_{condition}"].to_numpy(float)
+    return means, np.nan_to_num(table[f"sd_{condition}"].to_numpy(float))
 
 
 def answers_figure(counts: pd.DataFrame, description: str) -> FigureFiles:

@@ -77,7 +77,23 @@ def mean_opinion(values: np.ndarray, level: float = 0.95) -> tuple[float, float,
 
 def per_piece(frame: pd.DataFrame, settings: AnalysisSettings) -> pd.DataFrame:
     """One row per piece: descriptives, the signed-rank test, effect size, adjusted p, and each
-    condition's mean opinion score over all its ratings with a 95% interval and its votes."""
+    condition's mean opinion score over all its ratings with a 95% interval and its votes.
+
+    Columns: ``piece, n_pairs, n_unpaired, n_zero`` (participants), ``mean_*, sd_*, median_*``
+    (rating points, 1-5, for ``human`` and ``generated``), ``mean_difference`` (human -
+    generated), ``statistic`` (R+, R's V), ``r_minus, z, p_value, p_adjusted, significant,
+    method`` (exact or normal approximation), ``rank_biserial`` (-1 to 1), ``note``, then
+    ``mos_*, mos_low_*, mos_high_*, votes_*`` (ITU-T P.800.2) and, with an equivalence margin,
+    ``p_equivalence, equivalence``. The test is Wilcoxon's signed-rank test as R's
+    ``wilcox.test`` computes it (:func:`m2p_eval.analysis.signed_rank.signed_rank`).
+
+    >>> from m2p_eval.analysis import AnalysisSettings, example_ratings
+    >>> table = per_piece(example_ratings(), AnalysisSettings())
+    >>> table[["piece", "n_pairs", "statistic", "rank_biserial", "significant"]]
+        piece  n_pairs  statistic  rank_biserial  significant
+    0  piece1        6       21.0       1.000000         True
+    1  piece2        6       12.0       0.142857        False
+    """
     pieces, unpaired = paired(frame)
     votes = frame.groupby(["piece", "condition"])["rating"]
     rows = []

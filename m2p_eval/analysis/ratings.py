@@ -107,7 +107,16 @@ def parse_results(
         )
     if frame.empty:
         raise InputError(f"{path} has a header but no ratings.", path)
-    frame = frame.copy()
+    frame = _checked_ratings(frame.copy(), path, condition_map)
+    if sides:
+        return _pair_results(frame, path, raw, header, keep)
+    return _one_clip_results(frame, path, raw, header, keep)
+
+
+def _checked_ratings(
+    frame: pd.DataFrame, path: Path, condition_map: dict[str, str] | None
+) -> pd.DataFrame:
+    """Every row names its participant and piece and rates 1-5; conditions renamed."""
     for column in ("participant_id", "piece"):
         blank = frame.loc[frame[column].str.strip() == "", "line"].tolist()
         if blank:
@@ -128,8 +137,14 @@ def parse_results(
     frame["rating"] = ratings.astype(int)
     mapping = dict(condition_map or {})
     frame["condition"] = frame["condition"].str.strip().map(lambda c: mapping.get(c, c))
-    if sides:
-        return _pair_results(frame, path, raw, header, keep)
+    return frame
+
+
+def _one_clip_results(
+    frame: pd.DataFrame, path: Path, raw: bytes, header: list[str], keep: str | None
+) -> tuple[pd.DataFrame, dict[str, object]]:
+    """The checks of ratings of one clip at a time: known conditions (or three and more), both
+    of human and generated, duplicates kept as ``keep`` says or refused."""
     unknown = sorted(set(frame["condition"]) - set(CONDITIONS))
     several = frame["condition"].nunique() >= 3  # recorded motion and several systems
     if unknown and not several:

@@ -61,27 +61,7 @@ def analyze_conditions(inputs: Inputs) -> Analysis:
     # two conditions unpaired: the rank-sum test is the piece's test; no omnibus test
     decisive = omnibus if several else pairs
     votes = votes_table(frame, order)
-    description = (
-        f"m2p-eval {__version__} analyze {Path(inputs.source).name} (sha256 "
-        f"{inputs.facts['sha256'][:16]}); {len(order)} conditions, "
-        f"{'paired' if paired else 'unpaired'}; alpha {settings.alpha:g}, "
-        f"correction {settings.correction}"
-    )
-    provenance = make_provenance(
-        inputs.facts,
-        settings.note,
-        conditions=", ".join(order),
-        design="paired (participants rated several conditions of a piece)"
-        if paired
-        else "unpaired (each participant rated each piece in one condition)",
-        settings=(
-            f"alpha={settings.alpha:g} correction={settings.correction} ({test} over pieces) "
-            f"pairs=holm within each piece zero_method={settings.zero_method} "
-            f"continuity={settings.continuity} exclude_flagged={settings.exclude_flagged}"
-            + mixed_setting(settings)
-        ),
-        difference="first - second (1 = clearly generated ... 5 = clearly human)",
-    )
+    description, provenance = _provenance(inputs, order, paired, test)
     differ = decisive.loc[decisive["significant"], "piece"].nunique()
     which = test if several else f"{pair_test}, Holm" if len(order) > 2 else pair_test
     sentence = (
@@ -103,44 +83,11 @@ def analyze_conditions(inputs: Inputs) -> Analysis:
     marks = decisive.groupby("piece", sort=False)["significant"].any().reset_index()
     marks = marks.set_index("piece").reindex(omnibus["piece"]).reset_index()
     figure = plots.conditions_figure(frame, order, marks, description)
-    blocks: list[Block] = [
-        ("h1", "Perception study: analysis"),
-        *note_blocks(provenance),
-        ("p", sentence[0].upper() + sentence[1:] + "."),
-        ("h2", "For a paper"),
-        ("p", methods),
-    ]
-    if several:
-        blocks += [("h2", f"Per piece: all conditions ({test})"), ("table", omnibus)]
-    blocks += [
-        ("img", ("figure.png", "Figure: every condition's ratings per piece")),
-        (
-            "p",
-            "Bars: mean rating of each condition; error bars: sample standard deviation "
-            "(n - 1); * marks pieces whose conditions differ at the chosen alpha.",
-        ),
-        (
-            "h2",
-            f"Per piece: each pair of conditions ({pair_test}"
-            + (", Holm)" if several else f", {settings.correction})"),
-        ),
-        ("table", pairs),
-        *extra.blocks,
-        ("h2", "Counterbalancing: votes per piece and condition"),
-        ("table", votes),
-        *rater_blocks(inputs.flags, inputs.excluded),
-    ]
-    results = {
-        "summary": sentence,
-        "settings": provenance,
-        "conditions": order,
-        "design": "paired" if paired else "unpaired",
-        **({omnibus_name: omnibus} if several else {}),
-        "pairwise": pairs,
-        "votes": votes,
-        "flags": inputs.flags,
-        "excluded": inputs.excluded,
-        "input": inputs.facts,
+    tests = (test, omnibus, pair_test, pairs)
+    blocks = _blocks(provenance, sentence, methods, several, tests, votes, inputs, extra.blocks)
+    omnibus_part = {omnibus_name: omnibus} if several else {}
+    results = _results(inputs, provenance, sentence, order, paired, omnibus_part, pairs, votes)
+    results |= {
         "mixed_model": mixed_data(mixed),
         "measures": None if measured is None else measured[0],
         "software": versions(),
@@ -163,6 +110,84 @@ def analyze_conditions(inputs: Inputs) -> Analysis:
         console=[*_console_table(omnibus, pairs, paired, several), sentence],
         listed=(listed, []),
     )
+
+
+def _provenance(inputs: Inputs, order: list[str], paired: bool, test: str):
+    """The figure's description and the files' provenance header."""
+    settings = inputs.settings
+    description = (
+        f"m2p-eval {__version__} analyze {Path(inputs.source).name} (sha256 "
+        f"{inputs.facts['sha256'][:16]}); {len(order)} conditions, "
+        f"{'paired' if paired else 'unpaired'}; alpha {settings.alpha:g}, "
+        f"correction {settings.correction}"
+    )
+    provenance = make_provenance(
+        inputs.facts,
+        settings.note,
+        conditions=", ".join(order),
+        design="paired (participants rated several conditions of a piece)"
+        if paired
+        else "unpaired (each participant rated each piece in one condition)",
+        settings=(
+            f"alpha={settings.alpha:g} correction={settings.correction} ({test} over pieces) "
+            f"pairs=holm within each piece zero_method={settings.zero_method} "
+            f"continuity={settings.continuity} exclude_flagged={settings.exclude_flagged}"
+            + mixed_setting(settings)
+        ),
+        difference="first - second (1 = clearly generated ... 5 = clearly human)",
+    )
+    return description, provenance
+
+
+def _blocks(provenance, sentence, methods, several, tests, votes, inputs, extra) -> list[Block]:
+    """The report; ``tests``: the omnibus test's name and table, the pairs' test and table;
+    ``extra``: the mixed model's and the measures' sections."""
+    settings = inputs.settings
+    test, omnibus, pair_test, pairs = tests
+    blocks: list[Block] = [
+        ("h1", "Perception study: analysis"),
+        *note_blocks(provenance),
+        ("p", sentence[0].upper() + sentence[1:] + "."),
+        ("h2", "For a paper"),
+        ("p", methods),
+    ]
+    if several:
+        blocks += [("h2", f"Per piece: all conditions ({test})"), ("table", omnibus)]
+    blocks += [
+        ("img", ("figure.png", "Figure: every condition's ratings per piece")),
+        (
+            "p",
+            "Bars: mean rating of each condition; error bars: sample standard deviation "
+            "(n - 1); * marks pieces whose conditions differ at the chosen alpha.",
+        ),
+        (
+            "h2",
+            f"Per piece: each pair of conditions ({pair_test}"
+            + (", Holm)" if several else f", {settings.correction})"),
+        ),
+        ("table", pairs),
+        *extra,
+        ("h2", "Counterbalancing: votes per piece and condition"),
+        ("table", votes),
+        *rater_blocks(inputs.flags, inputs.excluded),
+    ]
+    return blocks
+
+
+def _results(inputs, provenance, sentence, order, paired, omnibus_part, pairs, votes) -> dict:
+    """results.json's content, but for the mixed model, the measures and the software."""
+    return {
+        "summary": sentence,
+        "settings": provenance,
+        "conditions": order,
+        "design": "paired" if paired else "unpaired",
+        **omnibus_part,
+        "pairwise": pairs,
+        "votes": votes,
+        "flags": inputs.flags,
+        "excluded": inputs.excluded,
+        "input": inputs.facts,
+    }
 
 
 def votes_table(frame: pd.DataFrame, order: list[str]) -> pd.DataFrame:

@@ -70,24 +70,7 @@ def analyze_two_conditions(inputs: Inputs) -> Analysis:
     mixed = fit_mixed(frame, ["human", "generated"], settings, inputs.progress)
     measured = measure(frame, settings, inputs.progress)
     sentence = summary_sentence(table, settings)
-    description = (
-        f"m2p-eval {__version__} analyze {Path(inputs.source).name} (sha256 "
-        f"{inputs.facts['sha256'][:16]}); alpha {settings.alpha:g}, correction "
-        f"{settings.correction}, zeros {settings.zero_method}, "
-        f"continuity {'on' if settings.continuity else 'off'}"
-    )
-    provenance = make_provenance(
-        inputs.facts,
-        settings.note,
-        settings=(
-            f"alpha={settings.alpha:g} correction={settings.correction} "
-            f"zero_method={settings.zero_method} continuity={settings.continuity} "
-            f"equivalence_margin={settings.equivalence_margin} "
-            f"exclude_flagged={settings.exclude_flagged} seed={settings.seed}"
-            + mixed_setting(settings)
-        ),
-        difference="human - generated (1 = clearly generated ... 5 = clearly human)",
-    )
+    description, provenance = _provenance(inputs)
     by_piece = answers_by_piece(frame)
     extra = Section()
     if mixed is not None:
@@ -121,17 +104,8 @@ def analyze_two_conditions(inputs: Inputs) -> Analysis:
         *_power_blocks(power, settings),
         *_settings_blocks(inputs),
     ]
-    results = {
-        "summary": sentence,
-        "settings": provenance,
-        "per_piece": table,
-        "overall": {k: v for k, v in whole.items() if k != "answers"},
-        "answers": {c: whole["answers"].loc[c].tolist() for c in whole["answers"].index},
-        "answers_by_piece": {label: counts.tolist() for label, counts in by_piece.iterrows()},
-        "flags": inputs.flags,
-        "excluded": inputs.excluded,
-        "input": inputs.facts,
-        "power": _power_data(power, settings),
+    results = _results(inputs, provenance, sentence, table, whole, by_piece, power)
+    results |= {
         "mixed_model": mixed_data(mixed),
         "measures": None if measured is None else measured[0],
         "software": versions(),
@@ -157,6 +131,46 @@ def analyze_two_conditions(inputs: Inputs) -> Analysis:
             listed_after,
         ),
     )
+
+
+def _provenance(inputs: Inputs) -> tuple[str, dict[str, str]]:
+    """The figures' description and the files' provenance header."""
+    settings = inputs.settings
+    description = (
+        f"m2p-eval {__version__} analyze {Path(inputs.source).name} (sha256 "
+        f"{inputs.facts['sha256'][:16]}); alpha {settings.alpha:g}, correction "
+        f"{settings.correction}, zeros {settings.zero_method}, "
+        f"continuity {'on' if settings.continuity else 'off'}"
+    )
+    provenance = make_provenance(
+        inputs.facts,
+        settings.note,
+        settings=(
+            f"alpha={settings.alpha:g} correction={settings.correction} "
+            f"zero_method={settings.zero_method} continuity={settings.continuity} "
+            f"equivalence_margin={settings.equivalence_margin} "
+            f"exclude_flagged={settings.exclude_flagged} seed={settings.seed}"
+            + mixed_setting(settings)
+        ),
+        difference="human - generated (1 = clearly generated ... 5 = clearly human)",
+    )
+    return description, provenance
+
+
+def _results(inputs, provenance, sentence, table, whole, by_piece, power) -> dict:
+    """results.json's content, but for the mixed model, the measures and the software."""
+    return {
+        "summary": sentence,
+        "settings": provenance,
+        "per_piece": table,
+        "overall": {k: v for k, v in whole.items() if k != "answers"},
+        "answers": {c: whole["answers"].loc[c].tolist() for c in whole["answers"].index},
+        "answers_by_piece": {label: counts.tolist() for label, counts in by_piece.iterrows()},
+        "flags": inputs.flags,
+        "excluded": inputs.excluded,
+        "input": inputs.facts,
+        "power": _power_data(power, inputs.settings),
+    }
 
 
 def summary_sentence(table: pd.DataFrame, settings: AnalysisSettings) -> str:

@@ -78,9 +78,10 @@ def _analysis_modules():
 def test_the_docstring_examples_run():
     """Every example in the analysis' docstrings, run as doctest runs them."""
     finder, runner = doctest.DocTestFinder(), doctest.DocTestRunner(optionflags=doctest.ELLIPSIS)
-    modules = [m2p_eval.analysis, *_analysis_modules()]
+    screening = importlib.import_module("m2p_eval.study.screening")  # the flags' rule
+    modules = [m2p_eval.analysis, *_analysis_modules(), screening]
     tests = [t for module in modules for t in finder.find(module) if t.examples]
-    assert len(tests) >= 6, [t.name for t in tests]
+    assert len(tests) >= 10, [t.name for t in tests]
     for test in tests:
         runner.run(test)
     assert runner.summarize(verbose=False).failed == 0
@@ -98,3 +99,19 @@ def test_a_wrong_example_fails():
     runner = doctest.DocTestRunner()
     runner.run(wrong, out=lambda _: None)
     assert runner.summarize(verbose=False).failed == 1
+
+
+def test_the_readmes_example_runs(tmp_path, monkeypatch):
+    """The README's section on m2p_eval.analysis.analyze, run as doctest runs it."""
+    from pathlib import Path
+
+    readme = (Path(__file__).parents[2] / "README.md").read_text(encoding="utf-8")
+    start = readme.index("**From Python**")
+    example = readme[readme.index("```python\n", start) + 10 : readme.index("```\n", start + 10)]
+    monkeypatch.chdir(tmp_path)
+    test = doctest.DocTestParser().get_doctest(example, {}, "README", "README.md", 0)
+    assert len(test.examples) >= 5
+    runner = doctest.DocTestRunner()
+    runner.run(test)
+    assert runner.summarize(verbose=False).failed == 0
+    assert (tmp_path / "my_analysis" / "per_piece.csv").is_file()
