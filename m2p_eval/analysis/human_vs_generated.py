@@ -19,6 +19,11 @@ from m2p_eval.analysis.settings import AnalysisSettings
 from m2p_eval.analysis.signed_rank import EXACT_LIMIT, exact_null_counts, signed_rank
 from m2p_eval.study.screening import natural_key
 
+#: per_piece's note on a piece that could not be tested.
+NOTES = {
+    "all differences zero": "every participant gave both clips the same rating: p = 1",
+    "no pairs": "no participant rated both clips",
+}
 POWER_GRID = (6, 8, 10, 12, 15, 18, 20, 25, 30, 40, 50, 60, 80, 100, 150, 200)
 
 
@@ -110,11 +115,7 @@ def per_piece(frame: pd.DataFrame, settings: AnalysisSettings) -> pd.DataFrame:
         else:
             statistic = r_minus = z = math.nan
             p, method, r, n_zero = 1.0, "no pairs", math.nan, 0
-        note = ""
-        if method == "all differences zero":
-            note = "every participant gave both clips the same rating: p = 1"
-        elif method == "no pairs":
-            note = "no participant rated both clips"
+        note = NOTES.get(method, "")
         row = {
             "piece": piece,
             "n_pairs": int(d.size),
@@ -135,21 +136,7 @@ def per_piece(frame: pd.DataFrame, settings: AnalysisSettings) -> pd.DataFrame:
             "rank_biserial": r,
             "note": note,
         }
-        for condition in ("human", "generated"):
-            ratings = (
-                votes.get_group((piece, condition)).to_numpy(float)
-                if (piece, condition) in votes.groups
-                else np.array([])
-            )
-            mos, low, high, n = mean_opinion(ratings)
-            row.update(
-                {
-                    f"mos_{condition}": mos,
-                    f"mos_low_{condition}": low,
-                    f"mos_high_{condition}": high,
-                    f"votes_{condition}": n,
-                }
-            )
+        row.update(_mos_columns(votes, piece))
         if settings.equivalence_margin is not None:
             row["p_equivalence"] = tost(
                 d, settings.equivalence_margin, settings.zero_method, settings.continuity
@@ -170,6 +157,25 @@ def per_piece(frame: pd.DataFrame, settings: AnalysisSettings) -> pd.DataFrame:
             for pe, sig in zip(table["p_equivalence"], table["significant"], strict=True)
         ]
     return table
+
+
+def _mos_columns(votes, piece: str) -> dict[str, float | int]:
+    """Each condition's mean opinion score of ``piece``, its 95% interval and its votes."""
+    columns: dict[str, float | int] = {}
+    for condition in ("human", "generated"):
+        ratings = (
+            votes.get_group((piece, condition)).to_numpy(float)
+            if (piece, condition) in votes.groups
+            else np.array([])
+        )
+        mos, low, high, n = mean_opinion(ratings)
+        columns |= {
+            f"mos_{condition}": mos,
+            f"mos_low_{condition}": low,
+            f"mos_high_{condition}": high,
+            f"votes_{condition}": n,
+        }
+    return columns
 
 
 def overall(frame: pd.DataFrame, settings: AnalysisSettings) -> dict[str, object]:

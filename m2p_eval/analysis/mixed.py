@@ -240,6 +240,51 @@ def fit_mixed_model(
     diverging = int(np.asarray(mcmc.get_extra_fields()["diverging"]).sum())
     stats = summary({k: v for k, v in samples.items()}, group_by_chain=True)
 
+    parameters = _parameter_table(samples, stats, conditions)
+    # the sampled parameters' diagnostics (thresholds and effects are among them or made of them)
+    sampled = [k for k in stats if not k.startswith("thresholds")]
+    r_hats = np.concatenate([np.atleast_1d(stats[k]["r_hat"]) for k in sampled])
+    ess = np.concatenate([np.atleast_1d(stats[k]["n_eff"]) for k in sampled])
+
+    effect = np.concatenate(
+        [np.zeros(samples["effect"].shape[:-1] + (1,)), samples["effect"]], axis=-1
+    ).reshape(-1, len(conditions))
+    thresholds = samples["thresholds"].reshape(-1, ANSWERS - 1)
+    answers = _answer_table(effect, thresholds, conditions)
+    # the answers the model expects for the study's own ratings (its participants and pieces):
+    # what the observed shares are checked against; 500 draws are plenty for a share, and keep
+    # the (draws x ratings) arrays small
+    fitted_shares = _fitted_shares(samples, effect, thresholds, coded, frame, conditions)
+    import numpyro
+
+    return MixedFit(
+        reference=conditions[0],
+        conditions=list(conditions),
+        clip_term=clip_term,
+        parameters=parameters,
+        answers=answers,
+        fitted_shares=fitted_shares,
+        diagnostics={
+            "chains": settings.chains,
+            "warmup": settings.warmup,
+            "draws": settings.draws,
+            "seed": settings.seed,
+            "target_accept": TARGET_ACCEPT,
+            "divergences": diverging,
+            "max_r_hat": float(np.nanmax(r_hats)),
+            "min_ess": float(np.nanmin(ess)),
+            "seconds": seconds,
+            "ratings": len(frame),
+            "participants": coded.sizes[0],
+            "pieces": coded.sizes[1],
+            "clips": coded.sizes[2],
+            "software": f"NumPyro {numpyro.__version__}, JAX {jax.__version__}",
+        },
+    )
+
+
+def _parameter_table(samples: dict, stats: dict, conditions: list[str]) -> pd.DataFrame:
+    """The effects, the spreads and the thresholds, each with its interval and diagnostics."""
     rows = []
     for i, condition in enumerate(conditions[1:]):
         rows.append(
@@ -268,16 +313,11 @@ def fit_mixed_model(
                 s["n_eff"][k],
             )
         )
-    parameters = pd.DataFrame(rows)
-    # the sampled parameters' diagnostics (thresholds and effects are among them or made of them)
-    sampled = [k for k in stats if not k.startswith("thresholds")]
-    r_hats = np.concatenate([np.atleast_1d(stats[k]["r_hat"]) for k in sampled])
-    ess = np.concatenate([np.atleast_1d(stats[k]["n_eff"]) for k in sampled])
+    return pd.DataFrame(rows)
 
-    effect = np.concatenate(
-        [np.zeros(samples["effect"].shape[:-1] + (1,)), samples["effect"]], axis=-1
-    ).reshape(-1, len(conditions))
-    thresholds = samples["thresholds"].reshape(-1, ANSWERS - 1)
+
+def _answer_table(effect: np.ndarray, thresholds: np.ndarray, conditions: list[str]):
+    """Each condition's predicted answer shares and expected answer, with 95% intervals."""
     answers = []
     for i, condition in enumerate(conditions):
         p = answer_probabilities(effect[:, i], thresholds)
@@ -293,9 +333,11 @@ def fit_mixed_model(
                     "ci_high": float(high),
                 }
             )
-    # the answers the model expects for the study's own ratings (its participants and pieces):
-    # what the observed shares are checked against; 500 draws are plenty for a share, and keep
-    # the (draws x ratings) arrays small
+    return pd.DataFrame(answers)
+
+
+def _fitted_shares(samples, effect, thresholds, coded, frame, conditions) -> pd.DataFrame:
+    """The answers the model expects for the study's own ratings, per condition."""
     n_draws = effect.shape[0]
     keep = np.arange(0, n_draws, max(1, n_draws // 500))
     flat = {k: v.reshape((-1,) + v.shape[2:]) for k, v in samples.items()}
@@ -308,35 +350,9 @@ def fit_mixed_model(
         if f"sd_{name}" in flat:
             eta = eta + flat[f"sd_{name}"][keep, None] * flat[f"z_{name}"][keep][:, index]
     expected = answer_probabilities(eta, thresholds[keep, None, :]).mean(axis=0)
-    fitted_shares = (
+    return (
         pd.DataFrame(expected, columns=range(1, ANSWERS + 1))
         .groupby(np.asarray(frame["condition"]))
         .mean()
         .reindex(conditions)
-    )
-    import numpyro
-
-    return MixedFit(
-        reference=conditions[0],
-        conditions=list(conditions),
-        clip_term=clip_term,
-        parameters=parameters,
-        answers=pd.DataFrame(answers),
-        fitted_shares=fitted_shares,
-        diagnostics={
-            "chains": settings.chains,
-            "warmup": settings.warmup,
-            "draws": settings.draws,
-            "seed": settings.seed,
-            "target_accept": TARGET_ACCEPT,
-            "divergences": diverging,
-            "max_r_hat": float(np.nanmax(r_hats)),
-            "min_ess": float(np.nanmin(ess)),
-            "seconds": seconds,
-            "ratings": len(frame),
-            "participants": coded.sizes[0],
-            "pieces": coded.sizes[1],
-            "clips": coded.sizes[2],
-            "software": f"NumPyro {numpyro.__version__}, JAX {jax.__version__}",
-        },
     )
