@@ -1,5 +1,9 @@
-"""The perception study's figures: the paper's Figure 3 (per-piece means and SDs of both
-conditions, asterisks where they differ), the answers per condition, and power curves.
+"""Every design's figures: the paper's Figure 3 (per-piece means and SDs of both conditions,
+asterisks where they differ), the answers per condition, power curves, every condition's
+ratings, the preference matrix, the appropriateness scores and the objective measures.
+
+Each function draws one figure and returns its files' bytes, ``{"png": ..., "pdf": ...}``
+(:data:`FigureFiles`); :func:`m2p_eval.analysis.outputs.write` writes them.
 
 Sized for a journal column and a slide alike: 10-11 pt text, bars at least 0.18 in wide, saved
 as PNG (200 dpi) and PDF (vector), each with what made it in its metadata.
@@ -9,7 +13,6 @@ from __future__ import annotations
 
 import io
 from collections.abc import Mapping
-from pathlib import Path
 
 import matplotlib
 
@@ -17,8 +20,6 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
-
-from m2p_eval.files import write_atomically  # noqa: E402
 
 SCALE = (
     "clearly\ngenerated",
@@ -28,12 +29,17 @@ SCALE = (
     "clearly\nhuman",
 )
 COLOURS = {"human": "#3b6ea8", "generated": "#e08a2c"}
+#: The asterisk above a piece whose ratings differ.
+STAR = {"ha": "center", "va": "bottom", "fontsize": 15, "fontweight": "bold"}
 
 
-def _save(
-    figure, stem: Path, description: str, formats: tuple[str, ...] = ("png", "pdf")
-) -> list[Path]:
-    written = []
+#: A figure's files: format ("png", "pdf") -> bytes.
+FigureFiles = dict[str, bytes]
+
+
+def _save(figure, description: str, formats: tuple[str, ...] = ("png", "pdf")) -> FigureFiles:
+    """The figure as PNG (200 dpi) and PDF bytes, ``description`` in their metadata; closed."""
+    files: FigureFiles = {}
     for fmt in formats:
         buffer = io.BytesIO()
         if fmt == "png":
@@ -42,20 +48,19 @@ def _save(
         else:
             metadata = {"Creator": description, "Subject": description, "CreationDate": None}
             figure.savefig(buffer, format="pdf", metadata=metadata, bbox_inches="tight")
-        written.append(write_atomically(stem.with_suffix(f".{fmt}"), buffer.getvalue()))
+        files[fmt] = buffer.getvalue()
     plt.close(figure)
-    return written
+    return files
 
 
 def figure3(
     table: pd.DataFrame,
-    stem: Path,
     description: str,
     alpha: float,
     correction: str,
     note: str = "",
     bars: str = "sd",
-) -> list[Path]:
+) -> FigureFiles:
     """Per piece, human and generated mean rating with SD error bars (the paper's), or with
     ``bars="ci"`` each condition's mean opinion score over all its ratings with its Student-t
     95% interval; * where significant."""
@@ -67,44 +72,24 @@ def figure3(
         bar = 0.38
         tops = np.zeros(n)
         for offset, condition in ((-bar / 2, "human"), (bar / 2, "generated")):
-            if bars == "ci":
-                means = table[f"mos_{condition}"].to_numpy(float)
-                sds = np.nan_to_num(
-                    np.vstack(
-                        [
-                            means - table[f"mos_low_{condition}"].to_numpy(float),
-                            table[f"mos_high_{condition}"].to_numpy(float) - means,
-                        ]
-                    )
-                )
-                tops = np.fmax(tops, np.nan_to_num(means + sds[1]))
-            else:
-                means = table[f"mean_{condition}"].to_numpy(float)
-                sds = np.nan_to_num(table[f"sd_{condition}"].to_numpy(float))
-                tops = np.fmax(tops, np.nan_to_num(means + sds))
-            heights = np.nan_to_num(means - 1, nan=0.0)
+            means, errors = _bar_values(table, condition, bars)
+            tops = np.fmax(
+                tops, np.nan_to_num(means + errors[1] if bars == "ci" else means + errors)
+            )
             ax.bar(
                 x + offset,
-                heights,
+                np.nan_to_num(means - 1, nan=0.0),
                 bar,
                 bottom=1,
                 color=COLOURS[condition],
                 label=condition,
-                yerr=sds,
+                yerr=errors,
                 capsize=2.5,
                 error_kw={"elinewidth": 0.9, "capthick": 0.9},
             )
         for i, row in enumerate(table.itertuples()):
             if row.significant:
-                ax.text(
-                    i,
-                    min(tops[i] + 0.08, 5.25),
-                    "*",
-                    ha="center",
-                    va="bottom",
-                    fontsize=15,
-                    fontweight="bold",
-                )
+                ax.text(i, min(tops[i] + 0.08, 5.25), "*", **STAR)
         ax.set_xticks(
             x, table["piece"], rotation=45 if n > 8 else 0, ha="right" if n > 8 else "center"
         )
@@ -140,10 +125,21 @@ def figure3(
                 color="#555555",
                 va="top",
             )
-        return _save(figure, stem, description)
+        return _save(figure, description)
 
 
-def answers_figure(counts: pd.DataFrame, stem: Path, description: str) -> list[Path]:
+def _bar_values(table: pd.DataFrame, condition: str, bars: str) -> tuple[np.ndarray, np.ndarray]:
+    """A condition's bar heights (ratings) and error bars: the SD, or with ``bars="ci"`` the
+    mean opinion score's 95% interval (below and above); nan errors drawn as none."""
+    if bars == "ci":
+        means = table[f"mos_{condition}"].to_numpy(float)
+        low, high = (table[f"mos_{k}_{condition}"].to_numpy(float) for k in ("low", "high"))
+        return means, np.nan_to_num(np.vstack([means - low, high - means]))
+    means = table[f"mean_{condition}"].to_numpy(float)
+    return means, np.nan_to_num(table[f"sd_{condition}"].to_numpy(float))
+
+
+def answers_figure(counts: pd.DataFrame, description: str) -> FigureFiles:
     """Stacked bars: the share of each of the five answers, one bar a row of ``counts`` (a
     condition, or a piece and condition)."""
     shares = counts.div(counts.sum(axis=1).replace(0, 1), axis=0) * 100
@@ -178,12 +174,12 @@ def answers_figure(counts: pd.DataFrame, stem: Path, description: str) -> list[P
             loc="lower center",
             bbox_to_anchor=(0.5, 1.0),
         )
-        return _save(figure, stem, description)
+        return _save(figure, description)
 
 
 def power_figure(
-    grid: tuple[int, ...], curves: Mapping[str, list[float]], stem: Path, description: str
-) -> list[Path]:
+    grid: tuple[int, ...], curves: Mapping[str, list[float]], description: str
+) -> FigureFiles:
     with plt.rc_context({"font.size": 10.5, "pdf.fonttype": 42}):
         figure, ax = plt.subplots(figsize=(6.5, 3.2))
         for index, (label, curve) in enumerate(curves.items()):
@@ -207,12 +203,12 @@ def power_figure(
         ax.set_ylabel("power")
         ax.spines[["top", "right"]].set_visible(False)
         ax.legend(frameon=False, fontsize=8)
-        return _save(figure, stem, description)
+        return _save(figure, description)
 
 
 def conditions_figure(
-    frame: pd.DataFrame, order: list[str], friedman: pd.DataFrame, stem: Path, description: str
-) -> list[Path]:
+    frame: pd.DataFrame, order: list[str], friedman: pd.DataFrame, description: str
+) -> FigureFiles:
     """Per piece, every condition's mean rating (error bars: SD), * where Friedman's test finds
     the conditions differ (the legend above the axes, clear of the asterisks)."""
     pieces = list(friedman["piece"])
@@ -238,12 +234,12 @@ def conditions_figure(
         fontsize=8, ncols=min(k, 4), loc="lower center", bbox_to_anchor=(0.5, 1.0), frameon=False
     )
     axis.spines[["top", "right"]].set_visible(False)
-    return _save(figure, stem, description)
+    return _save(figure, description)
 
 
 def preference_matrix(
-    pairs: pd.DataFrame, strengths: pd.DataFrame, stem: Path, description: str
-) -> list[Path]:
+    pairs: pd.DataFrame, strengths: pd.DataFrame, description: str
+) -> FigureFiles:
     """A GENEA-style significance matrix: the cell in row ``a``, column ``b`` gives how often
     ``a`` was preferred to ``b`` (ties split), green where ``a`` is significantly preferred, red
     where ``b`` is, grey where neither; rows and columns ordered by Bradley-Terry strength; beside
@@ -294,10 +290,10 @@ def preference_matrix(
     bars.set_xlabel("Bradley-Terry strength\n(log-odds, 95% CI)", fontsize=9)
     bars.spines[["top", "right", "left"]].set_visible(False)
     figure.tight_layout()
-    return _save(figure, stem, description)
+    return _save(figure, description)
 
 
-def appropriateness_figure(table: pd.DataFrame, stem: Path, description: str) -> list[Path]:
+def appropriateness_figure(table: pd.DataFrame, description: str) -> FigureFiles:
     """Each condition's mean appropriateness score with its bootstrap 95 % interval (0: chance,
     +2: the matched motion always clearly preferred); * where the sign test finds a preference."""
     k = len(table)
@@ -316,16 +312,15 @@ def appropriateness_figure(table: pd.DataFrame, stem: Path, description: str) ->
     axis.set_ylabel("mean appropriateness score\n(+2 matched clearly preferred)", fontsize=9)
     axis.spines[["top", "right"]].set_visible(False)
     figure.tight_layout()
-    return _save(figure, stem, description)
+    return _save(figure, description)
 
 
 def measures_figure(
     clips: pd.DataFrame,
     table: pd.DataFrame,
     measures: tuple[str, ...],
-    stem: Path,
     description: str,
-) -> list[Path]:
+) -> FigureFiles:
     """A scatter a measure: each clip's measure against its mean rating, a colour a condition,
     Kendall's tau in the title."""
     taus = table[table["level"] == "clip"].set_index("measure")["tau"]
@@ -352,4 +347,4 @@ def measures_figure(
             ax.set_ylabel("mean rating")
         axes[0, 0].legend(frameon=False, fontsize=8)
         figure.tight_layout()
-        return _save(figure, stem, description)
+        return _save(figure, description)
