@@ -142,3 +142,23 @@ def test_the_once_duplicated_helpers_exist_once():
     assert occurrences(r'/ "stimuli"|/ "survey"|STIMULI_DIR =') == ["study.workspace"]
     assert occurrences(r'"survey\.sqlite"') == ["study.workspace"]
     assert occurrences(r"DESIGN\.md") == []  # the product documents its own formats
+
+
+#: The functions allowed over 80 lines, by module: declarative tables only.
+LONG_FUNCTIONS = {
+    "analysis.commands.add_analyze",  # the argparse table of `m2p-eval analyze`'s 30 options
+}
+
+
+def test_every_function_fits_on_a_screen_and_every_module_under_600_lines():
+    long, big = set(), set()
+    for module, path in modules().items():
+        text = path.read_text(encoding="utf-8")
+        if len(text.splitlines()) > 600:
+            big.add(module)
+        for node in ast.walk(ast.parse(text)):
+            function = isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))
+            if function and node.end_lineno - node.lineno + 1 > 80:
+                long.add(f"{module}.{node.name}")
+    assert big == set()
+    assert long == set(LONG_FUNCTIONS)

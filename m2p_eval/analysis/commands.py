@@ -148,7 +148,7 @@ def add_analyze(sub: argparse._SubParsersAction) -> None:
 def analyze_command(args: argparse.Namespace) -> int:
     """argparse -> settings -> :func:`analyze` -> :func:`write` -> what the command prints."""
     from m2p_eval.analysis.imports import parse_columns, read_labels
-    from m2p_eval.analysis.outputs import parse_formats, write
+    from m2p_eval.analysis.outputs import parse_formats
     from m2p_eval.analysis.pipeline import analyze
     from m2p_eval.analysis.ratings import parse_condition_map
 
@@ -182,13 +182,21 @@ def analyze_command(args: argparse.Namespace) -> int:
     analysis = analyze(
         args.results, settings, reading, progress=lambda line: print(line, flush=True)
     )
-    out = write(analysis, args.out, formats)
+    write_and_print(analysis, settings, args.out, formats)
+    return 0
+
+
+def write_and_print(analysis, settings: AnalysisSettings, folder, formats: set[str]) -> None:
+    """Write ``analysis`` into ``folder`` and print what ``m2p-eval analyze`` prints: the table,
+    the summary, the note, who was flagged or excluded (paired design), the files written."""
+    from m2p_eval.analysis.outputs import write
+
+    out = write(analysis, folder, formats)
     for line in analysis.console:
         print(line)
     if analysis.design == "paired":
         _print_flags(analysis, settings, out)
-    print(f"wrote {args.out}/: {analysis.files(formats)}")
-    return 0
+    print(f"wrote {folder}/: {analysis.files(formats)}")
 
 
 def _print_flags(analysis, settings: AnalysisSettings, out) -> None:

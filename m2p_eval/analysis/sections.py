@@ -14,6 +14,7 @@ from m2p_eval.analysis import figures as plots
 from m2p_eval.analysis.figures import FigureFiles
 from m2p_eval.analysis.report import Block
 from m2p_eval.analysis.settings import AnalysisSettings
+from m2p_eval.study.survey_texts import RATING_LABELS
 
 Progress = Callable[[str], None]
 
@@ -122,7 +123,7 @@ def mixed_sentence(fit) -> str:
         + (" + (1 | clip)" if fit.clip_term else "")
         + f", fitted by NUTS ({d['chains']} chains x {d['draws']} draws; max R-hat "
         f"{d['max_r_hat']:.3f}, min effective samples {d['min_ess']:.0f}, {d['divergences']} "
-        f"divergent transitions), gives {terms}; positive: answers nearer 'clearly human'."
+        f"divergent transitions), gives {terms}; positive: answers nearer '{RATING_LABELS[5]}'."
         + (
             " (Its diagnostics warn: see the report's mixed-model section.)"
             if fit.warnings()
@@ -147,7 +148,7 @@ def mixed_section(fit, frame: pd.DataFrame, description: str) -> Section:
             + f", over {d['ratings']} ratings of {d['participants']} participants and "
             f"{d['pieces']} pieces"
             + (f" ({d['clips']} clips)" if fit.clip_term else "")
-            + ". An effect is the log odds ratio of a higher answer (nearer 'clearly human') "
+            + f". An effect is the log odds ratio of a higher answer (nearer '{RATING_LABELS[5]}') "
             f"than for {fit.reference}, for the same participant and piece; 95% intervals are "
             "equal-tailed posterior quantiles. Priors: effects N(0, 2.5), standard deviations "
             "half-normal(2), the first threshold N(0, 3), the log gaps between thresholds "

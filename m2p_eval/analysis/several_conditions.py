@@ -38,6 +38,7 @@ from m2p_eval.analysis.sections import (
 )
 from m2p_eval.analysis.two_conditions import MEASURE_FILES, MIXED_FILES
 from m2p_eval.study.screening import natural_key
+from m2p_eval.study.survey_texts import RATING_ENDS, RATING_SCALE
 
 
 def analyze_conditions(inputs: Inputs) -> Analysis:
@@ -134,7 +135,7 @@ def _provenance(inputs: Inputs, order: list[str], paired: bool, test: str):
             f"continuity={settings.continuity} exclude_flagged={settings.exclude_flagged}"
             + mixed_setting(settings)
         ),
-        difference="first - second (1 = clearly generated ... 5 = clearly human)",
+        difference=f"first - second ({RATING_SCALE})",
     )
     return description, provenance
 
@@ -213,8 +214,8 @@ def _methods(inputs: Inputs, order: list[str], pieces: int, paired: bool, severa
     if paired:
         return (
             f"{participants} participants rated the clips of {pieces} pieces in "
-            f"{len(order)} conditions ({', '.join(order)}) on five points (1 = clearly generated, "
-            "5 = clearly human). Per piece, a Friedman test compared the conditions over the "
+            f"{len(order)} conditions ({', '.join(order)}) on five points ({RATING_ENDS}). "
+            "Per piece, a Friedman test compared the conditions over the "
             "participants who rated every condition of that piece (Kendall's W as its effect size)"
             + correction
             + "; every pair of conditions was compared with a Wilcoxon signed-rank test on the "
@@ -224,7 +225,7 @@ def _methods(inputs: Inputs, order: list[str], pieces: int, paired: bool, severa
     return (
         f"{participants} participants each rated a balanced subset of the clips of "
         f"{pieces} pieces in {len(order)} conditions ({', '.join(order)}), each piece "
-        "in one condition only, on five points (1 = clearly generated, 5 = clearly human); "
+        f"in one condition only, on five points ({RATING_ENDS}); "
         "the votes per piece and condition are in the table below. Nothing is paired, so per "
         "piece the conditions were compared between participants: "
         + (

@@ -30,6 +30,7 @@ from m2p_eval.analysis.sections import (
 )
 from m2p_eval.analysis.settings import AnalysisSettings
 from m2p_eval.study.screening import natural_key
+from m2p_eval.study.survey_texts import RATING_ENDS, RATING_LABELS, RATING_SCALE
 
 #: per_piece.csv's first columns (the rest follow in the table's order).
 TABLE_COLUMNS = (
@@ -51,13 +52,7 @@ MIXED_FILES = "mixed_model.csv, mixed_answers.csv, mixed_answers.png/.pdf"
 MEASURE_FILES = "measures.csv, measure_correlations.csv, measures.png/.pdf"
 #: Where the screening's rules are stated.
 SCREENING_RULES = "m2p_eval.study.screening"
-ANSWER_NAMES = (
-    "clearly generated",
-    "probably generated",
-    "can't tell",
-    "probably human",
-    "clearly human",
-)
+ANSWER_NAMES = tuple(RATING_LABELS.values())
 
 
 def analyze_two_conditions(inputs: Inputs) -> Analysis:
@@ -152,7 +147,7 @@ def _provenance(inputs: Inputs) -> tuple[str, dict[str, str]]:
             f"exclude_flagged={settings.exclude_flagged} seed={settings.seed}"
             + mixed_setting(settings)
         ),
-        difference="human - generated (1 = clearly generated ... 5 = clearly human)",
+        difference=f"human - generated ({RATING_SCALE})",
     )
     return description, provenance
 
@@ -211,7 +206,7 @@ def methods_text(settings: AnalysisSettings, table: pd.DataFrame, participants: 
     continuity = " with a continuity correction" if settings.continuity else ""
     return (
         f"Each of {participants} participants rated the recorded (human) and the generated motion "
-        f"of {len(table)} pieces on a five-point scale (1 = clearly generated, 5 = clearly human). "
+        f"of {len(table)} pieces on a five-point scale ({RATING_ENDS}). "
         "For each piece, each participant's two ratings were compared with a two-sided Wilcoxon "
         f"signed-rank test on the differences human - generated; {zero}; p-values are exact when "
         "there are no ties or zero differences and otherwise from the normal approximation with "

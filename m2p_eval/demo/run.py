@@ -20,7 +20,6 @@ from pathlib import Path
 from tqdm import tqdm
 
 from m2p_eval import __version__
-from m2p_eval.command import run_command
 from m2p_eval.errors import InputError
 
 NOTE = "synthetic data (the virtual pianist) and simulated raters (m2p-eval demo), not people"
@@ -281,27 +280,30 @@ def _export_ratings(plan: DemoPlan, database_url: str) -> None:
 
 
 def _analyse(plan: DemoPlan, quick: bool) -> None:
-    """Step 7, the analysis, through the ``analyze`` command (for now: its library function
-    is on its way)."""
-    from m2p_eval.analysis import commands as analysis_commands
+    """Step 7, the analysis, by the library the ``analyze`` command is a layer over: the
+    per-piece tests, for the rating design the mixed model and every clip's measures."""
+    from m2p_eval.analysis import AnalysisSettings, analyze
+    from m2p_eval.analysis.commands import write_and_print
     from m2p_eval.analysis.mixed import has_mixed_model
+    from m2p_eval.analysis.settings import FORMATS
 
     rating, two = plan.design == "rating", plan.conditions == 2
-    options = ["--equivalence-margin", "0.5"] if rating and two else []
-    if rating and has_mixed_model():  # the ordinal mixed model of every piece
-        options += ["--mixed-model", "--mixed-draws", "200" if quick else "2000"]
-    if rating:  # every clip's motion measured and ranked against its ratings
-        options += ["--study", str(plan.study)]
-    results, analysis = plan.out / "results.csv", plan.out / "analysis"
-    argv = ["analyze", str(results), "-o", str(analysis), *options, "--note", NOTE]
+    mixed = rating and has_mixed_model()  # the ordinal mixed model of every piece
+    settings = AnalysisSettings(
+        equivalence_margin=0.5 if rating and two else None,
+        mixed_model=mixed,
+        mixed_draws=(200 if quick else 2000) if mixed else AnalysisSettings.mixed_draws,
+        study=str(plan.study) if rating else None,  # every clip's motion against its ratings
+        note=NOTE,
+    )
+    results, folder = plan.out / "results.csv", plan.out / "analysis"
     try:
-        status = run_command(analysis_commands, argv)
+        analysis = analyze(results, settings, progress=lambda line: print(line, flush=True))
+        write_and_print(analysis, settings, folder, set(FORMATS))
     except InputError as error:
-        raise InputError(f"the demo's step 'm2p-eval {' '.join(argv)}' failed: {error}") from None
+        raise InputError(f"the demo's analysis of {results} failed: {error}") from None
     finally:
         sys.stdout.flush()  # keep the steps' lines in order when the output goes to a file
-    if status != 0:
-        raise InputError(f"the demo's step 'm2p-eval {' '.join(argv)}' failed (status {status}).")
 
 
 def _say_where(plan: DemoPlan, workspace, minutes: float) -> None:

@@ -23,6 +23,10 @@ RATING_LABELS = {
     4: "probably human",
     5: "clearly human",
 }
+#: The scale in one phrase, for methods texts and provenance lines.
+RATING_SCALE = f"1 = {RATING_LABELS[1]} ... 5 = {RATING_LABELS[5]}"
+#: Its two ends, likewise.
+RATING_ENDS = f"1 = {RATING_LABELS[1]}, 5 = {RATING_LABELS[5]}"
 #: The side-by-side designs' five answers, likewise.
 SIDE_LABELS = {
     1: "left clearly",

@@ -115,23 +115,3 @@ def test_the_readmes_example_runs(tmp_path, monkeypatch):
     runner.run(test)
     assert runner.summarize(verbose=False).failed == 0
     assert (tmp_path / "my_analysis" / "per_piece.csv").is_file()
-
-
-#: Functions of the analysis allowed over 80 lines: declarative tables only.
-LONG_FUNCTIONS = {"add_analyze"}  # commands.py: the argparse table of `m2p-eval analyze`
-
-
-def test_every_function_fits_on_a_screen_and_every_module_under_600_lines():
-    import ast
-    from pathlib import Path
-
-    root = Path(m2p_eval.analysis.__file__).parent
-    paths = [*sorted(root.glob("*.py")), root.parent / "study" / "screening.py"]
-    long = set()
-    for path in paths:
-        text = path.read_text(encoding="utf-8")
-        assert len(text.splitlines()) < 600, path.name
-        for node in ast.walk(ast.parse(text)):
-            if isinstance(node, ast.FunctionDef) and node.end_lineno - node.lineno + 1 > 80:
-                long.add(node.name)
-    assert long == LONG_FUNCTIONS
