@@ -164,6 +164,7 @@ def _same(frame: pd.DataFrame, limits: Limits) -> Iterator[tuple[str, Flag]]:
     for participant, ratings in _by_participant(frame, frame["rating"].astype(str)):
         if len(ratings) >= limits.same_answer_clips and ratings.nunique() == 1:
             answer, n = ratings.iloc[0], len(ratings)
+            answer = int(answer) if answer.isdigit() else answer  # /admin's JSON: a number
             text = f"gave all {n} clips the same answer ({answer})"
             yield participant, Flag("same", {"answer": answer, "n": n}, text)
 

@@ -314,14 +314,20 @@ def template_lines(cls: type, values: Mapping[str, Any] | None = None) -> list[s
     unknown = sorted(set(values) - {name for name, _ in settings_of(cls)})
     if unknown:
         raise ValueError(f"{cls.__name__} has no setting(s) {', '.join(unknown)}")
+    only_examples = sorted(
+        name for name, each in settings_of(cls) if each.example and name in values
+    )
+    if only_examples:  # a sub-table: written as a commented example, never from a value
+        raise ValueError(f"{cls.__name__}: {', '.join(only_examples)} cannot be given a value here")
     plain, examples = [], []
     for name, each in settings_of(cls):
         if each.example:
             first, *rest = each.example.split("\n")
             lines = [_commented(first, each), *(_commented(line, each) for line in rest)]
+        elif name in values:  # a value given is written as a setting, never commented out
+            lines = [f"{each.key} = {toml_value(values[name])}"]
         else:
-            written = toml_value(values[name]) if name in values else each.init
-            written = written or toml_value(each.default)
+            written = each.init or toml_value(each.default)
             lines = [_commented(f"{each.key} = {written}", each)]
         first_note, *more_notes = each.note.split("\n")
         lines[0] = _with_comment(lines[0], first_note) if first_note else lines[0]

@@ -16,7 +16,8 @@ from m2p_eval.survey.admin_texts import ADMIN_TEXTS
 from m2p_eval.survey.export import results_csv
 from m2p_eval.survey.monitor import overview
 from m2p_eval.survey.state import survey_state
-from m2p_eval.survey.web import error_page, json_error, page, wants_json
+from m2p_eval.survey.storage import RateLimited
+from m2p_eval.survey.web import STATUS, error_page, json_error, page, wants_json
 
 bp = Blueprint("admin", __name__, url_prefix="/admin")
 
@@ -115,10 +116,12 @@ def admin_means():
 def admin_login():
     address = request.remote_addr or "-"
     state = survey_state()
-    if state.store.login_failures_since(address, LOGIN_WINDOW_S) >= LOGIN_FAILURES:
+    try:
+        state.store.check_login_allowed(address, LOGIN_FAILURES, LOGIN_WINDOW_S)
+    except RateLimited as refusal:
         return page(
             "admin_login.html",
-            429,
+            STATUS[refusal.kind],
             error=ADMIN_TEXTS[g.lang]["too_many_tries"].format(minutes=LOGIN_WINDOW_S // 60),
         )
     if not token_ok(request.form.get("token", "")):

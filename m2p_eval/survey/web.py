@@ -20,6 +20,7 @@ from m2p_eval.survey.storage import SurveyRefusal, TooEarly
 
 #: The HTTP status of each error kind (the store's domain errors and the web layer's own).
 STATUS = {
+    "refused": 400,  # a refusal of no more particular kind
     "invalid": 400,
     "csrf": 400,
     "unknown_participant": 403,
@@ -32,6 +33,7 @@ STATUS = {
     "too_large": 413,
     "too_early": 425,
     "reports_used_up": 429,
+    "rate_limited": 429,
     "server_error": 500,
 }
 CSP = (

@@ -67,6 +67,8 @@ def test_admin_export_and_analyze_flag_the_same_participants(study, tmp_path, ca
     }
     assert _monitor_flags(view) == expected
     assert view["counts"]["flagged"] == 3
+    careless = next(p for p in view["people"] if p["participant_id"] == people["careless"])
+    assert careless["flags"][0][1]["answer"] == 3  # a number in /admin's JSON, as before
     results = tmp_path / "results.csv"
     assert main(["export", str(path), "-o", str(results)]) == 0
     printed = capsys.readouterr().out

@@ -115,17 +115,24 @@ def test_study_init_writes_the_defaults_but_two(tmp_path):
 
 
 def test_study_init_writes_the_values_it_is_given(tmp_path):
-    values = {"min_watch_fraction": 0.0, "ids_from_prolific": True, "max_participants": 7}
+    # break_every is written commented out unless given: given, it is a setting
+    values = {
+        "min_watch_fraction": 0.0,
+        "ids_from_prolific": True,
+        "max_participants": 7,
+        "break_every": 5,
+    }
     texts = {"en": {"title": 'A "demo"'}, "ja": {"title": "デモ"}}
     path = _write(
         tmp_path / "s.toml", study_text("s", 0, "m.pt", [PIECE], survey=values, texts=texts)
     )
     survey = read_study(path).survey
-    assert (survey.min_watch_fraction, survey.ids_from_prolific, survey.max_participants) == (
-        0.0,
-        True,
-        7,
-    )
+    assert (
+        survey.min_watch_fraction,
+        survey.ids_from_prolific,
+        survey.max_participants,
+        survey.break_every,
+    ) == (0.0, True, 7, 5)
     assert (survey.texts["en"]["title"], survey.texts["ja"]["title"]) == ('A "demo"', "デモ")
 
 
@@ -190,3 +197,8 @@ def test_read_settings_refuses_unknown_keys_and_misdeclared_settings(tmp_path):
 def test_study_init_refuses_values_of_no_setting():
     with pytest.raises(ValueError, match="SurveySettings has no setting"):
         study_text("s", 0, "m.pt", [PIECE], survey={"min_watch": 0.0})
+
+
+def test_study_init_refuses_a_value_for_a_sub_table_it_writes_as_an_example():
+    with pytest.raises(ValueError, match="questions cannot be given a value"):
+        study_text("s", 0, "m.pt", [PIECE], survey={"questions": ()})

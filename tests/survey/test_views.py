@@ -489,3 +489,4 @@ def test_every_refusal_of_the_store_has_its_own_kind_and_a_status():
     kinds = [refusal.kind for refusal in refusals if refusal is not errors.SurveyRefusal]
     assert len(kinds) == len(set(kinds)) == len(refusals) - 1 >= 8
     assert all(400 <= STATUS[kind] < 500 for kind in kinds)
+    assert STATUS[errors.SurveyRefusal.kind] == 400  # a refusal of no more particular kind

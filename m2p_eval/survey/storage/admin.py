@@ -11,6 +11,7 @@ import secrets
 import sqlalchemy as sa
 
 from m2p_eval.survey.storage.engine import StoreBase
+from m2p_eval.survey.storage.errors import RateLimited
 from m2p_eval.survey.storage.tables import admin_events, admin_sessions, login_failures
 
 #: Ended admin sessions are deleted this long after their end (seconds).
@@ -90,6 +91,12 @@ class AdminRecords(StoreBase):
                 .where(login_failures.c.address == address, login_failures.c.at >= cutoff)
             )
             return int(conn.execute(query).scalar())
+
+    def check_login_allowed(self, address: str, failures: int, window_s: float) -> None:
+        """Raise :class:`RateLimited` when ``address`` gave ``failures`` wrong tokens within
+        the last ``window_s`` seconds."""
+        if self.login_failures_since(address, window_s) >= failures:
+            raise RateLimited(window_s)
 
     def record_login_failure(self, address: str) -> None:
         with self.engine.begin() as conn:

@@ -57,6 +57,16 @@ class ReportsUsedUp(SurveyRefusal):
     kind = "reports_used_up"
 
 
+class RateLimited(SurveyRefusal):
+    """Too many wrong tries from one address within a while (the admin sign-in)."""
+
+    kind = "rate_limited"
+
+    def __init__(self, window_s: float) -> None:
+        super().__init__(f"too many tries; try again in {window_s / 60:.0f} minutes.")
+        self.window_s = window_s
+
+
 class EnrolmentClosed(SurveyRefusal):
     """The study has all the participants it asked for (``max_participants``)."""
 
