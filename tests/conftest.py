@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -10,6 +11,16 @@ PROJECT_ROOT = Path(__file__).resolve().parents[1]
 SHARED = PROJECT_ROOT.parent / "shared"
 REFERENCE = SHARED / "reference" / "skeleton-pianist"
 ASAP = SHARED / "data" / "asap-sample"
+
+
+def pytest_configure(config) -> None:
+    """Under pytest-xdist, each worker's torch takes its share of the cores: two workers on two
+    cores, each running torch on two threads, spend much of their time waiting on each other."""
+    workers = os.environ.get("PYTEST_XDIST_WORKER_COUNT")
+    if workers:
+        import torch
+
+        torch.set_num_threads(max(1, (os.cpu_count() or 1) // int(workers)))
 
 
 def _require(path: Path) -> Path:

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import atexit
+import functools
 import json
 import shutil
+import tempfile
 from pathlib import Path
 
 import mido
@@ -116,7 +119,34 @@ def small_study(root: Path, clip_s: float = 3.0) -> Path:
     return study
 
 
-def tiny_survey_study(
+#: Studies made by :func:`tiny_survey_study` in this process, by their options: encoding the
+#: clips is most of a survey test's setup, and the same few studies are asked for again and again.
+_TINY_STUDIES: dict[tuple, Path] = {}
+
+
+@functools.cache
+def _tiny_studies_folder() -> Path:
+    """A folder of this process's own for the made studies, removed when it ends."""
+    folder = Path(tempfile.mkdtemp(prefix="m2p-tiny-studies-"))
+    atexit.register(shutil.rmtree, folder, ignore_errors=True)
+    return folder
+
+
+def tiny_survey_study(root: Path, **options) -> Path:
+    """A study file with real H.264/AAC clips and their manifest under root (the options are
+    :func:`_make_tiny_survey_study`'s). The clips of one set of options are encoded once a process
+    and copied after that: the same files, in a folder of the test's own; returns the study file."""
+    key = tuple(sorted(options.items()))
+    if key not in _TINY_STUDIES:
+        made = _tiny_studies_folder() / str(len(_TINY_STUDIES))
+        _TINY_STUDIES[key] = _make_tiny_survey_study(made, **options)
+    study = _TINY_STUDIES[key]
+    shutil.copytree(study.parent / "stimuli", root / "stimuli", dirs_exist_ok=True)
+    shutil.copyfile(study, root / "study.toml")
+    return root / "study.toml"
+
+
+def _make_tiny_survey_study(
     root: Path,
     pieces: int = 2,
     clip_s: float = 1.0,

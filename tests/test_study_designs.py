@@ -1,8 +1,9 @@
-"""Every study design from end to end: ``study init`` (three conditions: the recorded motion, a
-model with beats, a model without), ``render``, ``serve``, a Chromium participant who completes
-the survey (each clip played to its end), simulated raters over HTTP, ``export`` and
-``analyze`` with that design's tables, figure and report. Balanced subsets too: each participant
-sees two of the cells, each piece once."""
+"""The rating and preference designs from end to end: ``study init`` (three conditions: the
+recorded motion, a model with beats, a model without), ``render``, ``serve``, a Chromium
+participant who completes the survey (each clip played to its end), simulated raters over HTTP,
+``export`` and ``analyze`` with that design's tables, figure and report. Balanced subsets too:
+each participant sees two of the cells, each piece once. The appropriateness design's run from
+end to end is the demo's (``tests/demo/test_demo.py``)."""
 
 from __future__ import annotations
 
@@ -71,10 +72,7 @@ def _rater(rows: dict, design: str, seed: int):
         noise = rng.normal(0, 0.6)
         if design == "rating":
             return int(np.clip(round(2 + RANK[row.condition] + noise), 1, 5))
-        if design == "preference":
-            lead = RANK[row.condition] - RANK[row.right_condition] + noise
-        else:  # the matched half fits better, the more so for a model that follows the beats
-            lead = (0.5 + RANK[row.condition]) * (1 if row.matched_side == "left" else -1) + noise
+        lead = RANK[row.condition] - RANK[row.right_condition] + noise  # preference
         return 1 if lead > 1 else 2 if lead > 0.3 else 3 if lead > -0.3 else 4 if lead > -1 else 5
 
     return rate
@@ -109,7 +107,6 @@ def _chromium_participant(base: str, design: str, tmp_path) -> dict:
         expected = {
             "rating": "Was this motion recorded from a pianist, or generated?",
             "preference": "Which of the two motions looks more like a real pianist's?",
-            "appropriateness": "Which of the two motions fits the music better?",
         }[design]
         assert page.text("#rating legend") == expected
         while page.js("return location.pathname") == "/trial":
@@ -126,7 +123,9 @@ def _chromium_participant(base: str, design: str, tmp_path) -> dict:
     return answered
 
 
-@pytest.mark.parametrize("design", ["rating", "preference", "appropriateness"])
+# appropriateness is demo --design appropriateness's (tests/demo/test_demo.py: study made, rendered,
+# taken over HTTP, exported, analysed), its page's question test_designs.py's
+@pytest.mark.parametrize("design", ["rating", "preference"])
 def test_a_design_from_study_init_to_its_report(data, design, tmp_path):
     study = _study(data, design, tmp_path)
     manifest = read_manifest(study.parent / "stimuli" / "manifest.csv")
@@ -156,13 +155,8 @@ def test_a_design_from_study_init_to_its_report(data, design, tmp_path):
         assert "Kruskal-Wallis" in report and "rank-sum" in report
         omnibus = pd.read_csv(out / "kruskal.csv", comment="#")
         assert len(omnibus) == 2 and omnibus["n_ratings"].sum() == 24
-    elif design == "preference":
+    else:
         strengths = pd.read_csv(out / "strengths.csv", comment="#")
         best = strengths.sort_values("strength", ascending=False)["condition"].tolist()
         assert best == ["human", "beats", "nobeats"]  # what the raters were built to prefer
         assert "Bradley-Terry" in report
-    else:
-        scores = pd.read_csv(out / "appropriateness.csv", comment="#").set_index("condition")
-        assert (scores["mas"] > 0).all()  # the matched motion preferred for every condition
-        assert scores.loc["human", "mas"] > scores.loc["nobeats", "mas"]
-        assert "mean appropriateness score" in report.lower()

@@ -48,6 +48,7 @@ def small_data(tmp_path_factory):
     return small_virtual_pianist(tmp_path_factory.mktemp("vp"), pieces=2, bars=6)
 
 
+@pytest.mark.slow  # trains two models and runs them online
 def test_the_command_compares_the_objectives_and_writes_them(small_data, tmp_path, capsys):
     out = tmp_path / "objective"
     argv = ["experiment", "objective", str(small_data), "--quick", "--epochs", "2"]

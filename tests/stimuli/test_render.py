@@ -25,6 +25,7 @@ def test_study_init_lists_every_performer_and_piece(study):
     assert "# clip length in seconds" in text
 
 
+@pytest.mark.slow  # renders the whole study
 def test_render_makes_playable_blind_clips_with_shared_audio(study, capsys):
     out = study.parent / "stimuli"
     assert main(["render", str(study), "--out", str(out)]) == 0
@@ -211,6 +212,7 @@ def test_study_init_from_a_folder_of_performances_is_servable(
     assert "neither a takes.csv" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # renders three conditions
 def test_several_systems_render_each_with_its_own_checkpoint(study, tmp_path, capsys):
     """``study init --model beats=A --model nobeats=B``: three conditions, each system's clips from
     its checkpoint; the system that uses the paper's checkpoint shows exactly the frames that the

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import io
 import re
-from datetime import datetime, timedelta, timezone
+from datetime import datetime, timedelta
 
 import pandas as pd
 import pytest
@@ -15,7 +15,13 @@ import sqlalchemy as sa
 from m2p_eval.survey.app import create_app
 from m2p_eval.survey.export import results_csv
 from m2p_eval.survey.state import survey_state
-from m2p_eval.survey.storage import ManualClock, admin_events, participants, trials
+from m2p_eval.survey.storage import (
+    ManualClock,
+    admin_events,
+    participants,
+    stamp,
+    stamp_before,
+)
 from tests.helpers import tiny_survey_study
 from tests.survey_client import Participant
 
@@ -25,11 +31,6 @@ IPHONE = (
 )
 FIREFOX = "Mozilla/5.0 (X11; Linux x86_64; rv:140.0) Gecko/20100101 Firefox/140.0"
 SURVEY = "min_watch_fraction = 1.0\nbreak_every = 3\nmax_video_reports = 1\ntarget_participants = 4"
-
-
-def _stamp(seconds_ago: float) -> str:
-    moment = datetime.now(timezone.utc) - timedelta(seconds=seconds_ago)
-    return moment.isoformat(timespec="milliseconds").replace("+00:00", "Z")
 
 
 def _pid(person: Participant) -> str:
@@ -46,24 +47,15 @@ def _set(app, person, **values) -> None:
         )
 
 
-def _age_trial(app, person, position: int) -> None:
-    """As if the trial's page had been served a minute ago (the clip watched to its end)."""
-    with survey_state(app).store.engine.begin() as conn:
-        conn.execute(
-            sa.update(trials)
-            .where(trials.c.participant_id == _pid(person), trials.c.position == position)
-            .values(presented_at=_stamp(60))
-        )
-
-
-def _rate(app, person, rating_of, count: int | None = None) -> int:
-    """Rate up to ``count`` trials (all when None), each as if watched; returns how many."""
+def _rate(clock: ManualClock, person, rating_of, count: int | None = None) -> int:
+    """Rate up to ``count`` trials (all when None), each after its whole clip on the server's
+    clock (tiny_survey_study's clips last 1 s); returns how many."""
     done = 0
     while count is None or done < count:
         current = person.trial()
         if current is None:
             break
-        _age_trial(app, person, current[0])
+        clock.advance(1.0)
         assert person.rate(*current, rating_of(current)).status_code == 200
         done += 1
     return done
@@ -83,9 +75,9 @@ def _person(app, agent: str = FIREFOX, query: str = "") -> Participant:
 def running(tmp_path):
     """A running study: participants at every step, their expected status and step."""
     study = tiny_survey_study(tmp_path, pieces=3, checks=1, survey=SURVEY)
-    app = create_app(
-        study, f"sqlite:///{tmp_path / 'survey.sqlite'}", admin_token="t", announce=False
-    )
+    clock = ManualClock()
+    url = f"sqlite:///{tmp_path / 'survey.sqlite'}"
+    app = create_app(study, url, admin_token="t", announce=False, clock=clock)
     config = survey_state(app).config
     check = next(c.clip_id for c in config.of_kind("check"))
     answer = {c.clip_id: c.answers[0] for c in config.clips.values() if c.kind == "check"}
@@ -113,30 +105,30 @@ def running(tmp_path):
 
     in_clips = _person(app)
     in_clips.enrol()
-    _rate(app, in_clips, honest, 2)
+    _rate(clock, in_clips, honest, 2)
     people["clips"] = (in_clips, "active", "trials")
 
     paused = _person(app)
     paused.enrol()
-    _rate(app, paused, honest, 3)  # a pause comes before the fourth clip
+    _rate(clock, paused, honest, 3)  # a pause comes before the fourth clip
     assert paused.client.get("/trial").headers["Location"] == "/break"
     people["break"] = (paused, "active", "break")
 
     done = _person(app, IPHONE, "?PROLIFIC_PID=pp-done")
     done.enrol()
-    assert _rate(app, done, honest) == config.n_trials
+    assert _rate(clock, done, honest) == config.n_trials
     people["done"] = (done, "completed", "done")
 
     careless = _person(app)  # the same answer everywhere, the check failed, one early answer
     careless.enrol()
     position, clip = careless.trial()
     assert careless.rate(position, clip, 3).status_code == 425  # sooner than the clip: refused
-    _rate(app, careless, lambda current: 1 if current[1] == check else 3)
+    _rate(clock, careless, lambda current: 1 if current[1] == check else 3)
     people["careless"] = (careless, "completed", "done")
 
     dropped = _person(app)
     dropped.enrol()
-    _rate(app, dropped, honest, 1)
+    _rate(clock, dropped, honest, 1)
     people["dropped"] = (dropped, "dropped", "trials")
 
     screened = _person(app)
@@ -152,12 +144,12 @@ def running(tmp_path):
         headers={"X-CSRFToken": reporter.token},
     )
     assert reported.status_code == 200 and reported.get_json()["left"] == 0
-    _rate(app, reporter, honest)
+    _rate(clock, reporter, honest)
     people["reporter"] = (reporter, "completed", "done")
 
     expected_s = config.expected_s
-    _set(app, dropped, last_seen_at=_stamp(2.5 * expected_s))  # twice the expected length: out
-    _set(app, in_clips, last_seen_at=_stamp(1.5 * expected_s))  # not yet
+    _set(app, dropped, last_seen_at=stamp_before(2.5 * expected_s, clock))  # twice: out
+    _set(app, in_clips, last_seen_at=stamp_before(1.5 * expected_s, clock))  # not yet
     _set(app, screened, step="screened")
     for key, minutes in (("done", 10), ("careless", 20), ("reporter", 30)):
         person = people[key][0]
@@ -167,10 +159,8 @@ def running(tmp_path):
                     participants.c.participant_id == _pid(person)
                 )
             ).scalar()
-        started = datetime.fromisoformat(completed.replace("Z", "+00:00")) - timedelta(
-            minutes=minutes
-        )
-        _set(app, person, started_at=started.isoformat(timespec="milliseconds")[:23] + "Z")
+        finished = datetime.fromisoformat(completed.replace("Z", "+00:00"))
+        _set(app, person, started_at=stamp(finished - timedelta(minutes=minutes)))
     admin = app.test_client()
     token = Participant.csrf(admin.get("/admin").get_data(as_text=True))
     assert admin.post("/admin/login", data={"token": "t", "csrf_token": token}).status_code == 302
@@ -337,16 +327,12 @@ def test_the_admin_pages_carry_no_participant_chrome(running):
 
 def test_show_means_from_the_start(tmp_path):
     study = tiny_survey_study(tmp_path, pieces=2, survey=SURVEY)
-    app = create_app(
-        study,
-        f"sqlite:///{tmp_path / 'db.sqlite'}",
-        admin_token="t",
-        announce=False,
-        show_means=True,
-    )
+    clock = ManualClock()
+    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
+    app = create_app(study, url, admin_token="t", announce=False, show_means=True, clock=clock)
     person = _person(app)
     person.enrol()
-    _rate(app, person, lambda current: 4)
+    _rate(clock, person, lambda current: 4)
     view = app.test_client().get("/admin/progress.json", headers={"Authorization": "Bearer t"})
     means = view.get_json()["condition_means"]
     assert means == {"generated": {"ratings": 2, "mean": 4.0}, "human": {"ratings": 2, "mean": 4.0}}

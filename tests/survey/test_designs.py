@@ -96,6 +96,7 @@ def test_each_pair_once_in_one_arrangement_and_the_page_asks_the_design_question
     )
 
 
+@pytest.mark.slow  # a survey taken, exported and analysed
 def test_a_preference_export_is_analysed_as_a_preference_study(tmp_path, capsys):
     """Simulated raters who prefer the recorded motion, then the model with beats: the
     strengths come out in that order."""
