@@ -5,7 +5,12 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-import pytest
+# One BLAS thread (set before NumPy loads; the servers and commands the tests start inherit it):
+# the suite's matrices are small, and OpenBLAS's threads waiting on each other made SciPy's
+# L-BFGS-B (the Bradley-Terry bootstrap) 14 times slower on 2 busy cores, for the same numbers.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import pytest  # noqa: E402
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 SHARED = PROJECT_ROOT.parent / "shared"
