@@ -25,7 +25,6 @@ def test_study_init_lists_every_performer_and_piece(study):
     assert "# clip length in seconds" in text
 
 
-@pytest.mark.slow  # renders the whole study
 def test_render_makes_playable_blind_clips_with_shared_audio(study, capsys):
     out = study.parent / "stimuli"
     assert main(["render", str(study), "--out", str(out)]) == 0
