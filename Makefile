@@ -30,7 +30,7 @@ test: setup lint
 	$(BIN)/python -m pytest -n 2 --dist loadfile
 
 # The quick lane while you work: every module but the slow tests (the demo, the survey under load,
-# the browser, the paper's experiments, the tests that train a model or render a study); two
+# the browser, the paper's experiments, the longest trainings and renderings); two
 # workers as make test. make test remains the whole suite, what CI runs.
 test-quick: setup lint
 	$(BIN)/python -m pytest -m "not slow" -q -n 2

@@ -15,8 +15,6 @@ from tests.helpers import SMALL_MODEL, small_virtual_pianist
 
 SMALL = SMALL_MODEL
 
-pytestmark = pytest.mark.slow  # the whole module: every test evaluates a model trained here
-
 
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):

@@ -44,7 +44,6 @@ def _motions(seed: int, n: int = 6) -> list[np.ndarray]:
     return motions
 
 
-@pytest.mark.slow  # trains the encoder twice
 def test_the_encoder_is_reproducible_and_ranks_copies_of_the_recording(tmp_path):
     recorded = _motions(1)
     first, losses = train_encoder(recorded, FPS, seed=3, epochs=40, progress=False)

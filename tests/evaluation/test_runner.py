@@ -76,7 +76,6 @@ def test_markdown_report_has_the_paper_beside_ours():
     assert "| P02 | 0.400 | 0.300 |" in text
 
 
-@pytest.mark.slow  # trains two models
 def test_experiment_command_writes_results(small_data, tmp_path, capsys):
     out = tmp_path / "beat"
     assert (
@@ -110,7 +109,6 @@ def test_experiment_command_writes_results(small_data, tmp_path, capsys):
     assert main(["experiment", "beat", str(small_data), "--pieces", "P99"]) == 2
 
 
-@pytest.mark.slow  # trains a model a delay
 def test_latency_experiment_reports_mae_against_the_delay(loaded):
     options = ExperimentOptions(
         train=TrainConfig(epochs=1, chunk_frames=90), quick=True, progress=False

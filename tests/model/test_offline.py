@@ -91,7 +91,6 @@ def test_generate_command_reproduces_mozart_from_the_midi_file(
     assert "# made_by: m2p-eval" in text and "# fps: 30.0" in text and "weights_sha256" in text
 
 
-@pytest.mark.slow  # the authors' network over a whole piece
 def test_generate_over_the_whole_file_agrees_where_the_45_s_cut_has_no_effect(
     authors_checkpoint_file, reference_dir, tmp_path
 ):

@@ -41,7 +41,6 @@ def test_validation_split_holds_one_take_of_each_performer_and_piece(loaded):
     ]
 
 
-@pytest.mark.slow  # trains for several epochs
 def test_training_learns_and_keeps_the_best_epoch(loaded, tmp_path):
     train, validation = split_validation(loaded, seed=0)
     log = tmp_path / "log.csv"
