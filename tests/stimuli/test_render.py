@@ -19,15 +19,22 @@ def study(tmp_path_factory, small_study_template):
     return small_study_copy(small_study_template, tmp_path_factory.mktemp("vp"))
 
 
+@pytest.fixture(scope="module")
+def rendered(study) -> Path:
+    """The study rendered once, serially, by the command (the tests below read its clips)."""
+    out = study.parent / "stimuli"
+    assert main(["render", str(study), "--out", str(out)]) == 0
+    return out
+
+
 def test_study_init_lists_every_performer_and_piece(study):
     text = study.read_text()
     assert 'id = "A_P01"' in text and 'id = "B_P01"' in text and "velocity = 64" in text
     assert "# clip length in seconds" in text
 
 
-def test_render_makes_playable_blind_clips_with_shared_audio(study, capsys):
-    out = study.parent / "stimuli"
-    assert main(["render", str(study), "--out", str(out)]) == 0
+def test_render_makes_playable_blind_clips_with_shared_audio(study, rendered, capsys):
+    out = rendered
     every = read_manifest(out / "manifest.csv")
     rows = [r for r in every if r.kind == "stimulus"]
     assert len(rows) == 4 and {r.condition for r in rows} == {"human", "generated"}
@@ -70,12 +77,11 @@ def test_render_makes_playable_blind_clips_with_shared_audio(study, capsys):
     assert before == {r.stimulus_id: (out / r.file).stat().st_mtime_ns for r in rows}
 
 
-def test_practice_and_checks_are_made_from_other_stretches_not_stimuli(study):
+def test_practice_and_checks_are_made_from_other_stretches_not_stimuli(rendered):
     """The default study: one practice clip and two attention checks (one clip a language),
     each cut from a stretch that no stimulus shows; a check's versions differ only where the
     instruction is drawn."""
-    out = study.parent / "stimuli"
-    assert main(["render", str(study), "--out", str(out)]) == 0
+    out = rendered
     every = read_manifest(out / "manifest.csv")
     stimuli = {r.piece: r for r in every if r.kind == "stimulus"}
     practice = [r for r in every if r.kind == "practice"]
@@ -114,9 +120,8 @@ def test_a_clip_longer_than_the_piece_is_one_sentence(study, tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_parallel_rendering_gives_the_same_files(study):
-    serial, parallel = study.parent / "serial", study.parent / "parallel"
-    assert main(["render", str(study), "--out", str(serial)]) == 0
+def test_parallel_rendering_gives_the_same_files(study, rendered):
+    serial, parallel = rendered, study.parent / "parallel"  # the module's render was serial
     assert main(["render", str(study), "--out", str(parallel), "--jobs", "2"]) == 0
     first = {r.stimulus_id: r.sha256 for r in read_manifest(serial / "manifest.csv")}
     second = {r.stimulus_id: r.sha256 for r in read_manifest(parallel / "manifest.csv")}
