@@ -2,14 +2,30 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
-import pytest
+# One BLAS thread (set before NumPy loads; the servers and commands the tests start inherit it):
+# the suite's matrices are small, and OpenBLAS's threads waiting on each other made SciPy's
+# L-BFGS-B (the Bradley-Terry bootstrap) 14 times slower on 2 busy cores, for the same numbers.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import pytest  # noqa: E402
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 SHARED = PROJECT_ROOT.parent / "shared"
 REFERENCE = SHARED / "reference" / "skeleton-pianist"
 ASAP = SHARED / "data" / "asap-sample"
+
+
+def pytest_configure(config) -> None:
+    """Under pytest-xdist, each worker's torch takes its share of the cores: two workers on two
+    cores, each running torch on two threads, spend much of their time waiting on each other."""
+    workers = os.environ.get("PYTEST_XDIST_WORKER_COUNT")
+    if workers:
+        import torch
+
+        torch.set_num_threads(max(1, (os.cpu_count() or 1) // int(workers)))
 
 
 def _require(path: Path) -> Path:
