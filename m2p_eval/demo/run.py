@@ -1,8 +1,8 @@
 """The demo: a whole perception study on the built-in virtual pianist, rated by simulated raters.
 
 Each step calls the library function behind the command a user would type (``synth-data``,
-``train``, ``study init`` with the demo's ``[survey]`` values, ``render``, ``export``; ``analyze``
-as the command for now), and the survey runs under its production server on
+``train``, ``study init`` with the demo's ``[survey]`` values, ``render``, ``export``, ``analyze``),
+and the survey runs under its production server on
 localhost, taken over HTTP by :class:`~m2p_eval.survey.simulate.SimulatedParticipant` with
 :class:`~m2p_eval.demo.raters.MotionRater` answers. Every output says that the data are synthetic
 and the raters simulated.

@@ -1,7 +1,7 @@
 """One declaration for every setting of a study file: its key, default, bounds and documentation.
 
 A settings dataclass (``[study]``'s :class:`~m2p_eval.study.schema.Study`, ``[survey]``'s
-:class:`~m2p_eval.study.schema.SurveySettings`, ``[[pieces]]``' ``StudyPiece``) declares each key
+:class:`~m2p_eval.study.survey_settings.SurveySettings`, ``[[pieces]]``' ``StudyPiece``) declares each key
 once, as a field made by :func:`setting`. Everything else comes from those fields: the keys a
 table may hold (:func:`keys`), the checked reading of a value (:func:`read_settings`, through
 :class:`Table`), the lines ``study init`` writes (:func:`template_lines`) and the table of
