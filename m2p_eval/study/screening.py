@@ -104,6 +104,19 @@ def natural_key(text: str) -> list:
     return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", str(text))]
 
 
+def results_frame(text: str) -> pd.DataFrame:
+    """A results.csv's text (its provenance lines aside) as the rules read it: every value a
+    string, empty cells empty (what /admin and export screen)."""
+    import io
+
+    import pandas as pd
+
+    from m2p_eval.provenance import strip_header
+
+    _, body = strip_header(text)
+    return pd.read_csv(io.StringIO(body), dtype=str, keep_default_na=False)
+
+
 def screen(frame: pd.DataFrame, limits: Limits = SCREENING) -> dict[str, list[Flag]]:
     """Each flagged participant's reasons, in :data:`FLAG_KEYS` order; participants in
     natural order ("p2" before "p10"); the unflagged left out.

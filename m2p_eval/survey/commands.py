@@ -242,15 +242,9 @@ def export_command(args: argparse.Namespace) -> int:
 def _print_flagged(results: Path) -> None:
     """Who in the exported ratings deserves a look, and why: the rule /admin and analyze's
     flags.csv apply (:mod:`m2p_eval.study.screening`)."""
-    import io
+    from m2p_eval.study.screening import flag_participants, results_frame
 
-    import pandas as pd
-
-    from m2p_eval.provenance import strip_header
-    from m2p_eval.study.screening import flag_participants
-
-    _, body = strip_header(results.read_text(encoding="utf-8"))
-    frame = pd.read_csv(io.StringIO(body), dtype=str, keep_default_na=False)
+    frame = results_frame(results.read_text(encoding="utf-8"))
     flags = flag_participants(frame) if len(frame) else frame
     if not len(flags):
         print("no participant flagged")

@@ -146,16 +146,10 @@ def overview(store: Store, config: SurveyConfig, show_means: bool = False) -> di
 def _screened(store: Store) -> dict[str, list[tuple[str, dict]]]:
     """Why each participant deserves a look: :mod:`m2p_eval.study.screening`'s rule (the one
     export and analyze apply) over the ratings as results.csv holds them."""
-    import io
-
-    import pandas as pd
-
-    from m2p_eval.provenance import strip_header
-    from m2p_eval.study.screening import screen
+    from m2p_eval.study.screening import results_frame, screen
     from m2p_eval.survey.export import results_csv
 
-    _, body = strip_header(results_csv(store)[0])
-    frame = pd.read_csv(io.StringIO(body), dtype=str, keep_default_na=False)
+    frame = results_frame(results_csv(store)[0])
     if frame.empty:
         return {}
     return {who: [(f.key, f.values) for f in flags] for who, flags in screen(frame).items()}
