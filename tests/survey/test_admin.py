@@ -48,14 +48,15 @@ def _set(app, person, **values) -> None:
 
 
 def _rate(clock: ManualClock, person, rating_of, count: int | None = None) -> int:
-    """Rate up to ``count`` trials (all when None), each after its whole clip on the server's
-    clock (tiny_survey_study's clips last 1 s); returns how many."""
+    """Rate up to ``count`` trials (all when None), each 2 s after its page on the server's
+    clock (tiny_survey_study's clips last 1 s: answered 1 s after the end, not fast); returns
+    how many."""
     done = 0
     while count is None or done < count:
         current = person.trial()
         if current is None:
             break
-        clock.advance(1.0)
+        clock.advance(2.0)
         assert person.rate(*current, rating_of(current)).status_code == 200
         done += 1
     return done
@@ -121,7 +122,7 @@ def running(tmp_path):
 
     careless = _person(app)  # the same answer everywhere, the check failed, one early answer
     careless.enrol()
-    _rate(app, careless, lambda current: 3, 2)  # the practice trials, which screening leaves out
+    _rate(clock, careless, lambda current: 3, 2)  # the practice trials, which screening leaves out
     position, clip = careless.trial()
     assert careless.rate(position, clip, 3).status_code == 425  # sooner than the clip: refused
     _rate(clock, careless, lambda current: 1 if current[1] == check else 3)
