@@ -8,7 +8,7 @@ import pytest
 from m2p_eval.survey.admin import LOGIN_FAILURES
 from m2p_eval.survey.app import create_app
 from m2p_eval.survey.state import survey_state
-from m2p_eval.survey.storage import ManualClock, stamp_before, system_clock
+from m2p_eval.survey.storage import ManualClock, system_clock
 from tests.helpers import tiny_survey_study
 from tests.survey_client import Participant
 
@@ -160,8 +160,8 @@ def test_old_login_failures_and_ended_admin_sessions_are_pruned(tmp_path):
     with store.engine.begin() as conn:
         conn.execute(
             sa.insert(login_failures),
-            [{"address": "10.0.0.1", "at": stamp_before(LOGIN_WINDOW_S + 60)}] * 5
-            + [{"address": "10.0.0.2", "at": stamp_before(10)}],
+            [{"address": "10.0.0.1", "at": store.stamp_before(LOGIN_WINDOW_S + 60)}] * 5
+            + [{"address": "10.0.0.2", "at": store.stamp_before(10)}],
         )
         conn.execute(
             sa.insert(admin_sessions),
@@ -169,14 +169,14 @@ def test_old_login_failures_and_ended_admin_sessions_are_pruned(tmp_path):
                 {
                     "session_id": "old",
                     "token_sha256": "x",
-                    "started_at": stamp_before(3 * 86400),
-                    "ended_at": stamp_before(2 * 86400),
+                    "started_at": store.stamp_before(3 * 86400),
+                    "ended_at": store.stamp_before(2 * 86400),
                 },
                 {
                     "session_id": "recent",
                     "token_sha256": "x",
-                    "started_at": stamp_before(600),
-                    "ended_at": stamp_before(300),
+                    "started_at": store.stamp_before(600),
+                    "ended_at": store.stamp_before(300),
                 },
             ],
         )

@@ -40,12 +40,13 @@ def stamp(moment: datetime) -> str:
     return text.replace("+00:00", "Z")
 
 
-def now(clock: Clock = system_clock) -> str:
-    """The stamp of ``clock``'s time (by default the wall clock's)."""
+def now(clock: Clock) -> str:
+    """The stamp of ``clock``'s time (no default: the store's clock, never the wall clock by
+    accident)."""
     return stamp(clock())
 
 
-def stamp_before(seconds: float, clock: Clock = system_clock) -> str:
+def stamp_before(seconds: float, clock: Clock) -> str:
     """The stamp of ``seconds`` before ``clock``'s time."""
     return stamp(clock() - timedelta(seconds=seconds))
 
