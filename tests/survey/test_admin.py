@@ -122,7 +122,10 @@ def running(tmp_path):
 
     careless = _person(app)  # the same answer everywhere, the check failed, one early answer
     careless.enrol()
-    _rate(clock, careless, lambda current: 3, 2)  # the practice trials, which screening leaves out
+    # the early answer on a stimulus (results.csv, which the screening reads, holds only those):
+    # the practice trials and a check placed before it are answered first
+    while config.media(careless.trial()[1]).kind != "trial":
+        _rate(clock, careless, lambda current: 1 if current[1] == check else 3, 1)
     position, clip = careless.trial()
     assert careless.rate(position, clip, 3).status_code == 425  # sooner than the clip: refused
     _rate(clock, careless, lambda current: 1 if current[1] == check else 3)
