@@ -7,6 +7,10 @@ BIN := $(VENV)/bin
 TORCH ?= torch==2.13.0
 DEMO ?= demo
 
+# pytest with bytecode written (some shells set PYTHONDONTWRITEBYTECODE): its rewritten test
+# modules are then cached in __pycache__, and a later run collects in half the time.
+PYTEST := PYTHONDONTWRITEBYTECODE= $(BIN)/python -m pytest
+
 .PHONY: setup demo test test-quick lint bench screenshots clean
 
 setup: $(VENV)/.installed
@@ -27,13 +31,13 @@ demo: setup
 # Two workers (pytest-xdist), a test file each at a time: the suite spends much of its time
 # waiting on browsers, servers and clips played in real time, so two run in less time than one.
 test: setup lint
-	$(BIN)/python -m pytest -n 2 --dist loadfile
+	$(PYTEST) -n 2 --dist loadfile
 
 # The quick lane while you work: every module but the slow tests (the demo, the survey under load,
 # the browser, the paper's experiments, the longest trainings and renderings); two
 # workers as make test. make test remains the whole suite, what CI runs.
 test-quick: setup lint
-	$(BIN)/python -m pytest -m "not slow" -q -n 2
+	$(PYTEST) -m "not slow" -q -n 2
 
 lint: setup
 	$(BIN)/ruff check .

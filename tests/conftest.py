@@ -23,6 +23,10 @@ def pytest_configure(config) -> None:
     cores, each running torch on two threads, spend much of their time waiting on each other."""
     workers = os.environ.get("PYTEST_XDIST_WORKER_COUNT")
     if workers:
+        # and XLA (the mixed model's JAX) one thread, set before JAX loads
+        os.environ.setdefault(
+            "XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+        )
         import torch
 
         torch.set_num_threads(max(1, (os.cpu_count() or 1) // int(workers)))

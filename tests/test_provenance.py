@@ -54,7 +54,7 @@ def test_pose_csv_manifest_and_per_piece_read_as_tables(tmp_path):
     assert table.stimulus_id.tolist() == ["abc123"]
     assert read_header(manifest) == {"made_by": "m2p-eval render"}
 
-    paper_sized(tmp_path / "results.csv")
+    paper_sized(tmp_path / "results.csv", pieces=6)
     assert (
         main(
             ["analyze", str(tmp_path / "results.csv"), "-o", str(tmp_path / "a"), "--format", "md"]
@@ -62,5 +62,5 @@ def test_pose_csv_manifest_and_per_piece_read_as_tables(tmp_path):
         == 0
     )
     per_piece = pd.read_csv(tmp_path / "a" / "per_piece.csv", comment="#")
-    assert len(per_piece) == 16 and {"piece", "p_value", "statistic"} <= set(per_piece.columns)
+    assert len(per_piece) == 6 and {"piece", "p_value", "statistic"} <= set(per_piece.columns)
     assert read_header(tmp_path / "a" / "per_piece.csv")["made_by"].startswith("m2p-eval ")

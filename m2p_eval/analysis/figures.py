@@ -33,24 +33,50 @@ COLOURS = {"human": "#3b6ea8", "generated": "#e08a2c"}
 STAR = {"ha": "center", "va": "bottom", "fontsize": 15, "fontweight": "bold"}
 
 
-#: A figure's files: format ("png", "pdf") -> bytes.
-FigureFiles = dict[str, bytes]
+#: The formats every figure is saved in, in the order they are drawn.
+IMAGE_FORMATS = ("png", "pdf")
 
 
-def _save(figure, description: str, formats: tuple[str, ...] = ("png", "pdf")) -> FigureFiles:
-    """The figure as PNG (200 dpi) and PDF bytes, ``description`` in their metadata; closed."""
-    files: FigureFiles = {}
-    for fmt in formats:
-        buffer = io.BytesIO()
-        if fmt == "png":
-            metadata = {"Software": description, "Description": description}
-            figure.savefig(buffer, format="png", dpi=200, metadata=metadata, bbox_inches="tight")
-        else:
-            metadata = {"Creator": description, "Subject": description, "CreationDate": None}
-            figure.savefig(buffer, format="pdf", metadata=metadata, bbox_inches="tight")
-        files[fmt] = buffer.getvalue()
-    plt.close(figure)
-    return files
+class FigureFiles(Mapping[str, bytes]):
+    """A figure's files, format ("png", "pdf") -> bytes, each drawn when first read (with the
+    settings of matplotlib it was made under), so an analysis that is not written draws none."""
+
+    def __init__(self, figure, description: str) -> None:
+        plt.close(figure)  # out of pyplot's registry; it still saves
+        self._figure, self._description = figure, description
+        self._settings = dict(matplotlib.rcParams)
+        self._files: dict[str, bytes] = {}
+
+    def __getitem__(self, fmt: str) -> bytes:
+        if fmt not in IMAGE_FORMATS:
+            raise KeyError(fmt)
+        for earlier in IMAGE_FORMATS[
+            : IMAGE_FORMATS.index(fmt) + 1
+        ]:  # drawn in one order, as written
+            if earlier not in self._files:
+                with matplotlib.rc_context(self._settings):
+                    self._files[earlier] = _saved(self._figure, earlier, self._description)
+        if len(self._files) == len(IMAGE_FORMATS):
+            self._figure = None
+        return self._files[fmt]
+
+    def __iter__(self):
+        return iter(IMAGE_FORMATS)
+
+    def __len__(self) -> int:
+        return len(IMAGE_FORMATS)
+
+
+def _saved(figure, fmt: str, description: str) -> bytes:
+    """The figure as PNG (200 dpi) or PDF bytes, ``description`` in their metadata."""
+    buffer = io.BytesIO()
+    if fmt == "png":
+        metadata = {"Software": description, "Description": description}
+        figure.savefig(buffer, format="png", dpi=200, metadata=metadata, bbox_inches="tight")
+    else:
+        metadata = {"Creator": description, "Subject": description, "CreationDate": None}
+        figure.savefig(buffer, format="pdf", metadata=metadata, bbox_inches="tight")
+    return buffer.getvalue()
 
 
 def figure3(
@@ -125,7 +151,7 @@ def figure3(
                 color="#555555",
                 va="top",
             )
-        return _save(figure, description)
+        return FigureFiles(figure, description)
 
 
 def _bar_values(table: pd.DataFrame, condition: str, bars: str) -> tuple[np.ndarray, np.ndarray]:
@@ -174,7 +200,7 @@ def answers_figure(counts: pd.DataFrame, description: str) -> FigureFiles:
             loc="lower center",
             bbox_to_anchor=(0.5, 1.0),
         )
-        return _save(figure, description)
+        return FigureFiles(figure, description)
 
 
 def power_figure(
@@ -203,7 +229,7 @@ def power_figure(
         ax.set_ylabel("power")
         ax.spines[["top", "right"]].set_visible(False)
         ax.legend(frameon=False, fontsize=8)
-        return _save(figure, description)
+        return FigureFiles(figure, description)
 
 
 def conditions_figure(
@@ -234,7 +260,7 @@ def conditions_figure(
         fontsize=8, ncols=min(k, 4), loc="lower center", bbox_to_anchor=(0.5, 1.0), frameon=False
     )
     axis.spines[["top", "right"]].set_visible(False)
-    return _save(figure, description)
+    return FigureFiles(figure, description)
 
 
 def preference_matrix(
@@ -290,7 +316,7 @@ def preference_matrix(
     bars.set_xlabel("Bradley-Terry strength\n(log-odds, 95% CI)", fontsize=9)
     bars.spines[["top", "right", "left"]].set_visible(False)
     figure.tight_layout()
-    return _save(figure, description)
+    return FigureFiles(figure, description)
 
 
 def appropriateness_figure(table: pd.DataFrame, description: str) -> FigureFiles:
@@ -312,7 +338,7 @@ def appropriateness_figure(table: pd.DataFrame, description: str) -> FigureFiles
     axis.set_ylabel("mean appropriateness score\n(+2 matched clearly preferred)", fontsize=9)
     axis.spines[["top", "right"]].set_visible(False)
     figure.tight_layout()
-    return _save(figure, description)
+    return FigureFiles(figure, description)
 
 
 def measures_figure(
@@ -347,4 +373,4 @@ def measures_figure(
             ax.set_ylabel("mean rating")
         axes[0, 0].legend(frameon=False, fontsize=8)
         figure.tight_layout()
-        return _save(figure, description)
+        return FigureFiles(figure, description)

@@ -17,12 +17,12 @@ from m2p_eval.cli import main
 from tests.helpers import tiny_survey_study
 
 
-def paper_sized(path, seed=1, effect_pieces=4):
-    """18 raters x 16 pieces; the first pieces' generated motion is rated lower."""
+def paper_sized(path, seed=1, effect_pieces=4, pieces=16):
+    """18 raters x 16 pieces (or ``pieces``); the first pieces' generated motion is rated lower."""
     rng = np.random.default_rng(seed)
     rows = []
     for p in range(18):
-        for k in range(16):
+        for k in range(pieces):
             shift = 1.0 if k < effect_pieces else 0.0
             for condition, sign in (("human", 1), ("generated", -1)):
                 rating = int(np.clip(round(3.2 + sign * shift / 2 + rng.normal(0, 1.1)), 1, 5))
@@ -50,6 +50,7 @@ def test_the_choices_on_the_command_line_are_the_analysis_choices():
         assert len(adjust(np.array([0.01, 0.04, 0.2]), correction)) == 3
 
 
+@pytest.mark.slow  # the paper's 18 x 16 study (figures of 16 pieces)
 def test_paper_sized_study(tmp_path, capsys):
     frame = paper_sized(tmp_path / "results.csv")
     out = tmp_path / "analysis"
@@ -178,7 +179,7 @@ def test_power_analysis(tmp_path, capsys):
 
 
 def test_flagged_raters_are_listed_and_can_be_excluded(tmp_path, capsys):
-    frame = paper_sized(tmp_path / "results.csv")
+    frame = paper_sized(tmp_path / "results.csv", pieces=6)
     frame.loc[frame.participant_id == "P03", "rating"] = 3
     frame.loc[frame.participant_id == "P07", "response_ms"] = 100
     frame.to_csv(tmp_path / "results.csv", index=False)

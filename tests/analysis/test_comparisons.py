@@ -84,6 +84,7 @@ def _choix_strengths(frame: pd.DataFrame, alpha: float) -> np.ndarray:
     return params - params.mean()
 
 
+@pytest.mark.slow  # two bootstraps of 2,000 fits
 def test_bradley_terry_strengths_are_the_maximum_likelihood_fit():
     from m2p_eval.analysis.comparisons import PRIOR
 
@@ -223,6 +224,7 @@ def test_analyze_an_appropriateness_study_end_to_end(tmp_path, capsys):
     assert not (tmp_path / "bad").exists()
 
 
+@pytest.mark.slow  # a bootstrap of 2,000 fits
 def test_a_condition_that_never_loses_still_gets_a_finite_strength():
     """Complete separation (the recorded motion preferred every time): no maximum-likelihood
     estimate exists; the prior gives choix's finite answer, in the right order."""
@@ -239,6 +241,7 @@ def test_a_condition_that_never_loses_still_gets_a_finite_strength():
     assert table["strength"][0] > table["strength"][1] > table["strength"][2]
 
 
+@pytest.mark.slow  # a bootstrap of 2,000 fits
 def test_the_report_says_when_a_strength_is_set_by_the_prior(tmp_path):
     from m2p_eval.cli import main
 

@@ -58,16 +58,20 @@ def _wide(frame: pd.DataFrame) -> pd.DataFrame:
     return wide[order]
 
 
-@pytest.fixture
-def native(tmp_path):
+@pytest.fixture(scope="module")
+def native(tmp_path_factory):
+    """The ratings in the survey's own format and their per-piece table (analysed once)."""
+    folder = tmp_path_factory.mktemp("native")
     frame = _ratings()
-    path = tmp_path / "native.csv"
+    path = folder / "native.csv"
     frame.to_csv(path, index=False)
-    return frame, _per_piece(path, tmp_path, "native")
+    return frame, _per_piece(path, folder, "native")
 
 
+@pytest.mark.slow  # two analyses of 144 answers
 def test_a_google_forms_export(native, tmp_path):
     frame, expected = native
+    frame = frame.copy()  # (the module's ratings, changed below)
     wide = _wide(frame).map(lambda r: LABELS[r])  # text answers, as Forms writes them
     questions = [
         f"Video {n + 1}: was this motion recorded or generated?" for n in range(wide.shape[1])

@@ -23,7 +23,7 @@ def _files(folder) -> dict[str, bytes]:
 
 def test_the_command_and_the_function_write_the_same_files(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
-    frame = paper_sized(tmp_path / "results.csv")
+    frame = paper_sized(tmp_path / "results.csv", pieces=6)
     frame.loc[frame.participant_id == "P03", "rating"] = 3  # one participant flagged
     frame.to_csv(tmp_path / "results.csv", index=False)
     options = ["--equivalence-margin", "0.5", "--correction", "holm", "--note", "a note"]

@@ -27,6 +27,7 @@ def _results(path) -> pd.DataFrame:
     return frame
 
 
+@pytest.mark.slow  # two analyses with figures
 def test_mos_intervals_and_votes_match_scipy(tmp_path):
     results = tmp_path / "results.csv"
     frame = _results(results)

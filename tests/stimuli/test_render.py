@@ -33,6 +33,7 @@ def test_study_init_lists_every_performer_and_piece(study):
     assert "# clip length in seconds" in text
 
 
+@pytest.mark.slow  # renders the study (about 15 s)
 def test_render_makes_playable_blind_clips_with_shared_audio(study, rendered, capsys):
     out = rendered
     every = read_manifest(out / "manifest.csv")
@@ -77,6 +78,7 @@ def test_render_makes_playable_blind_clips_with_shared_audio(study, rendered, ca
     assert before == {r.stimulus_id: (out / r.file).stat().st_mtime_ns for r in rows}
 
 
+@pytest.mark.slow  # reads the study rendered above
 def test_practice_and_checks_are_made_from_other_stretches_not_stimuli(rendered):
     """The default study: one practice clip and two attention checks (one clip a language),
     each cut from a stretch that no stimulus shows; a check's versions differ only where the

@@ -108,6 +108,7 @@ def test_the_workspace_is_beside_the_study_file(tmp_path):
     assert workspace.database_url == f"sqlite:///{(tmp_path / 'exp' / 'survey' / 'survey.sqlite')}"
 
 
+@pytest.mark.slow  # trains and renders
 def test_study_init_takes_25_fps_from_the_model_and_data_and_render_accepts_it(tmp_path, capsys):
     data = tmp_path / "data"
     config = SynthConfig(performers=2, pieces=1, takes_min=1, takes_max=1, fps=25.0, bars=(6, 6))

@@ -53,6 +53,7 @@ def test_break_positions_by_brute_force():
             assert {p for p in range(n_trials) if break_due(p, n_trials, every)} == expected
 
 
+@pytest.mark.slow  # encodes 15 s clips
 def test_the_default_is_about_every_five_minutes_of_clips(tmp_path):
     for clip_s, expected in ((1.0, round(300 / 7)), (15.0, round(300 / 21)), (3.0, round(300 / 9))):
         root = tmp_path / f"c{clip_s}"
