@@ -26,7 +26,7 @@ FLOW = (
     "live",
     "demo",
 )
-SHARED = ("errors", "files", "provenance", "command", "__init__")
+SHARED = ("errors", "files", "provenance", "spreadsheet", "command", "__init__")
 #: The stages that meet only in files (manifest.csv, the survey's database, results.csv): none
 #: of them imports another, so each can be replaced by another tool.
 APART = ("stimuli", "survey", "analysis")

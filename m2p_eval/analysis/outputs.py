@@ -23,6 +23,7 @@ from m2p_eval.analysis.report import Block, write_report
 from m2p_eval.analysis.settings import FORMATS
 from m2p_eval.errors import InputError
 from m2p_eval.provenance import header_text
+from m2p_eval.spreadsheet import spreadsheet_frame
 
 
 @dataclass(frozen=True)
@@ -73,10 +74,11 @@ class Analysis:
 
 
 def csv_with_provenance(table: pd.DataFrame, provenance: dict[str, str]) -> str:
-    """A table as CSV text under ``# key: value`` provenance lines (floats to 10 digits)."""
+    """A table as CSV text under ``# key: value`` provenance lines (floats to 10 digits; text
+    guarded as :mod:`m2p_eval.spreadsheet` says)."""
     buffer = io.StringIO()
     buffer.write(header_text(provenance))
-    table.to_csv(buffer, index=False, lineterminator="\n", float_format="%.10g")
+    spreadsheet_frame(table).to_csv(buffer, index=False, lineterminator="\n", float_format="%.10g")
     return buffer.getvalue()
 
 

@@ -21,6 +21,7 @@ from m2p_eval.files import write_atomically
 from m2p_eval.model.checkpoint import Checkpoint
 from m2p_eval.model.offline import generate_normalized
 from m2p_eval.provenance import header_text, made_by
+from m2p_eval.spreadsheet import spreadsheet_frame
 
 
 def generate_take(checkpoint: Checkpoint, item: TakeData) -> np.ndarray:
@@ -167,9 +168,14 @@ def _write_evaluation(
     header = header_text(
         {"made_by": made_by("evaluate"), "checkpoint": args.checkpoint, "data": args.data}
     )
-    write_atomically(out / "metrics.csv", header + table.to_csv(float_format="%.6f"))
+    write_atomically(
+        out / "metrics.csv", header + spreadsheet_frame(table).to_csv(float_format="%.6f")
+    )
     takes = per_take_table(data, per_take)
-    write_atomically(out / "per_take.csv", header + takes.to_csv(index=False, float_format="%.6f"))
+    write_atomically(
+        out / "per_take.csv",
+        header + spreadsheet_frame(takes).to_csv(index=False, float_format="%.6f"),
+    )
     trace = (traces["time_s"], traces["recorded_y"], traces["generated_y"]) if traces else None
     plot_motion_report(
         table,

@@ -28,6 +28,7 @@ from m2p_eval.model.config import MOTION_TERMS
 from m2p_eval.model.network import ModelConfig
 from m2p_eval.model.train import TrainConfig, mean_absolute_error, split_validation, train_model
 from m2p_eval.provenance import header_text, made_by
+from m2p_eval.spreadsheet import spreadsheet_frame
 
 PAPER = {
     "beat": {"without_beat": 0.180, "with_beat": 0.173},
@@ -304,7 +305,9 @@ def _write_outputs(
 ) -> None:
     """STEM.csv (the table after its provenance) and STEM.md, atomically."""
     stem.parent.mkdir(parents=True, exist_ok=True)
-    csv_text = header_text(provenance) + table.to_csv(index=False, float_format=float_format)
+    csv_text = header_text(provenance) + spreadsheet_frame(table).to_csv(
+        index=False, float_format=float_format
+    )
     write_atomically(stem.with_suffix(".csv"), csv_text)
     write_atomically(stem.with_suffix(".md"), markdown)
 

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from m2p_eval.files import write_atomically
 from m2p_eval.provenance import header_text, made_by
+from m2p_eval.spreadsheet import spreadsheet_text
 from m2p_eval.study import RATING_LABELS
 from m2p_eval.study.manifest import matched_side
 from m2p_eval.study.schema import SIDE_LABELS
@@ -68,20 +69,6 @@ LAST = (
     "session_id",
     "user_agent",
 )
-
-
-def _cell(value: object) -> str:
-    """Text as a spreadsheet will not run it as a formula."""
-    text = "" if value is None else str(value)
-    return "'" + text if text[:1] in ("=", "+", "-", "@") and not _number(text) else text
-
-
-def _number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
 
 
 @dataclass
@@ -226,7 +213,7 @@ def results_csv(
             continue
         trial_index[row.participant_id] += 1
         record = _record(row, trial_index[row.participant_id], facts, labels, replays, side_by_side)
-        writer.writerow({key: _cell(value) for key, value in record.items()})
+        writer.writerow({key: spreadsheet_text(value) for key, value in record.items()})
         written += 1
         people.add(row.participant_id)
         if row.completed_at:

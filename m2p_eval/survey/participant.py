@@ -31,7 +31,7 @@ from m2p_eval.survey.storage import (
     TooEarly,
     UnknownParticipant,
 )
-from m2p_eval.survey.web import error_page, json_error, page, refusal, text
+from m2p_eval.survey.web import error_page, json_error, json_object, page, refusal, text
 
 bp = Blueprint("participant", __name__)
 bp.register_error_handler(SurveyRefusal, refusal)
@@ -234,10 +234,7 @@ def rate():
     if not participant_id:
         message = "no participant in this session; open the study's link again."
         return json_error(message, UnknownParticipant.kind)
-    data = request.get_json(silent=True)
-    if not isinstance(data, dict):
-        message = "expected a JSON object with position, clip and rating."
-        return json_error(message, InvalidRequest.kind)
+    data = json_object("position, clip and rating")
     rating = _parse_rating(data)
     config = survey_state().config
     min_watch_s = config.min_watch_s(rating.clip_id) if rating.clip_id in config.clips else 0.0
@@ -261,9 +258,7 @@ def report():
     participant_id = session.get("pid")
     if not participant_id:
         return json_error("no participant in this session.", UnknownParticipant.kind)
-    data = request.get_json(silent=True)
-    if not isinstance(data, dict):
-        return json_error("expected a JSON object with position and clip.", InvalidRequest.kind)
+    data = json_object("position and clip")
     config = survey_state().config
     position = _whole(data, "position", 0, 100_000, required=True)
     clip = _clip_id(data)

@@ -16,7 +16,7 @@ from flask_wtf.csrf import CSRFError
 from m2p_eval import __version__
 from m2p_eval.survey.admin_texts import ADMIN_TEXTS
 from m2p_eval.survey.state import survey_state
-from m2p_eval.survey.storage import SurveyRefusal, TooEarly
+from m2p_eval.survey.storage import InvalidRequest, SurveyRefusal, TooEarly
 
 #: The HTTP status of each error kind (the store's domain errors and the web layer's own).
 STATUS = {
@@ -36,6 +36,8 @@ STATUS = {
     "rate_limited": 429,
     "server_error": 500,
 }
+#: The deepest JSON a participant's request may nest (a rating is a flat object).
+MAX_JSON_DEPTH = 4
 CSP = (
     "default-src 'self'; script-src 'self'; style-src 'self'; media-src 'self'; "
     "img-src 'self' data:; frame-ancestors 'none'; form-action 'self'; base-uri 'none'"
@@ -101,6 +103,41 @@ def _language() -> None:
     g.other_languages = [lang for lang in config.survey.languages if lang != language]
 
 
+def _plain_parameters() -> tuple[Any, int] | None:
+    """Refuse a request whose URL parameters hold a control or other unprintable character (a
+    carriage return, a bidirectional override, ...): nothing of the kind reaches the store."""
+    for key, value in request.args.items(multi=True):
+        if not (key + value).isprintable():
+            if wants_json():
+                message = f"the URL parameter {key!r} holds a control character."
+                return json_error(message, "invalid")
+            return error_page(text("error_bad_link"), 400)
+    return None
+
+
+def json_object(expected: str) -> dict:
+    """The request's JSON object, or :class:`InvalidRequest` (400, one sentence) for anything
+    else: no JSON, another type, or nesting deeper than :data:`MAX_JSON_DEPTH`."""
+    try:
+        data = request.get_json(silent=True)
+    except RecursionError:
+        data = None
+    if not isinstance(data, dict) or _depth(data) > MAX_JSON_DEPTH:
+        raise InvalidRequest(f"expected a JSON object with {expected}.")
+    return data
+
+
+def _depth(value: object, limit: int = MAX_JSON_DEPTH) -> int:
+    """How deeply lists and objects nest in ``value`` (0: a number or text; 1: a flat object),
+    counted no further than one past ``limit``."""
+    if not isinstance(value, dict | list):
+        return 0
+    if limit <= 0:
+        return 1
+    items = value.values() if isinstance(value, dict) else value
+    return 1 + max((_depth(item, limit - 1) for item in items), default=0)
+
+
 def _context() -> dict[str, Any]:
     return {
         "t": g.get("t", {}),
@@ -152,6 +189,7 @@ def _health():
 def init_app(app: Flask) -> None:
     """Add the hooks, error pages and health check every blueprint shares. Call it before
     CSRFProtect, so that the language hook runs first and a CSRF error speaks it too."""
+    app.before_request(_plain_parameters)
     app.before_request(_language)
     app.context_processor(_context)
     app.after_request(_headers)
