@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import re
 
 import sqlalchemy as sa
@@ -9,11 +10,28 @@ import sqlalchemy as sa
 from m2p_eval.survey.state import survey_state
 from m2p_eval.survey.storage import participants, ratings
 
+_addresses = itertools.count(1)
+
+
+def own_address(client) -> str:
+    """Give a test client a network address of its own, as each participant's browser has
+    (``enrolments_per_minute`` counts per address); returns it."""
+    n = next(_addresses)
+    address = f"10.{n >> 16 & 255}.{n >> 8 & 255}.{n & 255}"
+    client.environ_base["REMOTE_ADDR"] = address
+    return address
+
 
 class Participant:
-    def __init__(self, app, query: str = "", headers: dict | None = None) -> None:
+    def __init__(
+        self, app, query: str = "", headers: dict | None = None, address: str = ""
+    ) -> None:
         self.app = app
         self.client = app.test_client()
+        if address:
+            self.client.environ_base["REMOTE_ADDR"] = address
+        else:
+            own_address(self.client)
         self.headers = headers or {}
         self.first = self.client.get("/" + query, headers=self.headers)
         page = self.first.get_data(as_text=True)

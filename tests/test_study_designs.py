@@ -53,6 +53,7 @@ def _study(data, design: str, tmp_path):
         ("generated_checks = 2", "generated_checks = 0"),
         ("min_watch_fraction = 1.0", "min_watch_fraction = 0.0"),  # for the simulated raters
         ("clips_per_participant = 0", "clips_per_participant = 2"),
+        ("enrolments_per_minute = 5", "enrolments_per_minute = 0"),  # all from one address
     ):
         assert old in text
         text = text.replace(old, new)

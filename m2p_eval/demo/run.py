@@ -46,9 +46,10 @@ DESIGN_STEPS = {
 
 #: The demo's study: simulated raters answer as soon as they have the clip (they do not watch in
 #: real time), cannot read a check's text nor hear the sound check, and get the same orders
-#: every run (ids from their Prolific ids).
+#: every run (ids from their Prolific ids), and all come from this machine's one address.
 SURVEY = {
     "min_watch_fraction": 0.0,
+    "enrolments_per_minute": 0,
     "generated_checks": 0,
     "sound_check": False,
     "ids_from_prolific": True,

@@ -141,6 +141,15 @@ class SurveySettings:
         "Prolific)",
         note="true: no one enrols without Prolific's PROLIFIC_PID",
     )
+    enrolments_per_minute: int = setting(
+        5,
+        "new participants one network address may enrol within any 60 s; the next one reads a "
+        "page asking them to wait a minute (0: no limit). The addresses are kept for that "
+        "minute only",
+        low=0,
+        high=100_000,
+        note="enrolments one address may make a minute (0: no limit)",
+    )
     ids_from_prolific: bool = setting(
         False,
         "a participant's id derived from their Prolific id and the study's name and seed instead "
@@ -151,7 +160,8 @@ class SurveySettings:
     )
     max_participants: int = setting(
         0,
-        "enrolment closes, with a page saying so, once this many count (0: no limit)",
+        "enrolment closes, with a page saying so, once this many have rated a clip (0: no "
+        "limit); those enrolled but yet to rate carry on, so a study may end slightly above it",
         low=0,
         high=1_000_000,
         note="enrolment closes at this many (0: no limit)",
@@ -159,11 +169,11 @@ class SurveySettings:
     release_unrated_after_min: float = setting(
         30.0,
         "a participant who has rated nothing and was last seen longer ago than this many "
-        "minutes no longer counts towards `max_participants`",
+        "minutes no longer holds a balanced subset's slot (`clips_per_participant`)",
         low=1.0,
         high=10_080.0,
         init="30",
-        note="who rated nothing for this long stops counting",
+        note="who rated nothing for this long frees their slot",
     )
     break_every: int | None = setting(
         None,

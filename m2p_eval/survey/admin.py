@@ -1,6 +1,6 @@
-"""The experimenter's pages: sign-in (wrong tokens counted per address), the admin view and
-its JSON, the enrolment switch, the hidden means, and results.csv. Every page but the sign-in
-asks for :func:`admin_required`."""
+"""The experimenter's pages: sign-in (wrong tokens counted per address, whether typed into the
+form or sent as a Bearer header), the admin view and its JSON, the enrolment switch, the hidden
+means, and results.csv. Every page but the sign-in asks for :func:`admin_required`."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from m2p_eval.survey.export import results_csv
 from m2p_eval.survey.monitor import overview
 from m2p_eval.survey.state import survey_state
 from m2p_eval.survey.storage import RateLimited
-from m2p_eval.survey.web import STATUS, error_page, json_error, page, wants_json
+from m2p_eval.survey.web import CSRF_SESSION_KEY, STATUS, error_page, json_error, page, wants_json
 
 bp = Blueprint("admin", __name__, url_prefix="/admin")
 
@@ -35,23 +35,55 @@ def token_ok(given: str) -> bool:
     return hmac.compare_digest(given.encode(), survey_state().admin_token.encode())
 
 
-def is_admin() -> bool:
+def checked_token(given: str) -> bool:
+    """Whether ``given`` is the admin token, counted as a sign-in: a wrong one is a failed
+    sign-in of the request's address, and an address with LOGIN_FAILURES of them within
+    LOGIN_WINDOW_S raises :class:`RateLimited` before the token is even compared."""
+    address = request.remote_addr or "-"
+    store = survey_state().store
+    store.check_login_allowed(address, LOGIN_FAILURES, LOGIN_WINDOW_S)
+    if token_ok(given):
+        return True
+    store.record_login_failure(address)
+    return False
+
+
+def is_admin_session() -> bool:
     """A signed-in admin session the server still holds (ended at sign-out and when the
-    admin token changes), or the token itself as a Bearer header."""
+    admin token changes)."""
     state = survey_state()
     admin = session.get("admin")
-    if isinstance(admin, str) and state.store.admin_session_valid(admin, state.admin_token):
+    return isinstance(admin, str) and state.store.admin_session_valid(admin, state.admin_token)
+
+
+def is_admin() -> bool:
+    """A signed-in admin session (:func:`is_admin_session`), or the token itself as a Bearer
+    header (:func:`checked_token`: guesses are counted and limited as the sign-in form's are)."""
+    if is_admin_session():
         return True
     header = request.headers.get("Authorization", "")
-    return header.startswith("Bearer ") and token_ok(header[7:])
+    return header.startswith("Bearer ") and checked_token(header[7:])
+
+
+def _too_many_tries(refusal: RateLimited):
+    """The answer to an address that gave too many wrong tokens (429)."""
+    if wants_json():
+        return json_error(str(refusal), refusal.kind)
+    message = ADMIN_TEXTS[g.lang]["too_many_tries"].format(minutes=LOGIN_WINDOW_S // 60)
+    return page("admin_login.html", STATUS[refusal.kind], error=message)
 
 
 def admin_required(view: View) -> View:
-    """Let only the experimenter through; anyone else gets a 403 (JSON for ``.json`` pages)."""
+    """Let only the experimenter through; anyone else gets a 403 (JSON for ``.json`` pages),
+    an address that guessed too often a 429."""
 
     @functools.wraps(view)
     def wrapped(*args, **kwargs):
-        if is_admin():
+        try:
+            allowed = is_admin()
+        except RateLimited as refusal:
+            return _too_many_tries(refusal)
+        if allowed:
             return view(*args, **kwargs)
         if wants_json():
             return json_error("wrong or missing admin token.", "not_admin")
@@ -78,7 +110,11 @@ def _overview() -> dict:
 
 @bp.get("")
 def admin():
-    if not is_admin():
+    try:
+        allowed = is_admin()
+    except RateLimited as refusal:
+        return _too_many_tries(refusal)
+    if not allowed:
         return page("admin_login.html")
     state = survey_state()
     return page(
@@ -114,18 +150,12 @@ def admin_means():
 
 @bp.post("/login")
 def admin_login():
-    address = request.remote_addr or "-"
     state = survey_state()
     try:
-        state.store.check_login_allowed(address, LOGIN_FAILURES, LOGIN_WINDOW_S)
+        right = checked_token(request.form.get("token", ""))
     except RateLimited as refusal:
-        return page(
-            "admin_login.html",
-            STATUS[refusal.kind],
-            error=ADMIN_TEXTS[g.lang]["too_many_tries"].format(minutes=LOGIN_WINDOW_S // 60),
-        )
-    if not token_ok(request.form.get("token", "")):
-        state.store.record_login_failure(address)
+        return _too_many_tries(refusal)
+    if not right:
         return page("admin_login.html", 403, error=ADMIN_TEXTS[g.lang]["wrong_token"])
     session.pop("show_means", None)
     session["admin"] = state.store.start_admin_session(state.admin_token)
@@ -136,6 +166,7 @@ def admin_login():
 def admin_logout():
     admin = session.pop("admin", None)
     session.pop("show_means", None)
+    session.pop(CSRF_SESSION_KEY, None)  # the forms' tokens end with the admin session
     if isinstance(admin, str):
         survey_state().store.end_admin_session(admin)  # a copied cookie no longer works either
     return redirect(url_for("admin.admin"))

@@ -33,6 +33,9 @@ from m2p_eval.survey.config import read_survey_config
 from m2p_eval.survey.state import EXTENSION, SurveyState
 from m2p_eval.survey.storage import Clock, Store, make_engine, system_clock
 
+#: How long a session cookie lasts after its last change, and with it every CSRF token.
+SESSION_LIFETIME = timedelta(days=30)
+
 
 def create_app(
     study: str | Path | None = None,
@@ -71,9 +74,11 @@ def create_app(
         SESSION_COOKIE_HTTPONLY=True,
         SESSION_COOKIE_SAMESITE="Lax",
         SESSION_COOKIE_SECURE=os.environ.get("M2P_SECURE_COOKIES", "") not in ("", "0"),
-        PERMANENT_SESSION_LIFETIME=timedelta(days=30),
+        PERMANENT_SESSION_LIFETIME=SESSION_LIFETIME,
         MAX_CONTENT_LENGTH=64 * 1024,
-        WTF_CSRF_TIME_LIMIT=None,  # valid for the session: a study may take an hour
+        # a form's token lasts as long as its session's cookie (a study may take an hour), and
+        # ends with an admin session at sign-out (admin.admin_logout)
+        WTF_CSRF_TIME_LIMIT=int(SESSION_LIFETIME.total_seconds()),
         JSON_AS_ASCII=False,
     )
     hops = int(os.environ.get("M2P_PROXY_HOPS", "0") or 0)

@@ -54,8 +54,12 @@ def placeholder_study(root: Path, pieces: int) -> Path:
     write_manifest(
         workspace.manifest(), rows, {"made_by": made_by("bench survey (placeholder clips)")}
     )
-    # simulated participants answer at once: no server-side watching for them
-    study.write_text('[study]\nname = "bench"\nseed = 0\n[survey]\nmin_watch_fraction = 0.0\n')
+    # simulated participants answer at once (no server-side watching for them), all from
+    # this machine's one address (no limit of enrolments per address)
+    study.write_text(
+        '[study]\nname = "bench"\nseed = 0\n[survey]\nmin_watch_fraction = 0.0\n'
+        "enrolments_per_minute = 0\n"
+    )
     return study
 
 

@@ -177,7 +177,9 @@ def serve_command(args: argparse.Namespace) -> int:
     try:
         from gunicorn.app.base import BaseApplication
     except ImportError:  # on Windows there is no gunicorn: Werkzeug's threaded server instead
-        app.run(host=args.host, port=args.port, threaded=True)
+        from m2p_eval.survey.server import NamelessHandler
+
+        app.run(host=args.host, port=args.port, threaded=True, request_handler=NamelessHandler)
         return 0
 
     class Server(BaseApplication):

@@ -6,7 +6,7 @@ from __future__ import annotations
 from flask import Blueprint, abort, request, send_file, session
 
 from m2p_eval.study import derived_id
-from m2p_eval.survey.admin import is_admin
+from m2p_eval.survey.admin import is_admin_session
 from m2p_eval.survey.state import survey_state
 
 bp = Blueprint("media", __name__)
@@ -22,7 +22,7 @@ def clip(clip_id: str):
     known = config.media(clip_id)
     # the signed cookie says the server enrolled this browser: no database read per request,
     # one write per download from the first byte
-    if known is None or not (session.get("pid") or (session.get("admin") and is_admin())):
+    if known is None or not (session.get("pid") or (session.get("admin") and is_admin_session())):
         abort(404)
     participant_id = session.get("pid")
     first_byte = request.headers.get("Range", "bytes=0-").replace(" ", "").startswith("bytes=0-")

@@ -2,12 +2,15 @@
 the sound check, the trials (the rating and report endpoints), pauses, and the end.
 
 A participant's place is kept on the server (the participants table) and found through a signed
-session cookie or their Prolific id, so a reload or a new tab lands on the same trial. Nothing a
-participant's browser receives names a piece, condition, performer or take: clips are addressed
-by random ids only.
+session cookie or their Prolific id, so a reload or a new tab lands on the same trial. A session
+found by the Prolific id alone (another browser) resumes the trials but is never shown the
+completion code: anyone who knows the id could open it. Nothing a participant's browser receives
+names a piece, condition, performer or take: clips are addressed by random ids only.
 """
 
 from __future__ import annotations
+
+import re
 
 from flask import (
     Blueprint,
@@ -26,6 +29,7 @@ from m2p_eval.survey.state import survey_state
 from m2p_eval.survey.storage import (
     EnrolmentClosed,
     InvalidRequest,
+    RateLimited,
     Rating,
     SurveyRefusal,
     TooEarly,
@@ -37,6 +41,10 @@ bp = Blueprint("participant", __name__)
 bp.register_error_handler(SurveyRefusal, refusal)
 
 PROLIFIC_KEYS = ("PROLIFIC_PID", "STUDY_ID", "SESSION_ID")
+#: Prolific's participant ids: 24 hexadecimal digits (checked where ``require_prolific``).
+PROLIFIC_PID_FORM = re.compile(r"[0-9a-fA-F]{24}")
+#: The session key naming the participant this browser found by Prolific id alone.
+RESUMED_BY_PID = "resumed_by_pid"
 #: The page (endpoint) of each step a participant can be at.
 STEP_PAGES = {
     "about": "participant.about",
@@ -96,11 +104,21 @@ def _enrolment_closed():
     return None
 
 
+def _prolific_link() -> dict[str, str]:
+    """The link's Prolific parameters; none where ``require_prolific`` and the id lacks
+    Prolific's form (:data:`PROLIFIC_PID_FORM`), so a made-up id enrols nobody."""
+    prolific = {k: request.args[k][:100] for k in PROLIFIC_KEYS if request.args.get(k)}
+    pid = prolific.get("PROLIFIC_PID", "")
+    if survey_state().config.survey.require_prolific and not PROLIFIC_PID_FORM.fullmatch(pid):
+        return {}
+    return prolific
+
+
 @bp.get("/")
 def consent():
-    prolific = {k: request.args[k][:100] for k in PROLIFIC_KEYS if request.args.get(k)}
-    if prolific:
-        session["prolific"] = prolific
+    prolific = _prolific_link()
+    if prolific or request.args.get("PROLIFIC_PID"):
+        session["prolific"] = prolific  # a bad id under require_prolific forgets an earlier one
     person = _participant()
     pid = prolific.get("PROLIFIC_PID")
     if person is not None and pid and person.prolific_pid != pid:
@@ -108,8 +126,9 @@ def consent():
         person = None
     if person is None and pid:
         found = survey_state().store.find_prolific(pid)
-        if found:
+        if found:  # no cookie of theirs: the trials resume, the completion code stays hidden
             session["pid"] = found
+            session[RESUMED_BY_PID] = found
             session.permanent = True
             person = _participant()
     if person is not None:
@@ -134,16 +153,23 @@ def agree():
         config, prolific.get("PROLIFIC_PID", "") if config.survey.ids_from_prolific else ""
     )
     try:
-        participant_id = survey_state().store.enrol(
+        participant_id, new = survey_state().store.enrol(
             config,
             lambda slot: draw_sequence(config, participant_id, slot),
             participant_id,
             g.lang,
             prolific,
             request.headers.get("User-Agent", ""),
+            request.remote_addr or "-",
         )
     except EnrolmentClosed:
         return _closed("study_full", 403)
+    except RateLimited:
+        return _closed("too_many_enrolments", 429)
+    if new:
+        session.pop(RESUMED_BY_PID, None)
+    else:  # enrolled meanwhile, perhaps in another browser: as if found by the id alone
+        session[RESUMED_BY_PID] = participant_id
     session["pid"] = participant_id
     session.permanent = True
     return redirect(url_for("participant.about"))
@@ -310,6 +336,8 @@ def done():
         return redirect(url_for("participant.consent"))
     if person.step != "done":
         return redirect(url_for(STEP_PAGES[person.step]))
+    if session.get(RESUMED_BY_PID) == person.participant_id:  # found by Prolific id alone
+        return page("done.html", code="", url="", again=True)
     url = survey_state().config.survey.completion_url.replace("{code}", person.completion_code)
     return page(
         "done.html",

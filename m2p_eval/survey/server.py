@@ -1,5 +1,7 @@
 """The survey under its production server (gunicorn) on a free loopback port, for the demo,
-the benchmark and the tests: started, waited for, and stopped by whoever starts it."""
+the benchmark and the tests: started, waited for, and stopped by whoever starts it; and the
+request handler of Werkzeug's server where gunicorn is missing (Windows), which names no
+version. (gunicorn's own ``Server`` header is ``gunicorn``, without one.)"""
 
 from __future__ import annotations
 
@@ -13,6 +15,18 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import requests
+from werkzeug.serving import WSGIRequestHandler
+
+#: What the survey's server says it is, in the ``Server`` header: no name of a version.
+SERVER_NAME = "m2p-eval"
+
+
+class NamelessHandler(WSGIRequestHandler):
+    """Werkzeug's request handler, its ``Server`` header without Werkzeug's and Python's
+    versions."""
+
+    def version_string(self) -> str:
+        return SERVER_NAME
 
 
 def free_port() -> int:

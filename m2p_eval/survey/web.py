@@ -10,7 +10,17 @@ from __future__ import annotations
 
 from typing import Any
 
-from flask import Flask, Response, g, jsonify, render_template, request, session, url_for
+from flask import (
+    Flask,
+    Response,
+    current_app,
+    g,
+    jsonify,
+    render_template,
+    request,
+    session,
+    url_for,
+)
 from flask_wtf.csrf import CSRFError
 
 from m2p_eval import __version__
@@ -36,6 +46,16 @@ STATUS = {
     "rate_limited": 429,
     "server_error": 500,
 }
+#: The session key where Flask-WTF keeps the raw CSRF token (its WTF_CSRF_FIELD_NAME):
+#: removing it ends every token signed from it.
+CSRF_SESSION_KEY = "csrf_token"
+#: HTTPS only from now on, for a year (sent where cookies are Secure or the request is HTTPS).
+HSTS = "max-age=31536000"
+#: No page of the survey uses a sensor, the camera, the microphone or payments.
+PERMISSIONS_POLICY = (
+    "accelerometer=(), camera=(), display-capture=(), geolocation=(), gyroscope=(), "
+    "magnetometer=(), microphone=(), midi=(), payment=(), usb=()"
+)
 CSP = (
     "default-src 'self'; script-src 'self'; style-src 'self'; media-src 'self'; "
     "img-src 'self' data:; frame-ancestors 'none'; form-action 'self'; base-uri 'none'"
@@ -113,10 +133,16 @@ def _context() -> dict[str, Any]:
 
 
 def _headers(response: Response) -> Response:
+    """The security headers of every answer (pages, clips, JSON, errors)."""
     response.headers.setdefault("Content-Security-Policy", CSP)
     response.headers["X-Content-Type-Options"] = "nosniff"
     response.headers["X-Frame-Options"] = "DENY"
     response.headers["Referrer-Policy"] = "same-origin"
+    response.headers["Permissions-Policy"] = PERMISSIONS_POLICY
+    response.headers["Cross-Origin-Opener-Policy"] = "same-origin"
+    response.headers["Cross-Origin-Resource-Policy"] = "same-origin"
+    if request.is_secure or current_app.config.get("SESSION_COOKIE_SECURE"):
+        response.headers["Strict-Transport-Security"] = HSTS
     if not request.path.startswith(("/clips/", "/static/")):
         response.headers["Cache-Control"] = "no-store"
     return response

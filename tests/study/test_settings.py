@@ -67,7 +67,7 @@ def test_the_key_lists_are_the_fields_in_order():
     )  # fmt: skip
     assert PIECE_KEYS == ("id", "performer", "take", "midi", "pose", "beats")
     assert SURVEY_KEYS[-3:] == ("languages", "text", "questions")
-    assert len(SURVEY_KEYS) == len(dataclasses.fields(SurveySettings)) == 24
+    assert len(SURVEY_KEYS) == len(dataclasses.fields(SurveySettings)) == 25
 
 
 def _written_keys(text: str, table: str) -> set[str]:

@@ -23,7 +23,7 @@ from m2p_eval.survey.storage import (
     stamp_before,
 )
 from tests.helpers import tiny_survey_study
-from tests.survey_client import Participant
+from tests.survey_client import Participant, own_address
 
 IPHONE = (
     "Mozilla/5.0 (iPhone; CPU iPhone OS 17_5 like Mac OS X) AppleWebKit/605.1.15 "
@@ -65,6 +65,7 @@ def _rate(clock: ManualClock, person, rating_of, count: int | None = None) -> in
 def _person(app, agent: str = FIREFOX, query: str = "") -> Participant:
     client = app.test_client()
     client.environ_base["HTTP_USER_AGENT"] = agent
+    own_address(client)
     person = Participant.__new__(Participant)
     person.app, person.client, person.headers = app, client, {}
     person.first = client.get("/" + query)

@@ -46,7 +46,7 @@ def test_many_participants_a_killed_worker_and_nothing_lost(backend, tmp_path, r
         tmp_path,
         pieces=4,
         conditions=("human", "beats", "nobeats"),
-        survey="clips_per_participant = 4\n",
+        survey="clips_per_participant = 4\nenrolments_per_minute = 0\n",  # one address
     )
     if backend == "sqlite":
         db = f"sqlite:///{tmp_path / 'survey.sqlite'}"

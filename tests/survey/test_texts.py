@@ -113,7 +113,9 @@ def pages(tmp_path):
     )
     prolific = app_for("require_prolific = true", "prolific")
     full = app_for("max_participants = 1", "full")
-    Participant(full).enrol()  # the one place taken
+    taken = Participant(full)
+    taken.enrol()
+    taken.rate(*taken.trial(), 3)  # the one place taken: a place counts once a clip is rated
     for language in ("en", "ja"):
         q = f"?lang={language}"
 

@@ -144,6 +144,8 @@ def test_reload_and_a_new_tab_return_to_the_same_trial(app):
     assert person.rate(*first, 4).status_code == 200
     current = person.trial()
     assert person.trial() == current and current[0] == 1  # a reload
+    tab = person.client.get("/?PROLIFIC_PID=p-2")  # a new tab: the same cookie
+    assert tab.status_code == 302 and tab.headers["Location"] == "/trial"
     again = Participant(app, "?PROLIFIC_PID=p-2")  # another browser, same Prolific id
     assert again.first.status_code == 302 and again.first.headers["Location"] == "/trial"
     assert again.trial() == current
@@ -151,10 +153,12 @@ def test_reload_and_a_new_tab_return_to_the_same_trial(app):
     assert person.client.get("/").headers["Location"] == "/trial"
     person.finish()
     assert person.client.get("/").headers["Location"] == "/done?again=1"
-    revisit = Participant(app, "?PROLIFIC_PID=p-2")
+    page = person.client.get("/done?again=1").get_data(as_text=True)  # their own browser
+    assert "already completed this study" in page and "completion-code" in page
+    revisit = Participant(app, "?PROLIFIC_PID=p-2")  # the id alone: no code (test_hardening)
     assert revisit.first.headers["Location"] == "/done?again=1"
     page = revisit.client.get("/done?again=1").get_data(as_text=True)
-    assert "already completed this study" in page and "completion-code" in page
+    assert "already completed this study" in page and "completion-code" not in page
     again = person.client.post("/consent", data={"agree": "yes", "csrf_token": person.token})
     assert again.headers["Location"] == "/done?again=1"
     assert len({r["participant_id"] for r in _export(app)}) == 1

@@ -1,6 +1,8 @@
 """Enrolment: a new participant, their stored order of clips and, with balanced subsets, their
-slot; the study's capacity (``max_participants``), counted among those who rated something or
-were seen within ``release_unrated_after_min`` by the store's clock."""
+slot; the study's capacity (``max_participants``), counted among those who rated a clip; the
+enrolments each network address may make a minute (``enrolments_per_minute``). A balanced
+subset's slot is held by those who rated something or were seen within
+``release_unrated_after_min``, by the store's clock."""
 
 from __future__ import annotations
 
@@ -12,8 +14,18 @@ from sqlalchemy.engine import Connection
 
 from m2p_eval.survey.config import Clip, SurveyConfig
 from m2p_eval.survey.storage.engine import StoreBase
-from m2p_eval.survey.storage.errors import EnrolmentClosed
-from m2p_eval.survey.storage.tables import assignments, meta, participants, ratings, trials
+from m2p_eval.survey.storage.errors import EnrolmentClosed, RateLimited
+from m2p_eval.survey.storage.tables import (
+    assignments,
+    enrolments,
+    meta,
+    participants,
+    ratings,
+    trials,
+)
+
+#: The window of ``enrolments_per_minute`` (seconds).
+ENROLMENT_WINDOW_S = 60.0
 
 
 class Enrolment(StoreBase):
@@ -27,21 +39,27 @@ class Enrolment(StoreBase):
         language: str,
         prolific: dict[str, str],
         user_agent: str,
-    ) -> str:
-        """Store a new participant and their order, ``draw(slot)``; returns the id (an existing
-        one for a known Prolific id, so a double submission does not enrol twice).
+        address: str = "",
+    ) -> tuple[str, bool]:
+        """Store a new participant and their order, ``draw(slot)``; returns the id and whether
+        it is new (an existing one for a known Prolific id, so a double submission does not
+        enrol twice).
 
         With balanced subsets the slot is the lowest one no counted participant holds (those who
-        rated something or were seen lately: :meth:`counted_participants`), so that a dropped
+        rated something or were seen lately: :meth:`_holds_slot`), so that a dropped
         participant's subset goes to the next one; else 0. :class:`EnrolmentClosed` when the
-        study is full."""
+        study is full, :class:`RateLimited` when ``address`` (the network address) has made
+        ``enrolments_per_minute`` enrolments within the last minute."""
         stamp = self.now()
         code = config.survey.completion_code or f"M2P-{secrets.token_hex(4).upper()}"
         try:
             with self.engine.begin() as conn:
-                if config.survey.max_participants or config.survey.clips_per_participant:
+                survey = config.survey
+                if survey.max_participants or survey.clips_per_participant:
                     self._serialise(conn)
-                if config.survey.max_participants:
+                if survey.enrolments_per_minute:
+                    self._count_address(conn, address, survey.enrolments_per_minute)
+                if survey.max_participants:
                     self._check_capacity(conn, config)
                 slot = self._free_slot(conn, config) if config.survey.clips_per_participant else 0
                 sequence = draw(slot)
@@ -77,8 +95,8 @@ class Enrolment(StoreBase):
             existing = self.find_prolific(prolific.get("PROLIFIC_PID", ""))
             if existing is None:
                 raise
-            return existing
-        return participant_id
+            return existing, False
+        return participant_id, True
 
     def find_prolific(self, prolific_pid: str) -> str | None:
         """The participant id enrolled under a Prolific id, or None."""
@@ -97,23 +115,39 @@ class Enrolment(StoreBase):
         if self.postgres:
             conn.execute(sa.select(meta).where(meta.c.key == "study").with_for_update())
 
+    def _count_address(self, conn: Connection, address: str, limit: int) -> None:
+        """Record an enrolment from ``address``, or raise RateLimited when it made ``limit``
+        within :data:`ENROLMENT_WINDOW_S`; older records, which no longer count, are deleted on
+        the way (from every address), so no address is kept longer than the window."""
+        cutoff = self.stamp_before(ENROLMENT_WINDOW_S)
+        conn.execute(sa.delete(enrolments).where(enrolments.c.at < cutoff))
+        query = (
+            sa.select(sa.func.count())
+            .select_from(enrolments)
+            .where(enrolments.c.address == address[:64], enrolments.c.at >= cutoff)
+        )
+        if int(conn.execute(query).scalar()) >= limit:
+            raise RateLimited(ENROLMENT_WINDOW_S)
+        conn.execute(sa.insert(enrolments).values(address=address[:64], at=self.now()))
+
     def _check_capacity(self, conn: Connection, config: SurveyConfig) -> None:
-        """Raise EnrolmentClosed when ``max_participants`` count: those who rated something or
-        were seen within ``release_unrated_after_min``."""
-        if self.counted_participants(conn, config) >= config.survey.max_participants:
+        """Raise EnrolmentClosed once ``max_participants`` have rated a clip."""
+        if self.counted_participants(conn) >= config.survey.max_participants:
             raise EnrolmentClosed()
 
-    def _counted(self, config: SurveyConfig) -> sa.ColumnElement[bool]:
-        """Who counts: rated something, or was seen within ``release_unrated_after_min``."""
+    def _holds_slot(self, config: SurveyConfig) -> sa.ColumnElement[bool]:
+        """Who holds a balanced subset's slot: rated something, or was seen within
+        ``release_unrated_after_min``."""
         rated = sa.select(ratings.c.participant_id).distinct()
         cutoff = self.stamp_before(60 * config.survey.release_unrated_after_min)
         return sa.or_(
             participants.c.participant_id.in_(rated), participants.c.last_seen_at >= cutoff
         )
 
-    def counted_participants(self, conn: Connection, config: SurveyConfig) -> int:
-        """Participants who hold a place in the study (see :meth:`_counted`)."""
-        query = sa.select(sa.func.count()).select_from(participants).where(self._counted(config))
+    def counted_participants(self, conn: Connection) -> int:
+        """Participants who count towards ``max_participants``: those who rated a clip (an
+        enrolment alone takes no place, so made-up ids cannot fill the study)."""
+        query = sa.select(sa.func.count(sa.distinct(ratings.c.participant_id)))
         return int(conn.execute(query).scalar())
 
     def _free_slot(self, conn: Connection, config: SurveyConfig) -> int:
@@ -121,7 +155,7 @@ class Enrolment(StoreBase):
         query = (
             sa.select(assignments.c.slot)
             .join(participants, participants.c.participant_id == assignments.c.participant_id)
-            .where(self._counted(config))
+            .where(self._holds_slot(config))
         )
         held = {row.slot for row in conn.execute(query)}
         return next(slot for slot in range(len(held) + 1) if slot not in held)
@@ -138,4 +172,4 @@ class Enrolment(StoreBase):
         if not config.survey.max_participants:
             return True
         with self.engine.begin() as conn:
-            return self.counted_participants(conn, config) < config.survey.max_participants
+            return self.counted_participants(conn) < config.survey.max_participants

@@ -143,3 +143,11 @@ login_failures = sa.Table(
     sa.Column("address", sa.String(64), nullable=False, index=True),
     sa.Column("at", sa.String(32), nullable=False),
 )
+#: Enrolments per network address, for ``enrolments_per_minute``; deleted after the minute.
+enrolments = sa.Table(
+    "enrolments",
+    metadata,
+    sa.Column("enrolment_id", sa.Integer, primary_key=True, autoincrement=True),
+    sa.Column("address", sa.String(64), nullable=False, index=True),
+    sa.Column("at", sa.String(32), nullable=False),
+)
