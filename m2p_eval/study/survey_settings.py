@@ -160,8 +160,9 @@ class SurveySettings:
     )
     max_participants: int = setting(
         0,
-        "enrolment closes, with a page saying so, once this many have rated a clip (0: no "
-        "limit); those enrolled but yet to rate carry on, so a study may end slightly above it",
+        "enrolment closes, with a page saying so, once this many have rated a clip (an "
+        "enrolment alone takes no place; 0: no limit); those already enrolled carry on, so a "
+        "few more may finish",
         low=0,
         high=1_000_000,
         note="enrolment closes at this many (0: no limit)",
