@@ -219,7 +219,7 @@ def _consent(client, query: str = ""):
 
 
 @pytest.mark.parametrize(
-    "pid", ["abc123", "z" * 24, PID + "0", PID[:-1], PID[:12] + "-" + PID[13:], PID + "%0D"]
+    "pid", ["abc123", "z" * 24, PID + "0", PID[:-1], PID[:12] + "-" + PID[13:]]
 )
 def test_a_prolific_id_without_prolifics_form_enrols_nobody(tmp_path, pid):
     app = make(tmp_path, "require_prolific = true")

@@ -91,10 +91,12 @@ def test_werkzeugs_server_names_no_version(study, tmp_path):
                 response = urllib.request.urlopen(f"http://127.0.0.1:{server.port}{path}")
             except urllib.error.HTTPError as error:  # the 404 is an answer too
                 response = error
-            assert response.headers.get_all("Server") == [SERVER_NAME], path
-            assert response.headers["Cross-Origin-Opener-Policy"] == "same-origin"
+            with response:  # (closed: no socket left for the garbage collector)
+                assert response.headers.get_all("Server") == [SERVER_NAME], path
+                assert response.headers["Cross-Origin-Opener-Policy"] == "same-origin"
     finally:
         server.shutdown()
+        server.server_close()
         thread.join()
         survey_state(app).store.engine.dispose()
 
@@ -105,6 +107,6 @@ def test_gunicorns_server_header_names_no_version(study, tmp_path):
         base,
         _process,
     ):
-        response = urllib.request.urlopen(base + "/")
-        assert response.headers.get_all("Server") == ["gunicorn"]
-        assert response.headers["Permissions-Policy"] == PERMISSIONS_POLICY
+        with urllib.request.urlopen(base + "/") as response:
+            assert response.headers.get_all("Server") == ["gunicorn"]
+            assert response.headers["Permissions-Policy"] == PERMISSIONS_POLICY
