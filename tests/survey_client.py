@@ -18,6 +18,7 @@ class Participant:
         self.first = self.client.get("/" + query, headers=self.headers)
         page = self.first.get_data(as_text=True)
         self.token = self.csrf(page) if self.first.status_code == 200 else ""
+        self.clip_src = ""  # the current trial page's clip
 
     @staticmethod
     def csrf(page: str) -> str:
@@ -47,8 +48,17 @@ class Participant:
         if response.status_code == 302:
             return None
         page = response.get_data(as_text=True)
+        self.clip_src = re.search(r'<video id="clip" src="([^"]+)"', page).group(1)
         match = re.search(r'data-position="(\d+)" data-clip="(\w+)"', page)
         return int(match.group(1)), match.group(2)
+
+    def download(self, clip: str | None = None, headers: dict | None = None):
+        """Fetch the clip (the current trial page's when None) as a browser would, its whole
+        body read; returns the response."""
+        url = self.clip_src if clip is None else f"/clips/{clip}.mp4"
+        with self.client.get(url, headers=headers or {}) as response:
+            response.get_data()
+            return response
 
     def rate(self, position: int, clip: str, rating, token: str | None = None, **extra):
         headers = {"X-CSRFToken": self.token if token is None else token}

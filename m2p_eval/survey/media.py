@@ -3,7 +3,7 @@ with validators that say nothing about the file (no size, no time of its own).""
 
 from __future__ import annotations
 
-from flask import Blueprint, abort, request, send_file, session
+from flask import Blueprint, Response, abort, request, send_file, session
 
 from m2p_eval.study import derived_id
 from m2p_eval.survey.admin import is_admin
@@ -20,15 +20,10 @@ def clip(clip_id: str):
     state = survey_state()
     config = state.config
     known = config.media(clip_id)
-    # the signed cookie says the server enrolled this browser: no database read per request,
-    # one write per download from the first byte
+    # the signed cookie says the server enrolled this browser; the bytes sent are recorded
+    # against the participant's trial (one read a request, one write until the clip is whole)
     if known is None or not (session.get("pid") or (session.get("admin") and is_admin())):
         abort(404)
-    participant_id = session.get("pid")
-    first_byte = request.headers.get("Range", "bytes=0-").replace(" ", "").startswith("bytes=0-")
-    if participant_id and first_byte and request.headers.get("If-None-Match") is None:
-        # a download from the start: counted against the trial (a check by its item id)
-        state.store.clip_downloaded(participant_id, known.item or clip_id)
     # validators that say nothing: an ETag keyed by the study's secret seed (not the file's
     # size or time) and one Last-Modified for every clip (the manifest's)
     response = send_file(
@@ -41,4 +36,33 @@ def clip(clip_id: str):
     )
     response.headers["Cache-Control"] = "private, max-age=604800, immutable"
     response.headers.pop("Content-Disposition", None)
+    participant_id = session.get("pid")
+    if participant_id:
+        _record_served(participant_id, known.item or clip_id, clip_id, response)
     return response
+
+
+def _record_served(participant_id: str, item_id: str, file_id: str, response: Response) -> None:
+    """Record the bytes this response sends (a 200's whole file, a 206's range; a 304 or a
+    HEAD none: what a 304 stands for was sent to this browser before, and recorded then)."""
+    if request.method == "HEAD" or response.status_code not in (200, 206):
+        return
+    if response.status_code == 206:
+        part = response.content_range
+        if part is None or part.start is None or part.stop is None or part.length is None:
+            return
+        start, stop, size = part.start, part.stop, part.length
+    else:
+        size = response.content_length or 0
+        start, stop = 0, size
+    # a download from the start is counted against the trial (a check by its item id); a
+    # revalidation (If-None-Match) is the browser's cache at work, not a download
+    survey_state().store.clip_served(
+        participant_id,
+        item_id,
+        file_id,
+        start,
+        stop,
+        size,
+        download=start == 0 and request.headers.get("If-None-Match") is None,
+    )

@@ -242,10 +242,17 @@ def rate():
     config = survey_state().config
     min_watch_s = config.min_watch_s(rating.clip_id) if rating.clip_id in config.clips else 0.0
     try:  # one transaction: the trial, the server's clock (watched long enough), the rest
-        done = survey_state().store.rate(participant_id, rating, min_watch_s, config.break_every)
+        done = survey_state().store.rate(
+            participant_id,
+            rating,
+            min_watch_s,
+            config.break_every,
+            need_clip=config.survey.min_watch_fraction > 0,  # the watch check: all of the clip
+        )
     except TooEarly as early:
         current_app.logger.warning(
-            "refused a rating %.1f s too soon (participant %s, trial %d)",
+            "refused a rating (%s; %.1f s to wait; participant %s, trial %d)",
+            early.kind,
             early.wait_s,
             participant_id,
             rating.position,

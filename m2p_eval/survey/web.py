@@ -32,6 +32,7 @@ STATUS = {
     "already_rated": 409,
     "too_large": 413,
     "too_early": 425,
+    "clip_not_served": 425,
     "reports_used_up": 429,
     "rate_limited": 429,
     "server_error": 500,

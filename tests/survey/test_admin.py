@@ -48,14 +48,15 @@ def _set(app, person, **values) -> None:
 
 
 def _rate(clock: ManualClock, person, rating_of, count: int | None = None) -> int:
-    """Rate up to ``count`` trials (all when None), each 2 s after its page on the server's
-    clock (tiny_survey_study's clips last 1 s: answered 1 s after the end, not fast); returns
-    how many."""
+    """Rate up to ``count`` trials (all when None), each clip downloaded whole and rated 2 s
+    after its page on the server's clock (tiny_survey_study's clips last 1 s: answered 1 s
+    after the end, not fast); returns how many."""
     done = 0
     while count is None or done < count:
         current = person.trial()
         if current is None:
             break
+        person.download()  # as the player does: the whole clip
         clock.advance(2.0)
         assert person.rate(*current, rating_of(current)).status_code == 200
         done += 1

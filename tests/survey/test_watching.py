@@ -71,6 +71,7 @@ def test_an_honest_participant_who_waits_is_stored_with_the_servers_timings(app)
     while (current := person.trial()) is not None:
         if seen == 1:
             person.trial()  # a reload of the second trial: the page is served again
+        person.download(current[1])
         watch(app, 0.55)
         answer = person.rate(*current, 3, watched_s=1.0, response_ms=400)
         assert answer.status_code == 200, answer.get_data(as_text=True)
@@ -118,10 +119,12 @@ def test_analyze_flags_from_the_servers_clock(app, tmp_path, capsys):
     for person in (honest, hasty):
         person.enrol()
     while (current := honest.trial()) is not None:
+        honest.download(current[1])
         watch(app, 1.5)  # half a second after the clip's end
         assert honest.rate(*current, 1 + current[0] % 4, response_ms=800).status_code == 200
     while (current := hasty.trial()) is not None:
         rating = 2 + current[0] % 4
+        hasty.download(current[1])
         assert hasty.rate(*current, rating, response_ms=2500).status_code == 425
         hasty.trial()  # a reload: the clip is shown again
         watch(app, 0.55)
@@ -152,6 +155,8 @@ def test_downloads_from_the_first_byte_are_counted_against_the_trial(app):
     watch(app, 0.55)
     assert person.rate(position, clip, 3).status_code == 200
     position, clip = person.trial()
+    # a revalidation that the server answers in full: the clip is served, not counted a download
+    assert person.download(clip, {"If-None-Match": '"x"'}).status_code == 200
     watch(app, 0.55)
     assert person.rate(position, clip, 4).status_code == 200
     text, _ = results_csv(survey_state(app).store)
@@ -177,6 +182,7 @@ def test_the_watch_is_timed_to_the_millisecond_by_the_servers_clock(app):
     person = Participant(app)
     person.enrol()
     position, clip = person.trial()
+    person.download(clip)
     watch(app, 0.499)
     early = person.rate(position, clip, 4)
     assert early.status_code == 425 and early.get_json()["wait_s"] == 0.001

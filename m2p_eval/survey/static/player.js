@@ -116,7 +116,7 @@
         window.setTimeout(function () { window.location.replace(data.next); }, 2500);
         return;
       }
-      if (data.kind === "too_early") {  // the server's clock: sooner than the clip could be watched
+      if (data.kind === "too_early" || data.kind === "clip_not_served") {  // sooner than the clip could be watched, or not all of it sent
         say("");
         alarm(text.textWatchWhole, false);
         window.setTimeout(function () { sending = false; unlock(true); }, 1000 * (data.wait_s || 1));

@@ -28,6 +28,7 @@ from m2p_eval.survey.storage.clock import (
 from m2p_eval.survey.storage.engine import make_engine, retried
 from m2p_eval.survey.storage.errors import (
     AlreadyRated,
+    ClipNotServed,
     EnrolmentClosed,
     InvalidRequest,
     OutOfOrder,
@@ -59,6 +60,7 @@ from m2p_eval.survey.storage.tables import (
 
 __all__ = [
     "AlreadyRated",
+    "ClipNotServed",
     "Clock",
     "EnrolmentClosed",
     "InvalidRequest",

@@ -51,6 +51,16 @@ class TooEarly(SurveyRefusal):
         self.wait_s = wait_s
 
 
+class ClipNotServed(TooEarly):
+    """A rating of a clip whose every byte the server has not yet sent to the participant: as
+    a too-early answer, the page asks them to watch it (``wait_s`` before they may try again)."""
+
+    kind = "clip_not_served"
+
+    def __init__(self, wait_s: float = 1.0) -> None:
+        super().__init__(wait_s)
+
+
 class ReportsUsedUp(SurveyRefusal):
     """The participant has made every "the video does not play" report allowed."""
 

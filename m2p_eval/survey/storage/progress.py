@@ -1,5 +1,5 @@
 """A participant's way through the study: their steps, the trial they are on (served and timed
-by the store's clock), their ratings, pauses, sound checks, downloads and video reports.
+by the store's clock), their ratings, pauses, sound checks and video reports (the clips' bytes served: :mod:`.served`).
 
 A rating is committed before the next trial is served; the unique keys on (participant,
 position) and (participant, stimulus) make a resubmitted rating a no-op rather than a second
@@ -18,6 +18,7 @@ from m2p_eval.survey.storage.clock import seconds_between
 from m2p_eval.survey.storage.engine import StoreBase, retried
 from m2p_eval.survey.storage.errors import (
     AlreadyRated,
+    ClipNotServed,
     InvalidRequest,
     OutOfOrder,
     ReportsUsedUp,
@@ -73,21 +74,6 @@ class Progress(StoreBase):
         if answers is not None:
             values["answers"] = json.dumps(answers, ensure_ascii=False, sort_keys=True)
         self._update_participant(participant_id, **values)
-
-    def clip_downloaded(self, participant_id: str, clip_id: str) -> None:
-        """Count a download of a participant's clip from its first byte (a start or a restart;
-        the preload of the next clip counts too, and a replay from the browser's cache not)."""
-        with self.engine.begin() as conn:
-            conn.execute(
-                sa.update(trials)
-                .where(trials.c.participant_id == participant_id, trials.c.clip_id == clip_id)
-                .values(
-                    clip_downloads=trials.c.clip_downloads + 1,
-                    clip_first_requested_at=sa.func.coalesce(
-                        trials.c.clip_first_requested_at, self.now()
-                    ),
-                )
-            )
 
     def sound_failed(self, participant_id: str, screened_after: int) -> bool:
         """Count a wrong sound-check answer; returns whether the participant is now screened
@@ -205,13 +191,16 @@ class Progress(StoreBase):
         rating: Rating,
         min_watch_s: float = 0.0,
         break_every: int = 0,
+        need_clip: bool = False,
     ) -> bool:
         """Store one rating and move the participant on; returns whether the study is complete.
 
         A resubmission of a stored rating (same trial, clip and answer) is accepted again and
         changes nothing; anything else that is not the participant's current trial is refused,
         and so is a rating that comes sooner than ``min_watch_s`` seconds after the server first
-        served the trial's page (:class:`TooEarly`; counted in the trial's ``early_ratings``).
+        served the trial's page (:class:`TooEarly`; counted in the trial's ``early_ratings``),
+        and with ``need_clip`` one before the server has sent every byte of the clip to this
+        participant, over one request or several (:class:`ClipNotServed`; counted likewise).
         Every ``break_every`` clips the participant goes to a pause screen (step ``break``).
         """
         if rating.rating not in range(1, 6):
@@ -219,7 +208,7 @@ class Progress(StoreBase):
         # a concurrent duplicate fails on the unique keys; the next pass sees it as stored
         try:
             return retried(
-                lambda: self._rate(participant_id, rating, min_watch_s, break_every),
+                lambda: self._rate(participant_id, rating, min_watch_s, break_every, need_clip),
                 sa.exc.IntegrityError,
                 3,
             )
@@ -254,7 +243,12 @@ class Progress(StoreBase):
         return person, trial
 
     def _rate(
-        self, participant_id: str, rating: Rating, min_watch_s: float, break_every: int
+        self,
+        participant_id: str,
+        rating: Rating,
+        min_watch_s: float,
+        break_every: int,
+        need_clip: bool,
     ) -> bool:
         with self.engine.begin() as conn:
             person, trial = self._locked_trial(conn, participant_id, rating.position)
@@ -281,6 +275,8 @@ class Progress(StoreBase):
             waited_s = seconds_between(trial.presented_at, stamp)
             if waited_s < min_watch_s:
                 raise TooEarly(min_watch_s - waited_s)
+            if need_clip and trial.clip_served_at is None:
+                raise ClipNotServed()  # not all of it was sent: nobody could watch it all
             conn.execute(
                 sa.insert(ratings).values(
                     participant_id=participant_id,

@@ -7,10 +7,11 @@ from m2p_eval.survey.storage.admin import AdminRecords
 from m2p_eval.survey.storage.enrolment import Enrolment
 from m2p_eval.survey.storage.progress import Progress
 from m2p_eval.survey.storage.queries import Queries
+from m2p_eval.survey.storage.served import ClipServing
 from m2p_eval.survey.storage.study import StudyRecords
 
 
-class Store(StudyRecords, Enrolment, Progress, AdminRecords, Queries):
+class Store(StudyRecords, Enrolment, Progress, ClipServing, AdminRecords, Queries):
     """Every read and write of the survey, each one transaction: ``Store(engine, clock)``.
 
     The clock (:mod:`~m2p_eval.survey.storage.clock`; the wall clock by default) times every

@@ -70,6 +70,10 @@ trials = sa.Table(
     sa.Column("early_ratings", sa.Integer, nullable=False, default=0),  # refused: too soon
     sa.Column("clip_downloads", sa.Integer, nullable=False, default=0),  # from its first byte
     sa.Column("clip_first_requested_at", sa.String(32), nullable=True),
+    # the bytes of the clip served to the participant (storage.served's interval set), and
+    # when they first made the whole file (a rating needs it under the watch check)
+    sa.Column("clip_bytes_served", sa.Text, nullable=False, default=""),
+    sa.Column("clip_served_at", sa.String(32), nullable=True),
     sa.UniqueConstraint("participant_id", "clip_id", name="one_trial_per_clip"),
 )
 ratings = sa.Table(
