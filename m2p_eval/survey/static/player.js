@@ -20,6 +20,7 @@
   var text = root.dataset;
   var replays = parseInt(text.replays, 10) || 0;
   var plays = 0, stalls = 0, playError = "", endedAt = null, sending = false, playing = false;
+  var ownSeek = false;  // the player's seek to the start is under way
   var chosen = null;
 
   function say(message) { status.textContent = message; }
@@ -47,7 +48,9 @@
     if (plays > replays) return;
     play.disabled = true;
     alarm("");
-    video.currentTime = 0;
+    // a replay starts from the beginning: a seek of the player's own, never counted as a stall
+    // (Firefox answers a seek with "waiting", even one to where the clip already is)
+    if (video.currentTime > 0 || video.ended) { ownSeek = true; video.currentTime = 0; }
     var started = video.play();
     plays += 1;
     if (started && started.catch) {
@@ -63,7 +66,10 @@
   video.addEventListener("playing", function () {
     playing = true; play.hidden = true; say(text.textWatch); alarm("");
   });
-  video.addEventListener("waiting", function () { if (playing) { stalls += 1; say(text.textStalled); } });
+  video.addEventListener("seeked", function () { ownSeek = false; });
+  video.addEventListener("waiting", function () {  // a stall: the network, not a seek of ours
+    if (playing && !ownSeek && !video.seeking) { stalls += 1; say(text.textStalled); }
+  });
   video.addEventListener("error", function () {  // the file cannot be played: say so, let them retry
     playError = playError || ("MediaError " + (video.error ? video.error.code : "?"));
     if (endedAt !== null) return;
