@@ -103,10 +103,12 @@ def test_werkzeugs_server_names_no_version(study, tmp_path):
 
 @pytest.mark.slow  # starts gunicorn
 def test_gunicorns_server_header_names_no_version(study, tmp_path):
-    with production_server(study, f"sqlite:///{tmp_path / 'g.db'}", workers=1, threads=1) as (
-        base,
-        _process,
+    with (
+        production_server(study, f"sqlite:///{tmp_path / 'g.db'}", workers=1, threads=1) as (
+            base,
+            _process,
+        ),
+        urllib.request.urlopen(base + "/") as response,
     ):
-        with urllib.request.urlopen(base + "/") as response:
-            assert response.headers.get_all("Server") == ["gunicorn"]
-            assert response.headers["Permissions-Policy"] == PERMISSIONS_POLICY
+        assert response.headers.get_all("Server") == ["gunicorn"]
+        assert response.headers["Permissions-Policy"] == PERMISSIONS_POLICY
