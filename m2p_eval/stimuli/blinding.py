@@ -1,80 +1,204 @@
-"""Clips that say nothing by their size: every clip of a study padded to one byte length.
+"""Clips that say nothing by their bytes: one sample size table, one layout for a whole study.
 
-Recorded motion moves more than generated motion, so its H.264 stream is larger; a participant
-sees a clip's size in every response (``Content-Length``, ``Content-Range: bytes 0-0/SIZE``).
-After rendering, every clip gets a trailing top-level ``free`` box (ISO/IEC 14496-12, 8.1.2:
-"free space", ignored by players) that brings it to the study's common length: the largest
-clip's length plus at least one 8-byte box header, rounded up to a multiple of 4096 bytes. The
-file stays a valid MP4 with its ``moov`` box first (fast start); padding again first removes the
-padding it finds, so a re-render of some clips re-pads them all to one length.
+Recorded motion moves more than generated motion, so its H.264 samples are larger, and a script
+reads every sample's size from the ``moov`` box (``stsz``), the chunk offsets (``stco``) and the
+``btrt`` bit rates. After rendering, every video sample ``i`` of every clip is padded to the
+study's size for sample ``i`` (the largest clip's sample ``i`` plus one filler NAL unit's
+:data:`MIN_FILLER` bytes): an H.264 filler-data NAL unit (type 12, ITU-T H.264 7.3.2.7, ignored by
+decoders) is appended inside the sample, so the decoded frames do not change. The samples are
+laid out again in one order that depends on their timing only (interleaved by decoding time, a
+chunk a run of one track), ``moov`` first (fast start), with ``stsz``, ``stco``, ``stsc`` and the
+``btrt`` rates written from the padded sizes. Clips of one length and one GOP structure (see
+``encode.py``) then have identical video tables, box sizes and bytes per second.
+
+The audio samples are kept as they are (AAC has no fill that can be appended without parsing
+the whole frame); both conditions of a piece carry the same audio, so the audio's tables name
+the piece, never the condition. Every ``mdat`` ends with zero bytes no table refers to, up to the
+study's one length (the longest clip's, in whole 4096-byte blocks). Padding again first removes
+the filler it finds, so a re-render of some clips re-pads them all to one table and length.
 """
 
 from __future__ import annotations
 
 import struct
 from collections.abc import Iterable
+from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
 
 from m2p_eval.errors import InputError
 from m2p_eval.files import write_atomically
+from m2p_eval.stimuli.mp4_boxes import (
+    BOX_HEADER,
+    Box,
+    Track,
+    box_tree,
+    children,
+    read_tracks,
+    rebuild,
+    stco_body,
+    stsc_body,
+    stsz_body,
+)
 
-BOX_HEADER = 8
-ROUND_TO = 4096
-
-
-def top_level_boxes(data: bytes, source: str = "clip") -> list[tuple[bytes, int, int]]:
-    """The top-level boxes of an MP4 as (type, offset, size in bytes)."""
-    boxes, offset = [], 0
-    while offset < len(data):
-        if len(data) - offset < BOX_HEADER:
-            raise InputError(f"{source}: {len(data) - offset} stray bytes after the last box.")
-        size, kind = struct.unpack(">I4s", data[offset : offset + BOX_HEADER])
-        if size == 1:  # a 64-bit size follows the type
-            size = struct.unpack(">Q", data[offset + 8 : offset + 16])[0]
-        elif size == 0:  # the box runs to the end of the file
-            size = len(data) - offset
-        if size < BOX_HEADER or offset + size > len(data):
-            raise InputError(f"{source}: a {kind!r} box at byte {offset} overruns the file.")
-        boxes.append((kind, offset, size))
-        offset += size
-    return boxes
+NAL_LENGTH = 4  # bytes of each NAL unit's length prefix (the avcC's lengthSizeMinusOne + 1)
+FILLER_NAL = 12
+MIN_FILLER = NAL_LENGTH + 2  # a length prefix, the NAL header, the rbsp trailing bits
+ROUND_TO = 4096  # every clip's length, in bytes, is a multiple of this
 
 
-def unpadded_length(path: str | PathLike[str]) -> int:
-    """The clip's length in bytes without a trailing ``free`` box (the padding)."""
-    data = Path(path).read_bytes()
-    boxes = top_level_boxes(data, str(path))
-    if boxes and boxes[-1][0] == b"free" and len(boxes) > 1:
-        return boxes[-1][1]
-    return len(data)
+def filler_nal(size: int) -> bytes:
+    """One length-prefixed filler-data NAL unit of exactly ``size`` bytes (at least MIN_FILLER)."""
+    if size < MIN_FILLER:
+        raise ValueError(f"a filler NAL unit needs {MIN_FILLER} bytes, got {size}")
+    return struct.pack(">IB", size - NAL_LENGTH, FILLER_NAL) + b"\xff" * (size - 6) + b"\x80"
 
 
-def common_length(lengths: Iterable[int]) -> int:
-    """The length every clip is padded to: room for one box header, in whole 4096-byte blocks."""
-    longest = max(lengths)
-    return -(-(longest + BOX_HEADER) // ROUND_TO) * ROUND_TO
+def strip_filler(sample: bytes, source: str = "clip") -> bytes:
+    """A video sample without its trailing filler-data NAL units (the padding)."""
+    offset, keep = 0, 0
+    while offset < len(sample):
+        if len(sample) - offset < NAL_LENGTH + 1:
+            raise InputError(f"{source}: a video sample ends inside a NAL unit's length.")
+        (length,) = struct.unpack(">I", sample[offset : offset + NAL_LENGTH])
+        end = offset + NAL_LENGTH + length
+        if length == 0 or end > len(sample):
+            raise InputError(f"{source}: a NAL unit of {length} bytes overruns its sample.")
+        if sample[offset + NAL_LENGTH] & 0x1F != FILLER_NAL:
+            keep = end
+        offset = end
+    return sample[:keep]
 
 
-def pad_to(path: str | PathLike[str], length: int) -> bool:
-    """Make the clip exactly ``length`` bytes with one trailing ``free`` box; True if it changed."""
-    path = Path(path)
+@dataclass
+class _Clip:
+    """One clip as read: its bytes, boxes, tracks and each track's samples (video unpadded)."""
+
+    path: Path
+    data: bytes
+    boxes: list[Box]
+    tracks: list[Track]
+    samples: list[list[bytes]]
+
+
+def _read_clip(path: Path) -> _Clip:
     data = path.read_bytes()
-    core = data[: unpadded_length(path)]
-    room = length - len(core)
-    if room < BOX_HEADER:
-        raise ValueError(f"{path}: {len(core)} bytes leave no room for padding to {length}")
-    padded = core + struct.pack(">I4s", room, b"free") + bytes(room - BOX_HEADER)
-    if padded == data:
-        return False
-    write_atomically(path, padded)
-    return True
+    boxes, tracks = box_tree(data, str(path)), read_tracks(data, str(path))
+    samples = []
+    for track in tracks:
+        cut = [data[o : o + s] for o, s in zip(track.sample_offsets(), track.sizes, strict=True)]
+        if track.handler == "vide":
+            cut = [strip_filler(s, str(path)) for s in cut]
+        samples.append(cut)
+    return _Clip(path, data, boxes, tracks, samples)
+
+
+def video_size_table(clips: Iterable[_Clip]) -> list[int]:
+    """The study's size of video sample ``i`` in bytes: the largest sample ``i`` plus a filler."""
+    table: list[int] = []
+    for clip in clips:
+        for track, samples in zip(clip.tracks, clip.samples, strict=True):
+            if track.handler != "vide":
+                continue
+            for i, sample in enumerate(samples):
+                if i == len(table):
+                    table.append(0)
+                table[i] = max(table[i], len(sample) + MIN_FILLER)
+    return table
+
+
+def _layout(clip: _Clip, samples: list[list[bytes]]) -> list[tuple[int, list[bytes]]]:
+    """The chunks, as (track, samples), in decoding-time order: a chunk a run of one track."""
+    order = sorted(
+        (time / track.timescale, k, i)
+        for k, track in enumerate(clip.tracks)
+        for i, time in enumerate(track.decode_times())
+    )
+    chunks: list[tuple[int, list[bytes]]] = []
+    for _, k, i in order:
+        if not chunks or chunks[-1][0] != k:
+            chunks.append((k, []))
+        chunks[-1][1].append(samples[k][i])
+    return chunks
+
+
+def _btrt(stsd: bytes, track: Track, sizes: list[int]) -> bytes:
+    """The ``stsd`` body with its ``btrt`` rates from the padded sizes: the buffer (the largest
+    sample, bytes), the maximum over 1-second windows and the mean (bits per second); a rate
+    the file gives as 0 (unknown; ffmpeg's buffer and mean) stays 0."""
+    at = stsd.find(b"btrt")
+    if at < 0:
+        return stsd
+    windows: dict[int, int] = {}
+    for time, size in zip(track.decode_times(), sizes, strict=True):
+        windows[time // track.timescale] = windows.get(time // track.timescale, 0) + size
+    buffer_db, _, mean = struct.unpack(">III", stsd[at + 4 : at + 16])
+    seconds = sum(n * delta for n, delta in track.durations) / track.timescale
+    mean = mean and round(8 * sum(sizes) / seconds)
+    rates = struct.pack(">III", buffer_db and max(sizes), 8 * max(windows.values()), mean)
+    return stsd[: at + 4] + rates + stsd[at + 16 :]
+
+
+def _moov(clip: _Clip, sizes: list[list[int]], chunks: list[tuple[int, list[bytes]]],
+          offsets: list[int]) -> bytes:  # fmt: skip
+    """The ``moov`` box with each track's ``stsz``, ``stco``, ``stsc`` (and ``btrt``) replaced."""
+    bodies: dict[str, bytes] = {}
+    traks = [b for b in children(clip.boxes, "moov[0]") if b.kind == b"trak"]
+    for k, (trak, track) in enumerate(zip(traks, clip.tracks, strict=True)):
+        stbl = f"{trak.path}/mdia[0]/minf[0]/stbl[0]"
+        mine = [n for (t, _), n in zip(chunks, offsets, strict=True) if t == k]
+        bodies[f"{stbl}/stsz[0]"] = stsz_body(sizes[k])
+        bodies[f"{stbl}/stco[0]"] = stco_body(mine)
+        bodies[f"{stbl}/stsc[0]"] = stsc_body([len(c) for t, c in chunks if t == k])
+        if track.handler == "vide":  # the audio's samples, hence its rates, are as they were
+            stsd = next(b for b in clip.boxes if b.path == f"{stbl}/stsd[0]")
+            bodies[stsd.path] = _btrt(clip.data[stsd.body], track, sizes[k])
+    moov = next(b for b in clip.boxes if b.path == "moov[0]")
+    return rebuild(clip.data, clip.boxes, moov, bodies)
+
+
+def _padded(clip: _Clip, table: list[int]) -> tuple[bytes, bytes]:
+    """The clip's ``ftyp`` and ``moov``, and the padded samples its ``mdat`` box will hold."""
+    samples = [
+        [s + filler_nal(table[i] - len(s)) for i, s in enumerate(ss)]
+        if track.handler == "vide"
+        else ss
+        for track, ss in zip(clip.tracks, clip.samples, strict=True)
+    ]
+    sizes = [[len(s) for s in ss] for ss in samples]
+    if any(box.kind == b"co64" for box in clip.boxes):
+        raise InputError(f"{clip.path}: 64-bit chunk offsets are not supported.")
+    chunks = _layout(clip, samples)
+    ftyp = next(b for b in clip.boxes if b.kind == b"ftyp")
+    head = clip.data[ftyp.offset : ftyp.offset + ftyp.size]
+    start = len(head) + len(_moov(clip, sizes, chunks, [0] * len(chunks))) + 8
+    offsets, at = [], start
+    for _, chunk in chunks:
+        offsets.append(at)
+        at += sum(len(s) for s in chunk)
+    payload = b"".join(s for _, chunk in chunks for s in chunk)
+    return head + _moov(clip, sizes, chunks, offsets), payload
+
+
+def media_bytes(path: str | PathLike[str]) -> int:
+    """The bytes of the clip's samples without their padding (what the motion costs)."""
+    clip = _read_clip(Path(path))
+    return sum(len(s) for samples in clip.samples for s in samples)
 
 
 def pad_clips(paths: Iterable[str | PathLike[str]]) -> int:
-    """Pad every clip to the clips' common length; returns that length in bytes."""
-    paths = [Path(p) for p in paths]
-    length = common_length(unpadded_length(p) for p in paths)
-    for path in paths:
-        pad_to(path, length)
+    """Pad every clip's video samples to the clips' one size table, lay them out alike and end
+    every ``mdat`` at the study's one length; returns that length in bytes."""
+    clips = [_read_clip(Path(p)) for p in paths]
+    table = video_size_table(clips)
+    parts = [_padded(clip, table) for clip in clips]
+    longest = max(len(head) + BOX_HEADER + len(payload) for head, payload in parts)
+    length = -(-longest // ROUND_TO) * ROUND_TO
+    for clip, (head, payload) in zip(clips, parts, strict=True):
+        # the audio differs by piece: the rest of the length is unreferenced bytes in the mdat
+        room = length - len(head)
+        padded = head + struct.pack(">I4s", room, b"mdat") + payload
+        padded += bytes(room - BOX_HEADER - len(payload))
+        if padded != clip.data:
+            write_atomically(clip.path, padded)
     return length

@@ -28,6 +28,10 @@ import numpy as np
 from m2p_eval.stimuli.audio import write_wav
 
 _STDERR_LINES = 15
+#: One GOP structure for every clip: frame types fixed by the frame's number alone (no scene-cut
+#: keyframes, x264's fixed B-frame pattern instead of its motion-adaptive choice), so the
+#: ``stss`` and ``ctts`` tables of clips of one length are the same (see blinding.py).
+ONE_GOP = ["-x264-params", "keyint=250:min-keyint=250:scenecut=0:b-adapt=0"]
 
 
 def ffmpeg_exe() -> str:
@@ -95,7 +99,14 @@ def _frame_size(frame_list: Sequence[np.ndarray]) -> tuple[int, int]:
 
 
 def _encode_args(
-    width: int, height: int, fps: float, wav: Path | None, crf: int, preset: str, threads: int
+    width: int,
+    height: int,
+    fps: float,
+    wav: Path | None,
+    crf: int,
+    preset: str,
+    threads: int,
+    one_gop: bool = True,
 ) -> list[str]:
     """ffmpeg's arguments, but for the output file: frames from stdin, audio from ``wav``, and
     nothing in the file that names a tool or its settings."""
@@ -105,6 +116,7 @@ def _encode_args(
     else:
         args += ["-map", "0:v:0"]
     args += ["-map_metadata", "-1", *video_codec_args(crf, preset, threads)]
+    args += ONE_GOP if one_gop else []
     # x264 writes its version and settings into an SEI NAL unit: drop SEI units.
     args += ["-bsf:v", "filter_units=remove_types=6", "-metadata:s:v", "encoder="]
     if wav is not None:
@@ -159,11 +171,13 @@ def encode_mp4(
     crf: int = 20,
     preset: str = "medium",
     threads: int = 1,
+    one_gop: bool = True,
 ) -> Path:
     """Write ``frames`` (RGB uint8, all (h, w, 3)) and ``audio`` (n, 2) to an MP4 at ``path``.
 
     The audio is padded with silence or trimmed to ``n_frames / fps`` seconds. Width and height
-    must be even (yuv420p). Raises RuntimeError with ffmpeg's last stderr lines if it fails; no
+    must be even (yuv420p). ``one_gop``: every clip with the frame types of :data:`ONE_GOP`
+    (False: x264's own, adaptive choice, as clips were encoded before issue 25). Raises RuntimeError with ffmpeg's last stderr lines if it fails; no
     file is left at ``path`` then (an older file there is kept).
     """
     path = Path(path)
@@ -177,7 +191,7 @@ def encode_mp4(
         if audio is not None:
             wav = Path(tmp) / "audio.wav"
             _write_wav(wav, audio, sample_rate, int(round(len(frame_list) / fps * sample_rate)))
-        args = _encode_args(width, height, fps, wav, crf, preset, threads)
+        args = _encode_args(width, height, fps, wav, crf, preset, threads, one_gop)
         fd, partial_name = tempfile.mkstemp(prefix=".partial-", suffix=".mp4", dir=path.parent)
         os.close(fd)
         partial = Path(partial_name)

@@ -426,7 +426,7 @@ def _render_all(
 
 def _write_outputs(study: Study, out: Path, manifest_path: Path, rows: list[ManifestRow]) -> None:
     """Pad every clip to one length, then write the manifest and the gallery."""
-    # one byte length for every clip, so that no size gives a condition away (blinding.py)
+    # one size table and one byte length for every clip: no size gives a condition away
     length = pad_clips(out / row.file for row in rows)
     rows = [replace(row, sha256=file_sha256(out / row.file)) for row in rows]
     provenance = {

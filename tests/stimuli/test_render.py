@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from m2p_eval.cli import main
-from m2p_eval.stimuli.blinding import unpadded_length
+from m2p_eval.stimuli.blinding import media_bytes
 from m2p_eval.stimuli.encode import decode_audio, decode_frames, probe
 from m2p_eval.study.manifest import read_manifest
 from tests.conftest import small_study_copy
@@ -55,7 +55,7 @@ def test_render_makes_playable_blind_clips_with_shared_audio(study, rendered, ca
             assert row.condition.encode() not in data and row.piece.encode() not in data
     sizes = {(out / r.file).stat().st_size for r in every}
     assert len(sizes) == 1  # one byte length for every clip (tests/survey/test_blinding.py)
-    assert len({unpadded_length(out / r.file) for r in every}) == len(every)  # they were not
+    assert len({media_bytes(out / r.file) for r in every}) == len(every)  # they were not
     by_piece = {}
     for row in rows:
         by_piece.setdefault(row.piece, []).append(row)

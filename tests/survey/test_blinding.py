@@ -8,7 +8,7 @@ import re
 import pytest
 
 from m2p_eval.cli import main
-from m2p_eval.stimuli.blinding import unpadded_length
+from m2p_eval.stimuli.blinding import media_bytes
 from m2p_eval.stimuli.encode import probe
 from m2p_eval.study import Workspace, clip_path, read_manifest
 from m2p_eval.survey.server import production_server
@@ -40,7 +40,7 @@ def test_rendered_clips_are_one_length_and_still_valid_mp4s(rendered):
     sizes = {p.stat().st_size for p in paths}
     assert len(sizes) == 1 and sizes.pop() % 4096 == 0
     # the padding hides a real difference: unpadded, the clips differ in length
-    assert len({unpadded_length(p) for p in paths}) == len(paths)
+    assert len({media_bytes(p) for p in paths}) == len(paths)
     for path in paths:
         info = probe(path)
         assert (info["video_codec"], info["audio_codec"]) == ("h264", "aac")

@@ -1,0 +1,102 @@
+"""The attacker's blinding test: every feature a script reads from a clip's bytes (see
+mp4_attacker.py), human against generated over a 32-stimulus study, has an AUC in 0.4-0.6.
+
+The two conditions differ in motion as recorded and generated motion do (the recorded skeleton
+moves about four times as far a frame, so its samples are larger), over the same background with
+the same audio a piece, encoded as ``render`` encodes (x264's ``medium`` preset, AAC).
+"""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+
+from m2p_eval.stimuli.blinding import pad_clips
+from m2p_eval.stimuli.drawing import default_background, draw_frames
+from m2p_eval.stimuli.encode import decode_audio, decode_frames, encode_mp4, probe
+from tests.stimuli.mp4_attacker import feature_aucs, free_box_padded, telling
+
+PIECES, FPS, FRAMES = 16, 30.0, 30
+SKELETON_PX = np.array(
+    [[48, 12], [48, 20], [36, 24], [60, 24], [30, 36], [66, 36], [33, 48], [63, 48]]
+)
+STEP_PX = {"human": 3.0, "generated": 0.8}  # how far a joint moves a frame (s.d.)
+
+
+def _study(folder, one_gop: bool) -> dict[str, list]:
+    """16 pieces x 2 conditions of 1-second clips (96 x 64 px); the paths by condition."""
+    background = default_background(96, 64)
+    paths: dict[str, list] = {"human": [], "generated": []}
+    for piece in range(PIECES):
+        rng = np.random.default_rng(piece)
+        tone = 0.1 * np.sin(2 * np.pi * (220 + 20 * piece) * np.arange(44100) / 44100)
+        for condition, step in STEP_PX.items():
+            poses = SKELETON_PX + rng.normal(0, step, (FRAMES, 8, 2)).cumsum(axis=0)
+            path = folder / f"piece{piece:02d}-{condition}.mp4"
+            frames = list(draw_frames(background, poses))
+            encode_mp4(path, frames, FPS, np.stack([tone, tone], 1), one_gop=one_gop)
+            paths[condition].append(path)
+    return paths
+
+
+@pytest.fixture(scope="module")
+def encoded(tmp_path_factory) -> dict[bool, dict[str, list]]:
+    """The study encoded with one GOP structure (True) and with x264's adaptive one (False)."""
+    root = tmp_path_factory.mktemp("attacker")
+    made = {}
+    for one_gop in (True, False):
+        (root / str(one_gop)).mkdir()
+        made[one_gop] = _study(root / str(one_gop), one_gop)
+    return made
+
+
+def _copy(paths: dict[str, list], folder) -> dict[str, list]:
+    folder.mkdir()
+    return {c: [shutil.copy(p, folder / p.name) for p in ps] for c, ps in paths.items()}
+
+
+@pytest.mark.slow
+def test_the_free_box_padding_gives_the_condition_away(encoded, tmp_path):
+    paths = _copy(encoded[False], tmp_path / "today")
+    every = [p for ps in paths.values() for p in ps]
+    length = -(-(max(p.stat().st_size for p in every) + 8) // 4096) * 4096
+    for path in every:
+        path.write_bytes(free_box_padded(path.read_bytes(), length))
+    leaks = telling(feature_aucs(paths["human"], paths["generated"]))
+    assert leaks["trailing_free_bytes"] == 0.0 and leaks["bytes_before_trailing_free"] == 1.0
+    assert leaks["mdat_bytes"] == 1.0 and leaks["track0:vide/bytes"] == 1.0
+    assert any("btrt" in name for name in leaks)  # the stated maximum bit rate
+    assert any("bytes_in_second" in name for name in leaks)
+
+
+@pytest.mark.slow
+def test_padding_alone_leaves_the_adaptive_gop_in_ctts(encoded, tmp_path):
+    paths = _copy(encoded[False], tmp_path / "adaptive")
+    pad_clips([p for ps in paths.values() for p in ps])
+    leaks = telling(feature_aucs(paths["human"], paths["generated"]))
+    # fewer B-frames where the motion is larger: more ctts entries, so a larger moov, and
+    # every chunk offset after it moves; the sample sizes themselves carry nothing
+    assert "track0:vide/ctts_entries" in leaks and "box:moov[0]" in leaks
+    assert not any("stsz" in name or "bytes_in_second" in name for name in leaks)
+
+
+@pytest.mark.slow
+def test_one_gop_and_one_size_table_leave_nothing(encoded, tmp_path):
+    paths = _copy(encoded[True], tmp_path / "padded")
+    every = [p for ps in paths.values() for p in ps]
+    before = {p: (decode_frames(p), decode_audio(p), p.stat().st_size) for p in every}
+    pad_clips(every)
+    aucs = feature_aucs(paths["human"], paths["generated"])
+    assert len(aucs) > 300 and telling(aucs) == {}
+    for human, generated in zip(paths["human"], paths["generated"], strict=True):
+        assert human.read_bytes()[:-1000] != generated.read_bytes()[:-1000]  # the motion differs
+        assert len(human.read_bytes()) == len(generated.read_bytes())
+    for path, (frames, audio, _) in before.items():
+        np.testing.assert_array_equal(decode_frames(path), frames)
+        np.testing.assert_array_equal(decode_audio(path), audio)
+    info = probe(every[0])
+    assert info["boxes"] == ["ftyp", "moov", "mdat"] and info["n_frames"] == FRAMES
+    today = -(-(max(size for *_, size in before.values()) + 8) // 4096) * 4096
+    assert max(p.stat().st_size for p in every) <= 2 * today
