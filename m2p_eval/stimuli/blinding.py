@@ -3,10 +3,11 @@
 Recorded motion moves more than generated motion, so its H.264 samples are larger, and a script
 reads every sample's size from the ``moov`` box (``stsz``), the chunk offsets (``stco``) and the
 ``btrt`` bit rates. After rendering, every video sample ``i`` of every clip is padded to the
-study's size for sample ``i`` (the largest clip's sample ``i`` plus one filler NAL unit's
-:data:`MIN_FILLER` bytes): an H.264 filler-data NAL unit (type 12, ITU-T H.264 7.3.2.7, ignored by
-decoders) is appended inside the sample, so the decoded frames do not change. The samples are
-laid out again in one order that depends on their timing only (interleaved by decoding time, a
+study's size for sample ``i`` (the smallest size every clip's sample ``i`` reaches, at least the
+largest): inside its one slice NAL unit, with cabac_zero_words and the slice header's PPS id
+(see h264_padding.py; decoders ignore both, so the decoded frames do not change), so every
+sample is one NAL unit of the study's one size for it, its length prefix included. The
+samples are laid out again in one order that depends on their timing only (interleaved by decoding time, a
 chunk a run of one track), ``moov`` first (fast start), with ``stsz``, ``stco``, ``stsc`` and the
 ``btrt`` rates written from the padded sizes. Clips of one length and one GOP structure (see
 ``encode.py``) then have identical video tables, box sizes and bytes per second.
@@ -15,7 +16,8 @@ The audio samples are kept as they are (AAC has no fill that can be appended wit
 the whole frame); both conditions of a piece carry the same audio, so the audio's tables name
 the piece, never the condition. Every ``mdat`` ends with zero bytes no table refers to, up to the
 study's one length (the longest clip's, in whole 4096-byte blocks). Padding again first removes
-the filler it finds, so a re-render of some clips re-pads them all to one table and length.
+the padding it finds (and the filler NAL units of the padding before this one), so a re-render
+of some clips re-pads them all to one table and length.
 """
 
 from __future__ import annotations
@@ -28,6 +30,17 @@ from pathlib import Path
 
 from m2p_eval.errors import InputError
 from m2p_eval.files import write_atomically
+from m2p_eval.stimuli.h264_padding import (
+    NAL_LENGTH,
+    SLICE_TYPES,
+    length_prefixed,
+    nal_units,
+    padded_slice,
+    plain_sample,
+    reaches,
+    slice_sizes,
+    stsd_with_pps_ids,
+)
 from m2p_eval.stimuli.mp4_boxes import (
     BOX_HEADER,
     Box,
@@ -41,33 +54,7 @@ from m2p_eval.stimuli.mp4_boxes import (
     stsz_body,
 )
 
-NAL_LENGTH = 4  # bytes of each NAL unit's length prefix (the avcC's lengthSizeMinusOne + 1)
-FILLER_NAL = 12
-MIN_FILLER = NAL_LENGTH + 2  # a length prefix, the NAL header, the rbsp trailing bits
 ROUND_TO = 4096  # every clip's length, in bytes, is a multiple of this
-
-
-def filler_nal(size: int) -> bytes:
-    """One length-prefixed filler-data NAL unit of exactly ``size`` bytes (at least MIN_FILLER)."""
-    if size < MIN_FILLER:
-        raise ValueError(f"a filler NAL unit needs {MIN_FILLER} bytes, got {size}")
-    return struct.pack(">IB", size - NAL_LENGTH, FILLER_NAL) + b"\xff" * (size - 6) + b"\x80"
-
-
-def strip_filler(sample: bytes, source: str = "clip") -> bytes:
-    """A video sample without its trailing filler-data NAL units (the padding)."""
-    offset, keep = 0, 0
-    while offset < len(sample):
-        if len(sample) - offset < NAL_LENGTH + 1:
-            raise InputError(f"{source}: a video sample ends inside a NAL unit's length.")
-        (length,) = struct.unpack(">I", sample[offset : offset + NAL_LENGTH])
-        end = offset + NAL_LENGTH + length
-        if length == 0 or end > len(sample):
-            raise InputError(f"{source}: a NAL unit of {length} bytes overruns its sample.")
-        if sample[offset + NAL_LENGTH] & 0x1F != FILLER_NAL:
-            keep = end
-        offset = end
-    return sample[:keep]
 
 
 @dataclass
@@ -88,22 +75,38 @@ def _read_clip(path: Path) -> _Clip:
     for track in tracks:
         cut = [data[o : o + s] for o, s in zip(track.sample_offsets(), track.sizes, strict=True)]
         if track.handler == "vide":
-            cut = [strip_filler(s, str(path)) for s in cut]
+            cut = [plain_sample(s, str(path)) for s in cut]
         samples.append(cut)
     return _Clip(path, data, boxes, tracks, samples)
 
 
+def _the_slice(sample: bytes, source: Path) -> bytes:
+    """A video sample's one NAL unit (the padding grows a sample of one slice only)."""
+    units = nal_units(sample, str(source))
+    if len(units) != 1 or units[0][0] & 0x1F not in SLICE_TYPES:
+        kinds = [u[0] & 0x1F for u in units]
+        raise InputError(f"{source}: a video sample of NAL unit types {kinds}, not one slice.")
+    return units[0]
+
+
 def video_size_table(clips: Iterable[_Clip]) -> list[int]:
-    """The study's size of video sample ``i`` in bytes: the largest sample ``i`` plus a filler."""
-    table: list[int] = []
+    """The study's size of video sample ``i`` in bytes: the smallest that every clip's slice
+    ``i`` reaches (see h264_padding.py), at least the largest slice ``i``, with its prefix."""
+    reachable: list[list[dict[int, int]]] = []
     for clip in clips:
         for track, samples in zip(clip.tracks, clip.samples, strict=True):
             if track.handler != "vide":
                 continue
             for i, sample in enumerate(samples):
-                if i == len(table):
-                    table.append(0)
-                table[i] = max(table[i], len(sample) + MIN_FILLER)
+                if i == len(reachable):
+                    reachable.append([])
+                reachable[i].append(slice_sizes(_the_slice(sample, clip.path)))
+    table = []
+    for options in reachable:
+        target = max(sizes[0] for sizes in options)
+        while any(reaches(sizes, target) is None for sizes in options):
+            target += 1
+        table.append(NAL_LENGTH + target)
     return table
 
 
@@ -152,7 +155,8 @@ def _moov(clip: _Clip, sizes: list[list[int]], chunks: list[tuple[int, list[byte
         bodies[f"{stbl}/stsc[0]"] = stsc_body([len(c) for t, c in chunks if t == k])
         if track.handler == "vide":  # the audio's samples, hence its rates, are as they were
             stsd = next(b for b in clip.boxes if b.path == f"{stbl}/stsd[0]")
-            bodies[stsd.path] = _btrt(clip.data[stsd.body], track, sizes[k])
+            with_ids = stsd_with_pps_ids(clip.data[stsd.body], str(clip.path))
+            bodies[stsd.path] = _btrt(with_ids, track, sizes[k])
     moov = next(b for b in clip.boxes if b.path == "moov[0]")
     return rebuild(clip.data, clip.boxes, moov, bodies)
 
@@ -160,7 +164,10 @@ def _moov(clip: _Clip, sizes: list[list[int]], chunks: list[tuple[int, list[byte
 def _padded(clip: _Clip, table: list[int]) -> tuple[bytes, bytes]:
     """The clip's ``ftyp`` and ``moov``, and the padded samples its ``mdat`` box will hold."""
     samples = [
-        [s + filler_nal(table[i] - len(s)) for i, s in enumerate(ss)]
+        [
+            length_prefixed([padded_slice(_the_slice(s, clip.path), table[i] - NAL_LENGTH)])
+            for i, s in enumerate(ss)
+        ]
         if track.handler == "vide"
         else ss
         for track, ss in zip(clip.tracks, clip.samples, strict=True)

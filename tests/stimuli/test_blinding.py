@@ -1,5 +1,5 @@
 """Padding to one size table and one length: valid boxes, the same decoded frames and audio,
-idempotent, and a re-render of one clip re-pads them all."""
+idempotent, and a re-render of one clip re-pads them all; the slice padding's pieces."""
 
 from __future__ import annotations
 
@@ -7,34 +7,55 @@ import numpy as np
 import pytest
 
 from m2p_eval.errors import InputError
-from m2p_eval.stimuli.blinding import (
-    MIN_FILLER,
-    filler_nal,
-    media_bytes,
-    pad_clips,
-    strip_filler,
-)
+from m2p_eval.stimuli.blinding import media_bytes, pad_clips
 from m2p_eval.stimuli.encode import decode_audio, decode_frames, encode_mp4, probe
+from m2p_eval.stimuli.h264_padding import (
+    CABAC_ZERO_WORD,
+    PPS_IDS,
+    escape,
+    padded_slice,
+    plain_sample,
+    plain_slice,
+    read_ue,
+    slice_pps_bit,
+    slice_sizes,
+    ue_code,
+    unescape,
+)
 from m2p_eval.stimuli.mp4_boxes import box_tree, read_tracks
 
 
-def clip(path, frames: int, seed: int):
+def clip(path, frames: int, seed: int, preset: str = "superfast"):
     rng = np.random.default_rng(seed)
     video = [rng.integers(0, 255, (32, 48, 3), dtype=np.uint8) for _ in range(frames)]
     tone = np.zeros((frames * 44100 // 30, 2))
-    encode_mp4(path, video, 30.0, tone, preset="ultrafast")
+    encode_mp4(path, video, 30.0, tone, preset=preset)
     return path
 
 
-def test_a_filler_nal_unit_is_stripped_and_nothing_else():
-    slice_nal = b"\x00\x00\x00\x03\x65\x88\x84"
-    padded = slice_nal + filler_nal(MIN_FILLER) + filler_nal(40)
-    assert len(filler_nal(40)) == 40 and filler_nal(40)[4] == 12 and filler_nal(40)[-1] == 0x80
-    assert strip_filler(padded) == slice_nal and strip_filler(slice_nal) == slice_nal
-    with pytest.raises(ValueError):
-        filler_nal(MIN_FILLER - 1)
+def test_escaping_follows_the_standard():
+    # 7.4.1: 00 00 then 00-03 gets a 03; a final zero byte gets a 03 after it
+    assert escape(b"\x65\x00\x00\x01\x00\x00\x04") == b"\x65\x00\x00\x03\x01\x00\x00\x04"
+    assert escape(b"\x65\x80\x00\x00\x00\x00") == b"\x65\x80" + CABAC_ZERO_WORD * 2
+    assert unescape(escape(b"\x65\x00\x00\x00\x00\x00\x03")) == b"\x65" + bytes(5) + b"\x03"
+    assert [ue_code(v) for v in PPS_IDS] == [(1, 1), (16, 9), (256, 17)]
+
+
+def test_a_slice_reaches_every_size_from_its_own_and_comes_back():
+    # an IDR slice's header as x264 writes it: first_mb 0, slice_type 7 (I), PPS 0
+    plain = b"\x65\x88\x84\x00\x7f\xfe\x12\x80"
+    assert read_ue(unescape(plain)[1:], slice_pps_bit(unescape(plain))) == (0, 9)
+    sizes = slice_sizes(plain)
+    assert sizes == {0: 8, 15: 9, 255: 10}
+    for target in range(len(plain), len(plain) + 8):
+        grown = padded_slice(plain, target)
+        assert len(grown) == target and plain_slice(grown) == plain
+    with pytest.raises(InputError, match="cannot grow"):
+        padded_slice(plain, len(plain) - 1)
+    sample = b"\x00\x00\x00\x0a" + padded_slice(plain, 10) + b"\x00\x00\x00\x02\x0c\x80"
+    assert plain_sample(sample) == b"\x00\x00\x00\x08" + plain  # and an old filler NAL goes
     with pytest.raises(InputError, match="overruns its sample"):
-        strip_filler(b"\x00\x00\x00\x09\x65")
+        plain_sample(b"\x00\x00\x00\x09\x65")
 
 
 def test_padding_keeps_the_clip_and_makes_one_table_and_length(tmp_path):
@@ -62,6 +83,12 @@ def test_padding_keeps_the_clip_and_makes_one_table_and_length(tmp_path):
     grown = pad_clips(paths)
     assert {p.stat().st_size for p in paths} == {grown}
     assert len({tuple(read_tracks(p.read_bytes())[0].sizes) for p in paths}) == 1
+
+
+def test_cavlc_clips_are_refused(tmp_path):
+    paths = [clip(tmp_path / f"c{k}.mp4", 3, k, preset="ultrafast") for k in range(2)]
+    with pytest.raises(InputError, match="CAVLC slices"):
+        pad_clips(paths)
 
 
 def test_a_broken_file_is_named(tmp_path):
