@@ -136,7 +136,8 @@ def test_the_once_duplicated_helpers_exist_once():
     assert occurrences(r"hmac\.new\(") == ["study.ids"]  # the id scheme
     assert occurrences(r"def \w*sha256\w*\(") == ["provenance"]  # a file's sha256
     assert occurrences(r"CONDITIONS = \(") == ["study.ids"]
-    assert occurrences(r"int\.from_bytes\(") == ["study.seeding"]  # a study's seeded choices
+    # a study's seeded choices: a generator seeded from a digest
+    assert occurrences(r"default_rng\(int\.from_bytes\(") == ["study.seeding"]
     assert occurrences(r"def read_manifest\w*\(") == ["study.manifest", "survey.config"]
     assert occurrences(r"""f["']# \{[^}]*\}: \{""") == ["provenance"]  # "# key: value" lines
     assert occurrences(r'/ "stimuli"|/ "survey"|STIMULI_DIR =') == ["study.workspace"]
