@@ -11,6 +11,9 @@ from m2p_eval.survey.state import survey_state
 from m2p_eval.survey.storage import participants, ratings
 
 _addresses = itertools.count(1)
+#: Seconds a test participant given the clock spends on each reading page (the consent, the
+#: instructions): together over the screening's reading floor of the default texts.
+READ_S = 12.0
 
 
 def own_address(client) -> str:
@@ -42,7 +45,11 @@ class Participant:
     def csrf(page: str) -> str:
         return re.search(r'name="csrf-token" content="([^"]+)"', page).group(1)
 
-    def enrol(self, answers: dict | None = None) -> None:
+    def enrol(self, answers: dict | None = None, clock=None) -> None:
+        """Consent, questions, instructions; with the server's ``clock`` (a ManualClock), each
+        reading page is given :data:`READ_S`, as a reader takes (else they took no time)."""
+        if clock is not None:
+            clock.advance(READ_S)
         response = self.client.post("/consent", data={"agree": "yes", "csrf_token": self.token})
         assert response.status_code == 302 and response.headers["Location"] == "/about"
         fields = answers or {
@@ -52,6 +59,9 @@ class Participant:
         }
         response = self.client.post("/about", data={"csrf_token": self.token, **fields})
         assert response.status_code == 302, response.get_data(as_text=True)
+        if clock is not None:
+            self.client.get("/instructions")
+            clock.advance(READ_S)
         response = self.client.post("/instructions", data={"csrf_token": self.token})
         assert response.headers["Location"] == "/trial"
 
@@ -71,10 +81,12 @@ class Participant:
         return int(match.group(1)), match.group(2)
 
     def download(self, clip: str | None = None, headers: dict | None = None):
-        """Fetch the clip (the current trial page's when None) as a browser would, its whole
+        """Fetch the clip (the current trial page's when None) as a browser's player does, from
+        ``Range: bytes=0-`` unless ``headers`` say otherwise (``{}``: a plain GET), its whole
         body read; returns the response."""
         url = self.clip_src if clip is None else f"/clips/{clip}.mp4"
-        with self.client.get(url, headers=headers or {}) as response:
+        asked = {"Range": "bytes=0-"} if headers is None else headers
+        with self.client.get(url, headers=asked) as response:
             response.get_data()
             return response
 

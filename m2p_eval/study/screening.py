@@ -66,7 +66,12 @@ FLAG_KEYS = (
     "plays",
     "watched",
     "reports",
+    "reading",
+    "short",
+    "download",
 )
+#: Languages read by characters rather than words: their reading floor counts characters.
+CHARACTER_LANGUAGES = ("ja", "zh")
 
 
 @dataclass(frozen=True)
@@ -79,6 +84,9 @@ class Limits:
     watch_tolerance_s: float = WATCH_TOLERANCE_S
     same_answer_clips: int = 4
     reloads_flagged: int = 3
+    reading_wpm: float = 600.0
+    reading_cpm: float = 1200.0
+    plain_fraction: float = 0.5
 
 
 #: The limits /admin, export and analyze apply.
@@ -271,5 +279,86 @@ def _reports(frame: pd.DataFrame, limits: Limits) -> Iterator[tuple[str, Flag]]:
         yield participant, Flag("reports", {"n": int(n)}, text)
 
 
+def reading_units(text: str, language: str) -> int:
+    """The words of a page's text; in :data:`CHARACTER_LANGUAGES`, its characters (spaces and
+    punctuation left out).
+
+    >>> reading_units("Press play, then answer.", "en"), reading_units("再生を押す。", "ja")
+    (4, 5)
+    """
+    if language in CHARACTER_LANGUAGES:
+        return sum(ch.isalnum() for ch in text)
+    return len(re.findall(r"\w+(?:['’]\w+)*", text))
+
+
+def reading_floor_s(words: float, language: str, limits: Limits = SCREENING) -> float:
+    """The fewest seconds in which ``words`` (:func:`reading_units`) can be read."""
+    per_minute = limits.reading_cpm if language in CHARACTER_LANGUAGES else limits.reading_wpm
+    return 60.0 * words / per_minute
+
+
+def _first(frame: pd.DataFrame, column: str):
+    """Each participant's first value of a column they repeat on every row (numbers)."""
+    return _by_participant(frame, _number(frame, column)).first()
+
+
+def _reading(frame: pd.DataFrame, limits: Limits) -> Iterator[tuple[str, Flag]]:
+    if "reading_words" not in frame.columns:
+        return
+    read = _first(frame, "consent_s") + _first(frame, "instructions_s")
+    words = _first(frame, "reading_words")
+    language = frame.groupby(frame["participant_id"].astype(str), sort=False)["language"].first()
+    for participant, seconds in read.items():
+        if math.isnan(seconds) or math.isnan(words[participant]):
+            continue
+        floor = reading_floor_s(words[participant], str(language[participant]), limits)
+        if seconds < floor:
+            text = (
+                f"spent {seconds:.1f} s on the consent and instructions ({int(words[participant])}"
+                f" words; the fastest reading takes {floor:.1f} s)"
+            )
+            yield participant, Flag("reading", {"s": f"{seconds:.1f}", "n": f"{floor:.0f}"}, text)
+
+
+def _short(frame: pd.DataFrame, limits: Limits) -> Iterator[tuple[str, Flag]]:
+    if "completion_s" not in frame.columns:
+        return
+    took = _first(frame, "completion_s")
+    least = _first(frame, "clips_answered_s") + limits.fast_answer_s * _first(
+        frame, "clips_answered"
+    )
+    for participant, seconds in took[took < least.round(3)].items():
+        text = (
+            f"completed in {seconds:.1f} s, under the {least[participant]:.1f} s its clips and "
+            "the quickest answers take"
+        )
+        yield (
+            participant,
+            Flag("short", {"s": f"{seconds:.0f}", "n": f"{least[participant]:.0f}"}, text),
+        )
+
+
+def _download(frame: pd.DataFrame, limits: Limits) -> Iterator[tuple[str, Flag]]:
+    plain = _by_participant(frame, _number(frame, "clip_plain_requests") > 0)
+    share, counts = plain.mean(), plain.sum()
+    for participant in share[share > limits.plain_fraction].index:
+        n = int(counts[participant])
+        text = f"fetched {n} clip(s) whole without a Range request, as no browser's player does"
+        yield participant, Flag("download", {"n": n}, text)
+
+
 #: The rules, in :data:`FLAG_KEYS` order.
-RULES = (_checks, _same, _early, _before_end, _fast, _reloads, _plays, _watched, _reports)
+RULES = (
+    _checks,
+    _same,
+    _early,
+    _before_end,
+    _fast,
+    _reloads,
+    _plays,
+    _watched,
+    _reports,
+    _reading,
+    _short,
+    _download,
+)

@@ -49,6 +49,7 @@ LAST = (
     "page_loads",
     "clip_downloads",
     "clip_first_requested_at",
+    "clip_plain_requests",
     "server_watch_s",
     "early_ratings",
     "break_before_s",
@@ -64,6 +65,12 @@ LAST = (
     "checks_failed",
     "clips_reported",
     "pauses_s",
+    "consent_s",
+    "instructions_s",
+    "reading_words",
+    "completion_s",
+    "clips_answered",
+    "clips_answered_s",
     "prolific_pid",
     "study_id",
     "session_id",
@@ -81,6 +88,8 @@ class _Facts:
     reported: dict[str, int]  # "the video does not play" reports
     paused: dict[tuple[str, int], float]  # seconds of the pause before (participant, position)
     paused_total: dict[str, float]  # seconds of all of a participant's pauses
+    answered: dict[str, tuple[int, float]]  # clips answered, practice and checks included; seconds
+    reading_words: dict[str, int]  # words of the consent and instructions, per language
 
 
 def _facts(store: Store, rows: list) -> _Facts:
@@ -104,7 +113,9 @@ def _facts(store: Store, rows: list) -> _Facts:
             for key in about[row.participant_id]:
                 if key not in FIRST and key not in LAST and key not in questions:
                     questions.append(key)
-    return _Facts(about, questions, checks, reported, paused, paused_total)
+    words = json.loads(store.read_setting("reading_words") or "{}")
+    answered = store.answered_clips()
+    return _Facts(about, questions, checks, reported, paused, paused_total, answered, words)
 
 
 def _columns(questions: list[str], side_by_side: bool) -> list[str]:
@@ -139,6 +150,7 @@ def _record(
         "page_loads": row.page_loads,
         "clip_downloads": row.clip_downloads,
         "clip_first_requested_at": row.clip_first_requested_at or "",
+        "clip_plain_requests": row.clip_plain_requests,
         "server_watch_s": ""
         if row.presented_at is None
         else f"{seconds_between(row.presented_at, row.rated_at):.3f}",
@@ -158,6 +170,7 @@ def _record(
         "checks_failed": outcome.count(False),
         "clips_reported": facts.reported.get(row.participant_id, 0),
         "pauses_s": f"{facts.paused_total[row.participant_id]:.3f}",
+        **_reading_and_pace(row, facts),
         "prolific_pid": row.prolific_pid or "",
         "study_id": row.study_id,
         "session_id": row.session_id,
@@ -175,6 +188,27 @@ def _record(
     for key in ("age_group", "instrument_experience", "piano_experience", *facts.questions):
         record[key] = answers.get(key, "")
     return record
+
+
+def _seconds(start: str | None, end: str | None, less_s: float = 0.0) -> str:
+    return "" if not start or not end else f"{seconds_between(start, end) - less_s:.3f}"
+
+
+def _reading_and_pace(row, facts: _Facts) -> dict[str, object]:
+    """A participant's times on the reading pages and through the study, for the screening's
+    reading floor and shortest completion (:mod:`m2p_eval.study.screening`)."""
+    n, clips_s = facts.answered.get(row.participant_id, (0, 0.0))
+    words = facts.reading_words.get(row.language)
+    return {
+        "consent_s": _seconds(row.consent_shown_at, row.started_at),
+        "instructions_s": _seconds(row.instructions_shown_at, row.instructions_done_at),
+        "reading_words": "" if words is None else words,
+        "completion_s": _seconds(
+            row.started_at, row.completed_at, facts.paused_total[row.participant_id]
+        ),
+        "clips_answered": n,
+        "clips_answered_s": f"{clips_s:.3f}",
+    }
 
 
 def _design_note(design: str) -> str:

@@ -65,4 +65,5 @@ def _record_served(participant_id: str, item_id: str, file_id: str, response: Re
         stop,
         size,
         download=start == 0 and request.headers.get("If-None-Match") is None,
+        plain=response.status_code == 200 and "Range" not in request.headers,
     )

@@ -55,6 +55,8 @@ STEP_PAGES = {
     "done": "participant.done",
     "screened": "participant.screened",
 }
+#: The session key holding when the consent page was first served to this browser.
+CONSENT_SHOWN = "consent_shown_at"
 #: Wrong answers to the sound check before a participant is screened out.
 SOUND_TRIES = 2
 
@@ -134,7 +136,11 @@ def consent():
     if person is not None:
         return _to_step(person)
     closed = _enrolment_closed()
-    return closed if closed else page("consent.html")
+    if closed:
+        return closed
+    # the reading of the consent starts with its first serving to this browser (screening)
+    session.setdefault(CONSENT_SHOWN, survey_state().store.now())
+    return page("consent.html")
 
 
 @bp.post("/consent")
@@ -161,6 +167,7 @@ def agree():
             prolific,
             request.headers.get("User-Agent", ""),
             request.remote_addr or "-",
+            consent_shown_at=session.get(CONSENT_SHOWN),
         )
     except EnrolmentClosed:
         return _closed("study_full", 403)
@@ -170,6 +177,7 @@ def agree():
         session.pop(RESUMED_BY_PID, None)
     else:  # enrolled meanwhile, perhaps in another browser: as if found by the id alone
         session[RESUMED_BY_PID] = participant_id
+    session.pop(CONSENT_SHOWN, None)
     session["pid"] = participant_id
     session.permanent = True
     return redirect(url_for("participant.about"))
@@ -205,10 +213,16 @@ def instructions():
     person, elsewhere = _at_step("instructions")
     if elsewhere:
         return elsewhere
-    if request.method == "POST":
+    store = survey_state().store
+    if request.method == "POST":  # the reading ends (a POST never served the page read nothing)
         sound_check = survey_state().config.survey.sound_check
-        survey_state().store.set_step(person.participant_id, "sound" if sound_check else "trials")
+        store.set_step(
+            person.participant_id,
+            "sound" if sound_check else "trials",
+            stamps=("instructions_shown_at", "instructions_done_at"),
+        )
         return redirect(url_for("participant.sound" if sound_check else "participant.trial"))
+    store.page_shown(person.participant_id, "instructions_shown_at")
     return page("instructions.html")
 
 

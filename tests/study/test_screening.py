@@ -19,7 +19,7 @@ def _take(app, clock: ManualClock, rating_of, fast: bool = False, reloads: int =
     """One participant through every trial (the clip watched to its end, unless ``fast``:
     then answered as it starts); returns their participant id."""
     person = Participant(app)
-    person.enrol()
+    person.enrol(clock=clock)
     while (current := person.trial()) is not None:
         position, clip = current
         for _ in range(reloads if position == 0 else 0):

@@ -107,23 +107,23 @@ def running(tmp_path):
     people["instructions"] = (at_instructions, "active", "instructions")
 
     in_clips = _person(app)
-    in_clips.enrol()
+    in_clips.enrol(clock=clock)
     _rate(clock, in_clips, honest, 2)
     people["clips"] = (in_clips, "active", "trials")
 
     paused = _person(app)
-    paused.enrol()
+    paused.enrol(clock=clock)
     _rate(clock, paused, honest, 3)  # a pause comes before the fourth clip
     assert paused.client.get("/trial").headers["Location"] == "/break"
     people["break"] = (paused, "active", "break")
 
     done = _person(app, IPHONE, "?PROLIFIC_PID=pp-done")
-    done.enrol()
+    done.enrol(clock=clock)
     assert _rate(clock, done, honest) == config.n_trials
     people["done"] = (done, "completed", "done")
 
     careless = _person(app)  # the same answer everywhere, the check failed, one early answer
-    careless.enrol()
+    careless.enrol(clock=clock)
     # the early answer on a stimulus (results.csv, which the screening reads, holds only those):
     # the practice trials and a check placed before it are answered first
     while config.media(careless.trial()[1]).kind != "trial":
@@ -134,16 +134,16 @@ def running(tmp_path):
     people["careless"] = (careless, "completed", "done")
 
     dropped = _person(app)
-    dropped.enrol()
+    dropped.enrol(clock=clock)
     _rate(clock, dropped, honest, 1)
     people["dropped"] = (dropped, "dropped", "trials")
 
     screened = _person(app)
-    screened.enrol()
+    screened.enrol(clock=clock)
     people["screened"] = (screened, "screened", "screened")
 
     reporter = _person(app)
-    reporter.enrol()
+    reporter.enrol(clock=clock)
     position, clip = reporter.trial()
     reported = reporter.client.post(
         "/report",
@@ -167,7 +167,13 @@ def running(tmp_path):
                 )
             ).scalar()
         finished = datetime.fromisoformat(completed.replace("Z", "+00:00"))
-        _set(app, person, started_at=stamp(finished - timedelta(minutes=minutes)))
+        began = finished - timedelta(minutes=minutes)  # the consent read a minute before
+        _set(
+            app,
+            person,
+            started_at=stamp(began),
+            consent_shown_at=stamp(began - timedelta(minutes=1)),
+        )
     admin = app.test_client()
     token = Participant.csrf(admin.get("/admin").get_data(as_text=True))
     assert admin.post("/admin/login", data={"token": "t", "csrf_token": token}).status_code == 302

@@ -119,7 +119,7 @@ def test_head_304_and_unsatisfiable_ranges_send_nothing_and_count_nothing(app):
     _refused(person, position, clip)
     assert _trial(app, position).clip_bytes_served == f"{clip}:0-10"
     # once it was all served, the browser's cache (a 304) replays it: accepted
-    assert person.download(clip).status_code == 200
+    assert person.download(clip, {}).status_code == 200
     assert person.download(clip, {"If-None-Match": etag}).status_code == 304
     assert person.rate(position, clip, 3).status_code == 200
 
@@ -133,7 +133,7 @@ def test_another_participants_download_is_not_this_ones(app):
     person, position, clip = _ready(app)
     other = Participant(app)
     other.enrol()
-    assert other.download(clip).status_code == 200  # their trial of it, if they have one
+    assert other.download(clip, {}).status_code == 200  # their trial of it, if they have one
     _refused(person, position, clip)
     with survey_state(app).store.engine.connect() as conn:
         served = dict(

@@ -117,7 +117,7 @@ def test_analyze_flags_from_the_servers_clock(app, tmp_path, capsys):
 
     honest, hasty = Participant(app), Participant(app)
     for person in (honest, hasty):
-        person.enrol()
+        person.enrol(clock=survey_state(app).store.clock)
     while (current := honest.trial()) is not None:
         honest.download(current[1])
         watch(app, 1.5)  # half a second after the clip's end

@@ -40,6 +40,7 @@ class Enrolment(StoreBase):
         prolific: dict[str, str],
         user_agent: str,
         address: str = "",
+        consent_shown_at: str | None = None,
     ) -> tuple[str, bool]:
         """Store a new participant and their order, ``draw(slot)``; returns the id and whether
         it is new (an existing one for a known Prolific id, so a double submission does not
@@ -49,7 +50,8 @@ class Enrolment(StoreBase):
         rated something or were seen lately: :meth:`_holds_slot`), so that a dropped
         participant's subset goes to the next one; else 0. :class:`EnrolmentClosed` when the
         study is full, :class:`RateLimited` when ``address`` (the network address) has made
-        ``enrolments_per_minute`` enrolments within the last minute."""
+        ``enrolments_per_minute`` enrolments within the last minute. ``consent_shown_at``: when the
+        consent page was first served to this browser (none known: now, so it took no time)."""
         stamp = self.now()
         code = config.survey.completion_code or f"M2P-{secrets.token_hex(4).upper()}"
         try:
@@ -78,6 +80,7 @@ class Enrolment(StoreBase):
                         completion_code=code,
                         started_at=stamp,
                         last_seen_at=stamp,
+                        consent_shown_at=min(consent_shown_at or stamp, stamp),
                     )
                 )
                 conn.execute(

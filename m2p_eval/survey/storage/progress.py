@@ -68,12 +68,29 @@ class Progress(StoreBase):
         self._update_participant(participant_id, language=language)
 
     def set_step(
-        self, participant_id: str, step: str, answers: dict[str, str] | None = None
+        self,
+        participant_id: str,
+        step: str,
+        answers: dict[str, str] | None = None,
+        stamps: tuple[str, ...] = (),
     ) -> None:
-        values = {"step": step, "last_seen_at": self.now()}
+        """Move a participant to ``step`` (with their ``answers`` to the questions); each column
+        of ``stamps`` (e.g. ``instructions_done_at``) gets the time, where it has none yet."""
+        stamp = self.now()
+        values: dict[str, object] = {"step": step, "last_seen_at": stamp}
         if answers is not None:
             values["answers"] = json.dumps(answers, ensure_ascii=False, sort_keys=True)
+        for column in stamps:
+            values[column] = sa.func.coalesce(participants.c[column], stamp)
         self._update_participant(participant_id, **values)
+
+    def page_shown(self, participant_id: str, column: str) -> None:
+        """Stamp ``column`` (e.g. ``instructions_shown_at``) with the time a page was first
+        served to the participant (a reload keeps the first)."""
+        stamp = self.now()
+        self._update_participant(
+            participant_id, **{column: sa.func.coalesce(participants.c[column], stamp)}
+        )
 
     def sound_failed(self, participant_id: str, screened_after: int) -> bool:
         """Count a wrong sound-check answer; returns whether the participant is now screened

@@ -90,6 +90,21 @@ class Queries(StoreBase):
             for r in rows
         }
 
+    def answered_clips(self) -> dict[str, tuple[int, float]]:
+        """Per participant: the clips they answered (practice and checks included) and those
+        clips' seconds in all (a reported clip, skipped, is in neither)."""
+        query = (
+            sa.select(
+                ratings.c.participant_id,
+                sa.func.count(),
+                sa.func.coalesce(sa.func.sum(clips.c.duration_s), 0.0),
+            )
+            .join(clips, clips.c.clip_id == ratings.c.clip_id)
+            .group_by(ratings.c.participant_id)
+        )
+        with self.engine.begin() as conn:
+            return {who: (int(n), float(s)) for who, n, s in conn.execute(query)}
+
     def rating_rows(self) -> Iterator[sa.Row]:
         """Every rating joined with its trial, clip and participant, in participant and trial order."""
         query = (
@@ -100,6 +115,7 @@ class Queries(StoreBase):
                 trials.c.early_ratings,
                 trials.c.clip_downloads,
                 trials.c.clip_first_requested_at,
+                trials.c.clip_plain_requests,
                 clips.c.kind,
                 clips.c.piece,
                 clips.c.condition,
@@ -118,6 +134,9 @@ class Queries(StoreBase):
                 participants.c.started_at,
                 participants.c.completed_at,
                 participants.c.user_agent,
+                participants.c.consent_shown_at,
+                participants.c.instructions_shown_at,
+                participants.c.instructions_done_at,
             )
             .select_from(
                 ratings.join(

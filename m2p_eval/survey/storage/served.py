@@ -59,17 +59,20 @@ class ClipServing(StoreBase):
         stop: int,
         size: int,
         download: bool = False,
+        plain: bool = False,
     ) -> None:
         """Record that bytes ``[start, stop)`` of the ``size``-byte file ``file_id`` (the trial
         ``item_id``'s clip, or a check's version) went to the participant, and count a
-        ``download`` (from the first byte). One read, and one write until the file is whole."""
+        ``download`` (from the first byte) and a ``plain`` request (no Range header, the whole file
+        answered: no browser's player asks so). One read, and one write until the file is whole
+        (and for each plain request)."""
         where = sa.and_(trials.c.participant_id == participant_id, trials.c.clip_id == item_id)
         for _ in range(SWAP_TRIES):
             with self.engine.begin() as conn:
                 row = conn.execute(
                     sa.select(trials.c.clip_bytes_served, trials.c.clip_served_at).where(where)
                 ).first()
-                if row is None or (row.clip_served_at is not None and not download):
+                if row is None or (row.clip_served_at is not None and not download and not plain):
                     return  # not this participant's clip, or whole already (no write)
                 old = row.clip_bytes_served
                 values: dict[str, object] = {}
@@ -78,6 +81,8 @@ class ClipServing(StoreBase):
                     values["clip_bytes_served"] = format_ranges(file_id, ranges)
                     if covers(ranges, size):
                         values["clip_served_at"] = self.now()
+                if plain:
+                    values["clip_plain_requests"] = trials.c.clip_plain_requests + 1
                 if download:  # a start or a restart (the preload of the next clip too)
                     values["clip_downloads"] = trials.c.clip_downloads + 1
                     values["clip_first_requested_at"] = sa.func.coalesce(

@@ -3,6 +3,8 @@ and its clips (recorded, and checked unchanged once participants have rated them
 
 from __future__ import annotations
 
+import json
+
 import sqlalchemy as sa
 from sqlalchemy.engine import Connection
 
@@ -47,6 +49,7 @@ class StudyRecords(StoreBase):
             "replays", str(config.survey.replays)
         )  # for export: what the study allowed
         self.put_setting("design", config.study.design)
+        self.put_setting("reading_words", json.dumps(reading_words(config), sort_keys=True))
 
     def _record_clips(self, config: SurveyConfig) -> None:
         with self.engine.begin() as conn:
@@ -74,6 +77,20 @@ class StudyRecords(StoreBase):
                     f"{len(gone)} clip(s) that participants were given are no longer in "
                     f"{config.manifest_path}; a running study's stimuli cannot change."
                 )
+
+
+def reading_words(config: SurveyConfig) -> dict[str, int]:
+    """Per survey language: the words of the consent and instructions pages' texts as the study
+    shows them (the screening's count: Japanese by characters), for its reading floor."""
+    from m2p_eval.study.screening import reading_units
+
+    return {
+        language: sum(
+            reading_units(texts.get(key, ""), language)
+            for key in ("consent_body", "instructions_body")
+        )
+        for language, texts in config.survey.texts.items()
+    }
 
 
 def _record_sides(conn: Connection, config: SurveyConfig) -> None:

@@ -53,6 +53,11 @@ participants = sa.Table(
     sa.Column("last_seen_at", sa.String(32), nullable=False),
     sa.Column("completed_at", sa.String(32), nullable=True),
     sa.Column("sound_failures", sa.Integer, nullable=False, default=0),  # wrong sound checks
+    # the reading pages' times (screening's reading floor): the consent page first served (from
+    # the session; enrolment, ``started_at``, is its end), the instructions first served and left
+    sa.Column("consent_shown_at", sa.String(32), nullable=True),
+    sa.Column("instructions_shown_at", sa.String(32), nullable=True),
+    sa.Column("instructions_done_at", sa.String(32), nullable=True),
 )
 trials = sa.Table(
     "trials",
@@ -74,6 +79,8 @@ trials = sa.Table(
     # when they first made the whole file (a rating needs it under the watch check)
     sa.Column("clip_bytes_served", sa.Text, nullable=False, default=""),
     sa.Column("clip_served_at", sa.String(32), nullable=True),
+    # requests without a Range header answered with the whole file: no media element asks so
+    sa.Column("clip_plain_requests", sa.Integer, nullable=False, default=0),
     sa.UniqueConstraint("participant_id", "clip_id", name="one_trial_per_clip"),
 )
 ratings = sa.Table(
