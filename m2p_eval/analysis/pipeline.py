@@ -104,6 +104,7 @@ def _read(
         source = str(ratings)
         frame, facts = read_results(ratings, condition_map, reading.keep, options)
     flags = flag_participants(frame, settings.screening())
+    unscreened = frame
     excluded = flags["participant_id"].tolist() if settings.exclude_flagged else []
     if excluded:
         frame = frame[~frame["participant_id"].isin(excluded)]
@@ -111,4 +112,6 @@ def _read(
             raise InputError(
                 f"{source}: every participant was flagged; nothing is left to analyse."
             )
-    return Inputs(frame, facts, flags, excluded, settings, source, progress, reading.keep)
+    return Inputs(
+        frame, facts, flags, excluded, settings, source, progress, reading.keep, unscreened
+    )

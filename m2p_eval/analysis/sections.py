@@ -258,7 +258,8 @@ class Inputs:
     rating, the flagged participants left out when excluded), ``facts`` about the file (path,
     sha256, rows, duplicates dropped, its provenance lines), ``flags`` (participant_id,
     reasons), ``excluded`` (participant ids), ``source`` (the ratings' name as given), ``keep``
-    (which duplicate rating was kept, if any)."""
+    (which duplicate rating was kept, if any), ``unscreened`` (the ratings before any were left
+    out)."""
 
     frame: pd.DataFrame
     facts: dict
@@ -268,10 +269,18 @@ class Inputs:
     source: str
     progress: Progress
     keep: str | None = None
+    unscreened: pd.DataFrame | None = None  # every participant's ratings, the flagged included
 
     @property
     def participants(self) -> int:
         return int(self.frame["participant_id"].nunique())
+
+    def with_and_without_flagged(self) -> tuple[pd.DataFrame, pd.DataFrame | None]:
+        """The ratings with the flagged participants and without them (None: none is left)."""
+        flagged = self.flags["participant_id"].astype(str)
+        every = self.frame if self.unscreened is None else self.unscreened
+        kept = every[~every["participant_id"].astype(str).isin(flagged)]
+        return every, (kept if len(kept) else None)
 
     def flags_table(self) -> pd.DataFrame:
         """flags.csv: each flagged participant, why, and whether they were left out."""

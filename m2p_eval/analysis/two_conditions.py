@@ -65,6 +65,7 @@ def analyze_two_conditions(inputs: Inputs) -> Analysis:
     mixed = fit_mixed(frame, ["human", "generated"], settings, inputs.progress)
     measured = measure(frame, settings, inputs.progress)
     sentence = summary_sentence(table, settings)
+    flagged = flagged_sentence(inputs)
     description, provenance = _provenance(inputs)
     by_piece = answers_by_piece(frame)
     extra = Section()
@@ -95,12 +96,13 @@ def analyze_two_conditions(inputs: Inputs) -> Analysis:
         *extra.blocks,
         *_equivalence_blocks(settings),
         *_answers_blocks(whole),
-        *_rater_blocks(inputs, table),
+        *_rater_blocks(inputs, table, flagged),
         *_power_blocks(power, settings),
         *_settings_blocks(inputs),
     ]
     results = _results(inputs, provenance, sentence, table, whole, by_piece, power)
     results |= {
+        "flagged_conclusion": flagged,
         "mixed_model": mixed_data(mixed),
         "measures": None if measured is None else measured[0],
         "software": versions(),
@@ -120,7 +122,7 @@ def analyze_two_conditions(inputs: Inputs) -> Analysis:
         results=results,
         flags=inputs.flags,
         excluded=inputs.excluded,
-        console=[*console_table(table), sentence],
+        console=[*console_table(table), sentence, *([flagged] if flagged else [])],
         listed=(
             ["per_piece.csv", "figure.png/.pdf", "answers.png/.pdf", "answers_by_piece.png/.pdf"],
             listed_after,
@@ -408,7 +410,27 @@ def _answers_blocks(whole: dict) -> list[Block]:
     ]
 
 
-def _rater_blocks(inputs: Inputs, table: pd.DataFrame) -> list[Block]:
+def flagged_sentence(inputs: Inputs) -> str:
+    """How the conclusion changes without the flagged: "N participant(s) flagged; with them
+    excluded ..., with them ..." in pieces significant (empty when nobody was flagged)."""
+    if not len(inputs.flags):
+        return ""
+    settings = inputs.settings
+    every, kept = inputs.with_and_without_flagged()
+
+    def significant(frame: pd.DataFrame) -> str:
+        table = per_piece(frame, settings)
+        return f"{int(table['significant'].sum())} of {len(table)} pieces significant"
+
+    without = "no participant is left" if kept is None else significant(kept)
+    return (
+        f"{len(inputs.flags)} participant(s) flagged; with them excluded the conclusion is "
+        f"{without}; with them, {significant(every)} (alpha {settings.alpha:g}, correction "
+        f"{settings.correction})"
+    )
+
+
+def _rater_blocks(inputs: Inputs, table: pd.DataFrame, flagged: str = "") -> list[Block]:
     """The raters analysed, the screening's rules, who was flagged, who rated one clip only."""
     limits, excluded = inputs.settings.screening(), inputs.excluded
     blocks: list[Block] = [
@@ -421,7 +443,10 @@ def _rater_blocks(inputs: Inputs, table: pd.DataFrame) -> list[Block]:
             f"{limits.fast_answer_s * 1000:.0f} ms after the clip ended, more than "
             f"{limits.reloads_flagged} trial pages reloaded, more plays than allowed, a clip "
             f"watched less than {limits.watched_fraction:.0%} through (less "
-            f"{limits.watch_tolerance_s:g} s), a video reported as not playing. "
+            f"{limits.watch_tolerance_s:g} s), a video reported as not playing, the consent "
+            f"and instructions passed faster than {limits.reading_wpm:g} words a minute, a "
+            "completion shorter than the clips and the quickest answers take, most clips "
+            "fetched whole without a Range request. "
             + (
                 f"Excluded (--exclude-failed-checks): {len(excluded)}."
                 if excluded
@@ -429,6 +454,7 @@ def _rater_blocks(inputs: Inputs, table: pd.DataFrame) -> list[Block]:
             ),
         ),
         ("table", inputs.flags) if len(inputs.flags) else ("p", "No participant was flagged."),
+        *([("p", flagged + ".")] if flagged else []),
     ]
     unpaired = [f"{row.piece}: {row.n_unpaired}" for row in table.itertuples() if row.n_unpaired]
     if unpaired:

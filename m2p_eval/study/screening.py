@@ -20,7 +20,13 @@ flagged, with one :class:`Flag` a reason, for:
 - ``watched``: clips the browser says were played less than ``watched_fraction`` through, less
   the watch tolerance (``watched_s`` against ``clip_s``, or else the clip's median
   ``watched_s``);
-- ``reports``: videos the participant reported as not playing (``clips_reported``).
+- ``reports``: videos the participant reported as not playing (``clips_reported``);
+- ``reading``: the consent and instructions pages passed faster than anyone reads them
+  (``consent_s + instructions_s`` under :func:`reading_floor_s` of ``reading_words``);
+- ``short``: a completion shorter than its clips and the quickest answers take
+  (``completion_s`` under ``clips_answered_s + clips_answered x fast_answer_s``);
+- ``download``: more than ``plain_fraction`` of the rated clips fetched whole by a request
+  without a Range header (``clip_plain_requests``), which no browser's player sends.
 
 The limits (:data:`SCREENING`) and why each is where it is:
 
@@ -40,6 +46,26 @@ The limits (:data:`SCREENING`) and why each is where it is:
   any reload).
 - ``same_answer_clips = 4`` and ``min_timed_answers = 3``: below these a same answer or a median
   says little (both limits were already shared or the monitor's).
+- ``reading_wpm = 600`` words a minute, ``reading_cpm = 1200`` characters a minute for
+  :data:`CHARACTER_LANGUAGES`: about 2.5 times the average silent reading speed (English 238
+  words a minute, Brysbaert 2019; Japanese roughly 400-600 characters a minute), where reading
+  becomes skimming. The default texts (consent and instructions bodies, counted by
+  :func:`reading_units` when the survey starts) are 161 words in English, 351 characters in
+  Japanese: floors of 16.1 s and 17.6 s, close to each other for the same content. The two
+  pages are added up, so a slow reader of one page may be quick on the other.
+- ``short``: the least time an honest participant can take, not a fraction of /admin's
+  expected length (a planning figure of 6 s an answer and 2 minutes of setup: a third of it
+  flags honest people in a study of 1 s clips and misses bots in one of 20 s clips). Under the
+  watch check the player unlocks the answers at the clip's end, so every answered clip costs
+  its length plus a choice reaction time (``fast_answer_s``); the reading pages have their own
+  rule and are not counted here.
+- ``plain_fraction = 0.5``: Chromium, Firefox and WebKit fetch a ``<video>`` (and the preload
+  of the next one) with ``Range: bytes=0-`` and a replay or a reload from their cache or with
+  ranges (measured by the crowd test, tests/survey/test_crowd.py, and test_replays.py), never
+  with a plain GET; a script's HTTP client does. A participant who saves one clip with the
+  browser's "Save video as" is not flagged for it; one whose every clip came plainly is.
+  A script that sends ``Range: bytes=0-`` is not caught by this rule (the others still see
+  its pace).
 """
 
 from __future__ import annotations
