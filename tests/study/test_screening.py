@@ -161,3 +161,33 @@ def test_rater_flags_name_each_problem():
         "1 clip(s) less than 100% through" in flags["skipped"]
         and "failed 1 of 2 attention" in flags["careless"]
     )
+
+
+def test_the_reading_completion_and_download_rules_at_their_limits():
+    from m2p_eval.study.screening import reading_floor_s
+
+    n = 8  # two participants of four ratings each
+    base = dict(rating=[1, 2, 3, 4] * 2, clip_s=["2.000"] * n, stimulus_id=list("abcd") * 2)
+    floor = reading_floor_s(160, "en")
+    assert floor == 16.0  # 160 words at 600 a minute
+    assert reading_floor_s(240, "ja") == 12.0  # 240 characters at 1200 a minute
+    # reading: the two pages together; p0 a hair under the floor, p1 at it
+    reading = dict(reading_words=[160] * n, language=["en"] * n, instructions_s=[6.0] * n)
+    read = screen(_rows(**base, **reading, consent_s=[floor - 6.01] * 4 + [floor - 6] * 4))
+    assert list(read) == ["p0"] and read["p0"][0].key == "reading"
+    # short: four clips of 2 s and 0.4 s an answer take 9.6 s
+    pace = dict(clips_answered=[4] * n, clips_answered_s=[8.0] * n)
+    short = screen(_rows(**base, **pace, completion_s=[9.59] * 4 + [9.6] * 4))
+    assert list(short) == ["p0"] and short["p0"][0].key == "short"
+    # download: over half the clips fetched plainly; half is not enough
+    plain = screen(_rows(**base, clip_plain_requests=[1, 1, 0, 0] + [1, 1, 1, 0]))
+    assert list(plain) == ["p1"] and plain["p1"][0].key == "download"
+
+
+def test_reading_units_count_words_and_japanese_characters():
+    from m2p_eval.study.screening import reading_units
+
+    assert reading_units("Don't reload the page, please.", "en") == 5
+    assert (
+        reading_units("動画を最後まで、ご覧ください。", "ja") == 13
+    )  # 7 + 6, punctuation left out

@@ -53,7 +53,8 @@ def test_checks_are_shown_in_the_participants_language_and_scored(tmp_path):
     failed = table.groupby("participant_id").checks_failed.first().sort_values().tolist()
     assert failed == [0, 0, 1] and set(table.checks_total) == {1}
     results = tmp_path / "results.csv"  # (these test raters answer at once: no server timings)
-    table.drop(columns=["server_watch_s", "response_ms"]).to_csv(results, index=False)
+    timings = ["server_watch_s", "response_ms", "consent_s", "instructions_s", "completion_s"]
+    table.drop(columns=timings).to_csv(results, index=False)
     out = tmp_path / "a"
     argv = ["analyze", str(results), "-o", str(out), "--format", "md", "--exclude-failed-checks"]
     assert main(argv) == 0

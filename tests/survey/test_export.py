@@ -118,3 +118,14 @@ def test_export_errors_are_one_sentence_and_write_nothing(tmp_path, capsys):
         assert message in err and "Traceback" not in err and err.count("\n") == 1, (argv, err)
         assert "secret" not in err
         assert not out.exists()
+
+
+def test_every_column_of_results_csv_is_documented():
+    """docs/formats.md's table of results.csv names every column the export writes."""
+    from pathlib import Path
+
+    from m2p_eval.survey.export import LAST, SIDES
+
+    docs = (Path(__file__).parents[2] / "docs" / "formats.md").read_text(encoding="utf-8")
+    missing = [c for c in (*FIRST, *LAST, *SIDES) if f"`{c}`" not in docs]
+    assert missing == []
