@@ -59,11 +59,12 @@ The limits (:data:`SCREENING`) and why each is where it is:
   watch check the player unlocks the answers at the clip's end, so every answered clip costs
   its length plus a choice reaction time (``fast_answer_s``); the reading pages have their own
   rule and are not counted here.
-- ``plain_fraction = 0.5``: Chromium, Firefox and WebKit fetch a ``<video>`` (and the preload
-  of the next one) with ``Range: bytes=0-`` and a replay or a reload from their cache or with
-  ranges (measured by the crowd test, tests/survey/test_crowd.py, and test_replays.py), never
-  with a plain GET; a script's HTTP client does. A participant who saves one clip with the
-  browser's "Save video as" is not flagged for it; one whose every clip came plainly is.
+- ``plain_fraction = 0.5``: a ``<video>`` (and the preload of the next one) is fetched with
+  ``Range: bytes=0-`` by the browsers' media stacks; a script's HTTP client sends a plain GET.
+  Measured for Chromium by the crowd test (tests/survey/test_crowd.py: no honest participant
+  has a plain request); Firefox and WebKit are not yet measured here (test_replays.py drives
+  them and is where to assert it). A participant who saves one clip with "Save video as" is
+  not flagged for it; one whose every clip came plainly is.
   A script that sends ``Range: bytes=0-`` is not caught by this rule (the others still see
   its pace).
 """
