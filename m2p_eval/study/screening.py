@@ -20,7 +20,13 @@ flagged, with one :class:`Flag` a reason, for:
 - ``watched``: clips the browser says were played less than ``watched_fraction`` through, less
   the watch tolerance (``watched_s`` against ``clip_s``, or else the clip's median
   ``watched_s``);
-- ``reports``: videos the participant reported as not playing (``clips_reported``).
+- ``reports``: videos the participant reported as not playing (``clips_reported``);
+- ``reading``: the consent and instructions pages passed faster than anyone reads them
+  (``consent_s + instructions_s`` under :func:`reading_floor_s` of ``reading_words``);
+- ``short``: a completion shorter than its clips and the quickest answers take
+  (``completion_s`` under ``clips_answered_s + clips_answered x fast_answer_s``);
+- ``download``: more than ``plain_fraction`` of the rated clips fetched whole by a request
+  without a Range header (``clip_plain_requests``), which no browser's player sends.
 
 The limits (:data:`SCREENING`) and why each is where it is:
 
@@ -40,6 +46,27 @@ The limits (:data:`SCREENING`) and why each is where it is:
   any reload).
 - ``same_answer_clips = 4`` and ``min_timed_answers = 3``: below these a same answer or a median
   says little (both limits were already shared or the monitor's).
+- ``reading_wpm = 600`` words a minute, ``reading_cpm = 1200`` characters a minute for
+  :data:`CHARACTER_LANGUAGES`: about 2.5 times the average silent reading speed (English 238
+  words a minute, Brysbaert 2019; Japanese roughly 400-600 characters a minute), where reading
+  becomes skimming. The default texts (consent and instructions bodies, counted by
+  :func:`reading_units` when the survey starts) are 161 words in English, 351 characters in
+  Japanese: floors of 16.1 s and 17.6 s, close to each other for the same content. The two
+  pages are added up, so a slow reader of one page may be quick on the other.
+- ``short``: the least time an honest participant can take, not a fraction of /admin's
+  expected length (a planning figure of 6 s an answer and 2 minutes of setup: a third of it
+  flags honest people in a study of 1 s clips and misses bots in one of 20 s clips). Under the
+  watch check the player unlocks the answers at the clip's end, so every answered clip costs
+  its length plus a choice reaction time (``fast_answer_s``); the reading pages have their own
+  rule and are not counted here.
+- ``plain_fraction = 0.5``: a ``<video>`` (and the preload of the next one) is fetched with
+  ``Range: bytes=0-`` by the browsers' media stacks; a script's HTTP client sends a plain GET.
+  Measured for Chromium by the crowd test (tests/survey/test_crowd.py: no honest participant
+  has a plain request); Firefox and WebKit are not yet measured here (test_replays.py drives
+  them and is where to assert it). A participant who saves one clip with "Save video as" is
+  not flagged for it; one whose every clip came plainly is.
+  A script that sends ``Range: bytes=0-`` is not caught by this rule (the others still see
+  its pace).
 """
 
 from __future__ import annotations
@@ -66,7 +93,12 @@ FLAG_KEYS = (
     "plays",
     "watched",
     "reports",
+    "reading",
+    "short",
+    "download",
 )
+#: Languages read by characters rather than words: their reading floor counts characters.
+CHARACTER_LANGUAGES = ("ja", "zh")
 
 
 @dataclass(frozen=True)
@@ -79,6 +111,9 @@ class Limits:
     watch_tolerance_s: float = WATCH_TOLERANCE_S
     same_answer_clips: int = 4
     reloads_flagged: int = 3
+    reading_wpm: float = 600.0
+    reading_cpm: float = 1200.0
+    plain_fraction: float = 0.5
 
 
 #: The limits /admin, export and analyze apply.
@@ -271,5 +306,86 @@ def _reports(frame: pd.DataFrame, limits: Limits) -> Iterator[tuple[str, Flag]]:
         yield participant, Flag("reports", {"n": int(n)}, text)
 
 
+def reading_units(text: str, language: str) -> int:
+    """The words of a page's text; in :data:`CHARACTER_LANGUAGES`, its characters (spaces and
+    punctuation left out).
+
+    >>> reading_units("Press play, then answer.", "en"), reading_units("再生を押す。", "ja")
+    (4, 5)
+    """
+    if language in CHARACTER_LANGUAGES:
+        return sum(ch.isalnum() for ch in text)
+    return len(re.findall(r"\w+(?:['’]\w+)*", text))
+
+
+def reading_floor_s(words: float, language: str, limits: Limits = SCREENING) -> float:
+    """The fewest seconds in which ``words`` (:func:`reading_units`) can be read."""
+    per_minute = limits.reading_cpm if language in CHARACTER_LANGUAGES else limits.reading_wpm
+    return 60.0 * words / per_minute
+
+
+def _first(frame: pd.DataFrame, column: str):
+    """Each participant's first value of a column they repeat on every row (numbers)."""
+    return _by_participant(frame, _number(frame, column)).first()
+
+
+def _reading(frame: pd.DataFrame, limits: Limits) -> Iterator[tuple[str, Flag]]:
+    if "reading_words" not in frame.columns:
+        return
+    read = _first(frame, "consent_s") + _first(frame, "instructions_s")
+    words = _first(frame, "reading_words")
+    language = frame.groupby(frame["participant_id"].astype(str), sort=False)["language"].first()
+    for participant, seconds in read.items():
+        if math.isnan(seconds) or math.isnan(words[participant]):
+            continue
+        floor = reading_floor_s(words[participant], str(language[participant]), limits)
+        if seconds < floor:
+            text = (
+                f"spent {seconds:.1f} s on the consent and instructions ({int(words[participant])}"
+                f" words; the fastest reading takes {floor:.1f} s)"
+            )
+            yield participant, Flag("reading", {"s": f"{seconds:.1f}", "n": f"{floor:.0f}"}, text)
+
+
+def _short(frame: pd.DataFrame, limits: Limits) -> Iterator[tuple[str, Flag]]:
+    if "completion_s" not in frame.columns:
+        return
+    took = _first(frame, "completion_s")
+    least = _first(frame, "clips_answered_s") + limits.fast_answer_s * _first(
+        frame, "clips_answered"
+    )
+    for participant, seconds in took[took < least.round(3)].items():
+        text = (
+            f"completed in {seconds:.1f} s, under the {least[participant]:.1f} s its clips and "
+            "the quickest answers take"
+        )
+        yield (
+            participant,
+            Flag("short", {"s": f"{seconds:.0f}", "n": f"{least[participant]:.0f}"}, text),
+        )
+
+
+def _download(frame: pd.DataFrame, limits: Limits) -> Iterator[tuple[str, Flag]]:
+    plain = _by_participant(frame, _number(frame, "clip_plain_requests") > 0)
+    share, counts = plain.mean(), plain.sum()
+    for participant in share[share > limits.plain_fraction].index:
+        n = int(counts[participant])
+        text = f"fetched {n} clip(s) whole without a Range request, as no browser's player does"
+        yield participant, Flag("download", {"n": n}, text)
+
+
 #: The rules, in :data:`FLAG_KEYS` order.
-RULES = (_checks, _same, _early, _before_end, _fast, _reloads, _plays, _watched, _reports)
+RULES = (
+    _checks,
+    _same,
+    _early,
+    _before_end,
+    _fast,
+    _reloads,
+    _plays,
+    _watched,
+    _reports,
+    _reading,
+    _short,
+    _download,
+)
