@@ -8,6 +8,7 @@ from pathlib import Path
 
 from flask import current_app
 
+from m2p_eval.live.limits import LiveLimits
 from m2p_eval.live.session import LiveSession
 from m2p_eval.stimuli.drawing import SkeletonStyle
 
@@ -20,7 +21,9 @@ class LiveAppState:
 
     ``width`` x ``height`` is the picture in px; ``background_png`` the still under the skeleton;
     ``samples`` the note samples (WAV bytes by MIDI pitch) rendered so far; ``file_started`` is
-    set once a file source has been restarted for its first visitor.
+    set once a file source has been restarted for its first visitor; ``allowed_hosts`` the
+    ``Host`` values answered (see :mod:`~m2p_eval.live.guard`; the server's address once bound);
+    ``sockets`` counts the pages connected, at most ``limits.max_sockets``.
     """
 
     session: LiveSession
@@ -35,6 +38,12 @@ class LiveAppState:
     samples_lock: threading.Lock = field(default_factory=threading.Lock)
     save_lock: threading.Lock = field(default_factory=threading.Lock)
     file_started: threading.Event = field(default_factory=threading.Event)
+    limits: LiveLimits = field(default_factory=LiveLimits)
+    allowed_hosts: frozenset[str] = frozenset({"localhost:*"})
+    sockets: threading.Semaphore = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.sockets = threading.BoundedSemaphore(self.limits.max_sockets)
 
 
 def app_state() -> LiveAppState:

@@ -83,7 +83,7 @@ def notes():
         {
             "events": [asdict(e) for e in list(session.notes)],
             "notes": played.tolist(),
-            "frames": len(session.normalized),
+            "frames": session.frames_made,
             "now": session.now(),
         }
     )

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
+import math
 from pathlib import Path
 
 import mido
@@ -56,6 +57,20 @@ def notes_to_midi(notes: np.ndarray, text: str, fps: float = 30.0) -> bytes:
     return midi_file_bytes([events], TICKS_PER_BEAT, midi_type=0)
 
 
+def kept_history(session) -> tuple[int, list, list, float]:
+    """What a take of ``session`` holds, at one moment: its first frame, the poses (pixels) from
+    it, the note events and the session time, seconds. When the session has let its oldest
+    notes go, the take starts at the first frame after the oldest note kept."""
+    with session._lock:  # one consistent picture: the notes and the poses of the same moment
+        pixels = list(session.pixels)  # references only; the array is made outside
+        first = session.first_kept_frame
+        events = list(session.notes)
+        if len(events) == session.notes.maxlen:
+            lost = max(0, math.ceil(events[0].time_s * session.fps) - first)
+            first, pixels = first + lost, pixels[lost:]
+        return first, pixels, events, session.now()
+
+
 def save_session(session, out_dir: str | Path, checkpoint_name: str) -> dict[str, Path]:
     """Write the session so far under ``out_dir``; returns the paths written (midi, pose,
     beats when a metronome ran, takes)."""
@@ -66,14 +81,13 @@ def save_session(session, out_dir: str | Path, checkpoint_name: str) -> dict[str
     k = 2
     while (out / f"{take_id}.mid").exists():
         take_id, k = f"live-{stamp}-{k}", k + 1
-    with session._lock:  # one consistent picture: the notes and the poses of the same moment
-        pixels_list = list(session.pixels)  # references only; the array is made outside
-        end_s = session.now()
-        events = list(session.notes)
+    first_frame, pixels_list, events, end_s = kept_history(session)
     pixels = np.array(pixels_list, dtype=np.float64).reshape(-1, 8, 2)
     from m2p_eval.live.session import merge_overlaps, pair_notes
 
+    start_s = first_frame / session.fps  # the take's time 0 (0 unless the history is full)
     notes = merge_overlaps(pair_notes(events, end_s))  # what the model heard
+    notes = notes[notes[:, 0] >= start_s] - [start_s, start_s, 0, 0]
     provenance = {
         "made_by": made_by("live"),
         "checkpoint": checkpoint_name,
@@ -84,6 +98,7 @@ def save_session(session, out_dir: str | Path, checkpoint_name: str) -> dict[str
         if session.metronome is None
         else f"{session.metronome.bpm:g} bpm, {session.metronome.beats_per_bar} a bar",
         "note": "generated motion of a live session (m2p-eval live), not a recording",
+        "first_frame": str(first_frame),
     }
     paths: dict[str, Path] = {}
     paths["midi"] = out / f"{take_id}.mid"
@@ -93,9 +108,10 @@ def save_session(session, out_dir: str | Path, checkpoint_name: str) -> dict[str
         pixels = np.full((1, 8, 2), np.nan)  # nothing generated yet: one empty frame
     paths["pose"] = write_pose_csv(out / f"{take_id}.csv", pixels, session.fps, provenance)
     beats_name = ""
-    if session.beats is not None and session.beats.times_s[0] <= end_s:
-        played = session.beats.times_s <= end_s
-        beats = Beats(session.beats.times_s[played], session.beats.is_downbeat[played], "live")
+    times_s = session.beats.times_s - start_s if session.beats is not None else np.zeros(0)
+    played = (times_s >= 0) & (times_s <= end_s - start_s)
+    if played.any():
+        beats = Beats(times_s[played], session.beats.is_downbeat[played], "live")
         paths["beats"] = out / f"{take_id}_annotations.txt"
         comment = f"the metronome of m2p-eval live ({provenance['metronome']})"
         write_atomically(paths["beats"], beat_annotations_text(beats, (comment,)))

@@ -10,7 +10,9 @@ WebSocket (flask-sock): the page sends ``{"type": "note", "kind": "on"|"off", "p
 session time and frame it was stamped with), ``note`` (every note, whoever played it),
 ``poses`` (each with its frame, ``ready`` time, pixels ``xy`` and ``normalized``), ``beat`` and
 ``reset``; ``/notes.json`` what was played; ``POST /save`` writes the session as a take;
-``POST /restart`` starts again from frame 0.
+``POST /restart`` starts again from frame 0. Every request is checked and every answer gets
+the security headers by :mod:`~m2p_eval.live.guard`; the caps are
+:class:`~m2p_eval.live.limits.LiveLimits`.
 
 :func:`create_app` is the factory: the HTTP routes are the blueprint of :mod:`~m2p_eval.live.pages`,
 the WebSocket that of :mod:`~m2p_eval.live.stream`, and the views share one
@@ -27,8 +29,9 @@ import cv2
 import numpy as np
 from flask import Flask
 
-from m2p_eval.live import pages, stream
+from m2p_eval.live import guard, pages, stream
 from m2p_eval.live.app_state import EXTENSION, LiveAppState
+from m2p_eval.live.limits import LiveLimits
 from m2p_eval.live.session import LiveSession
 from m2p_eval.stimuli.drawing import default_background
 
@@ -40,10 +43,16 @@ def create_app(
     sources: dict | None = None,
     width: int = 720,
     height: int = 480,
+    limits: LiveLimits | None = None,
 ) -> Flask:
-    """The live page's Flask app over ``session``; saved sessions go to ``out_dir``."""
+    """The live page's Flask app over ``session``; saved sessions go to ``out_dir``; the caps
+    of its sockets are ``limits`` (the history's and replay's are the session's own)."""
+    limits = limits or session.limits
     app = Flask(__name__)
-    app.config["SOCK_SERVER_OPTIONS"] = {"ping_interval": 10}  # a page gone quiet is let go
+    app.config["SOCK_SERVER_OPTIONS"] = {
+        "ping_interval": 10,  # a page gone quiet is let go
+        "max_message_size": limits.max_message_bytes,  # closed with 1009 past it
+    }
     app.extensions[EXTENSION] = LiveAppState(
         session=session,
         out_dir=Path(out_dir),
@@ -52,7 +61,9 @@ def create_app(
         width=width,
         height=height,
         background_png=_png(default_background(width, height)),
+        limits=limits,
     )
+    guard.install(app)
     app.register_blueprint(pages.bp)
     app.register_blueprint(stream.bp)
     return app
@@ -76,7 +87,11 @@ class LiveServer:
 
         logging.getLogger("werkzeug").setLevel(logging.WARNING)  # no line a request
         self.session = session
-        self.server = make_server(host, port, app, threaded=True)
+        self.server = make_server(
+            host, port, app, threaded=True, request_handler=guard.RequestHandler
+        )
+        state = app.extensions[EXTENSION]
+        state.allowed_hosts = guard.allowed_hosts(host, self.server.server_port)
         self.url = f"http://{host}:{self.server.server_port}"
         self._thread = threading.Thread(target=self.server.serve_forever, daemon=True)
 

@@ -5,13 +5,16 @@ is stamped with the time the server receives it and fed at once to the streaming
 (:class:`~m2p_eval.model.online.OnlineGenerator`); a ticker thread advances the generator at
 every frame boundary, so each pose leaves the moment it is determined: the pose of frame ``f``
 (at ``f / fps`` s) is ready at ``(f + delay) / fps`` s, ``delay`` being the model's own delay in
-frames (tau + smoothing // 2). Every pose made is kept, numbered by its frame, so that a watcher
-who reconnects resumes where it was and a recording holds them all. Watchers subscribe with the
-first frame they want and get every later message on a queue of their own.
+frames (tau + smoothing // 2). The poses made are kept, numbered by their frame, so that a
+watcher who reconnects resumes where it was and a recording holds them: the latest
+``LiveLimits.max_poses_kept`` poses and ``max_notes_kept`` note events (an hour and more), the
+older let go. Watchers subscribe with the first frame they want (a replay of at most
+``max_replay_frames``, none without one) and get every later message on a queue of their own.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 import queue
 import threading
@@ -22,6 +25,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from m2p_eval.live.limits import LiveLimits
 from m2p_eval.live.sources import FileSource
 from m2p_eval.model.checkpoint import Checkpoint
 from m2p_eval.model.online import OnlineGenerator, delay_frames
@@ -86,6 +90,7 @@ class LiveSession:
         smoothing_frames: int | None = None,
         clock: Callable[[], float] = time.monotonic,
         file: FileSource | None = None,
+        limits: LiveLimits | None = None,
     ) -> None:
         settings = checkpoint.settings
         if smoothing_frames is not None:
@@ -113,15 +118,27 @@ class LiveSession:
         self._metric = metric
         self._generator = OnlineGenerator(checkpoint, metric)
         self.file = file
-        self.notes: list[NoteEvent] = []
-        self.normalized: list[np.ndarray] = []  # frame k's pose at index k
-        self.pixels: list[np.ndarray] = []
+        self.limits = limits or LiveLimits()
+        self._clear_history()
         self.times = SessionTimes()
         self._watchers: list[queue.Queue] = []
         self._stop = threading.Event()
         self._ticker: threading.Thread | None = None
         self._next_beat = 0
         self.epoch = 0  # one more at every restart
+
+    def _clear_history(self) -> None:
+        """Nothing played or made: the bounded note and pose history, empty."""
+        self.notes: deque[NoteEvent] = deque(maxlen=self.limits.max_notes_kept)
+        # the kept poses: frame first_kept_frame + k at index k
+        self.normalized: deque[np.ndarray] = deque(maxlen=self.limits.max_poses_kept)
+        self.pixels: deque[np.ndarray] = deque(maxlen=self.limits.max_poses_kept)
+        self.frames_made = 0
+
+    @property
+    def first_kept_frame(self) -> int:
+        """The frame of the oldest pose kept (0 until the history is full)."""
+        return self.frames_made - len(self.normalized)
 
     # -- the clock -----------------------------------------------------------------------------
     def now(self) -> float:
@@ -181,7 +198,7 @@ class LiveSession:
         with self._lock:
             self._started = self._clock()
             self._generator = OnlineGenerator(self.checkpoint, self._metric)
-            self.notes, self.normalized, self.pixels = [], [], []
+            self._clear_history()
             self.times = SessionTimes()
             self._next_beat = 0
             self.epoch += 1
@@ -205,6 +222,7 @@ class LiveSession:
             for pose in made:
                 self.normalized.append(pose.normalized)
                 self.pixels.append(pose.pixels)
+                self.frames_made = pose.frame + 1
                 ready_s = self.ready_s(pose.frame)
                 messages.append(_pose_values(pose.frame, pose.normalized, pose.pixels, ready_s))
             if messages:
@@ -252,27 +270,36 @@ class LiveSession:
                 watcher.put(None)
 
     # -- watchers ------------------------------------------------------------------------------
-    def subscribe(self, first_frame: int = 0, epoch: int | None = None) -> queue.Queue:
+    def subscribe(self, first_frame: int | None = 0, epoch: int | None = None) -> queue.Queue:
         """A queue of every message from now on: first ``hello`` (the session's epoch, its
         frames so far and the pitches sounding), then a :class:`Replay` of the poses from
         ``first_frame`` (a reconnecting watcher's resume; from 0 when ``epoch`` is not the
-        session's, for the session was restarted meanwhile), then the live messages."""
+        session's, for the session was restarted meanwhile), then the live messages.
+
+        The replay is the latest ``max_replay_frames`` at most, and none when ``first_frame``
+        is None (a watcher that asks for no frame gets the live poses only)."""
         watcher: queue.Queue = queue.Queue()
         with self._lock:
-            first = max(0, int(first_frame))
-            if epoch is not None and epoch != self.epoch:
+            first = self.frames_made if first_frame is None else max(0, int(first_frame))
+            if first_frame is not None and epoch is not None and epoch != self.epoch:
                 first = 0
+            first = max(
+                first, self.first_kept_frame, self.frames_made - self.limits.max_replay_frames
+            )
+            skip = min(first, self.frames_made) - self.first_kept_frame
             watcher.put(
                 {
                     "type": "hello",
                     "epoch": self.epoch,
-                    "frames": len(self.normalized),
+                    "frames": self.frames_made,
                     "sounding": sorted(self._generator.sounding),
                     "t": self.now(),
                 }
             )
-            # list slices only (references): the poses become messages outside the lock
-            watcher.put(Replay(first, self.normalized[first:], self.pixels[first:], self))
+            # references only: the poses become messages outside the lock
+            normalized = list(itertools.islice(self.normalized, skip, None))
+            pixels = list(itertools.islice(self.pixels, skip, None))
+            watcher.put(Replay(first, normalized, pixels, self))
             if self._stop.is_set():
                 watcher.put(None)
             else:

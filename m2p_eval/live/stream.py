@@ -1,5 +1,12 @@
 """The live page's WebSocket, ``/ws?from=FRAME&epoch=N``: notes in, poses, beats and notes out
-(the messages are listed in :mod:`m2p_eval.live.server`)."""
+(the messages are listed in :mod:`m2p_eval.live.server`).
+
+A page is sent the poses from ``FRAME`` on (the latest ``max_replay_frames`` at most; none
+without ``from``). Past the caps of :class:`~m2p_eval.live.limits.LiveLimits` a socket is
+closed with a reason: 1013 when ``max_sockets`` pages are connected already, 1008 for
+messages faster than ``messages_per_s`` (beyond a ``burst``), 1009 for one over
+``max_message_bytes``.
+"""
 
 from __future__ import annotations
 
@@ -13,6 +20,7 @@ from flask_sock import Sock
 from simple_websocket import ConnectionClosed
 
 from m2p_eval.live.app_state import app_state
+from m2p_eval.live.limits import CLOSE_POLICY, CLOSE_TRY_LATER, TokenBucket
 from m2p_eval.live.session import LiveSession, expand
 
 bp = Blueprint("stream", __name__)
@@ -21,9 +29,21 @@ sock = Sock()  # its routes go on the blueprint; the app reads SOCK_SERVER_OPTIO
 
 @sock.route("/ws", bp=bp)
 def stream(ws):
-    session, file_started = app_state().session, app_state().file_started
+    state = app_state()
+    if not state.sockets.acquire(blocking=False):
+        ws.close(CLOSE_TRY_LATER, f"at most {state.limits.max_sockets} pages at once")
+        return
+    try:
+        _serve(ws, state)
+    finally:
+        state.sockets.release()
+
+
+def _serve(ws, state) -> None:
+    """One page's socket: its notes in (at the limited rate), the session's messages out."""
+    session, file_started, limits = state.session, state.file_started, state.limits
     _no_delay(ws)
-    first = _whole(request.args.get("from"), 0)
+    first = _whole(request.args.get("from"), None)
     epoch = _whole(request.args.get("epoch"), None)
     if session.file is not None and not file_started.is_set():
         file_started.set()  # the file plays from the first visit, so nobody misses its start
@@ -32,12 +52,18 @@ def stream(ws):
     watcher = session.subscribe(first, epoch)
     closed = threading.Event()
     held: dict[int, int] = {}  # pitch -> notes this page holds down
+    bucket = TokenBucket(limits.messages_per_s, limits.burst)
+    ending: list[tuple[int, str]] = []  # the close code and reason, when the server ends it
 
     def read() -> None:
         try:
             while not closed.is_set():
                 data = ws.receive()
                 if data is None:
+                    break
+                if not bucket.take():
+                    rate = f"{limits.messages_per_s:g}"
+                    ending.append((CLOSE_POLICY, f"too many messages: at most {rate} a second"))
                     break
                 _handle(session, watcher, data, held)
         except ConnectionClosed:
@@ -64,6 +90,9 @@ def stream(ws):
     finally:
         closed.set()
         session.unsubscribe(watcher)
+        if ending:  # sent from this thread, the only one that sends
+            with contextlib.suppress(ConnectionClosed, OSError):
+                ws.close(*ending[0])
         for pitch, count in held.items():  # keys still down when the page went away
             for _ in range(count):
                 session.note("off", pitch, 0, source="page (disconnected)")
@@ -85,6 +114,9 @@ def _handle(session: LiveSession, watcher, data: str, held: dict[int, int]) -> N
         if not isinstance(message, dict) or message.get("type") != "note":
             return
         source = f"page:{str(message.get('client', ''))[:16]}"
+        note_id = message.get("id")
+        if not isinstance(note_id, int | str) or len(str(note_id)) > 32:
+            note_id = None  # echoed back as it came: a number or a short text only
         kind, pitch = str(message["kind"]), int(message["pitch"])
         velocity = int(message.get("velocity", 64))
         if kind == "on" and velocity <= 0:
@@ -92,7 +124,7 @@ def _handle(session: LiveSession, watcher, data: str, held: dict[int, int]) -> N
         if kind == "off" and not held.get(pitch):
             return  # a key this page never pressed (or released already)
         event = session.note(kind, pitch, velocity, source)
-    except (ValueError, KeyError, TypeError, OverflowError):
+    except (ValueError, KeyError, TypeError, OverflowError, RecursionError):
         watcher.put({"type": "error", "text": "a note needs kind on/off and a pitch 0-127"})
         return
     if event.kind == "on":
@@ -104,7 +136,7 @@ def _handle(session: LiveSession, watcher, data: str, held: dict[int, int]) -> N
     watcher.put(
         {
             "type": "ack",
-            "id": message.get("id"),
+            "id": note_id,
             "t": event.time_s,
             "frame": int(event.time_s * session.fps),
             "server_ms": 1000 * event.processing_s,

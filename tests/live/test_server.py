@@ -96,7 +96,7 @@ def test_the_websocket_greets_acknowledges_a_note_and_answers_a_bad_message(tmp_
     app = create_app(session, tmp_path / "sessions", "small.pt")
     received: list[dict] = []
     with LiveServer(app, session) as url:
-        ws = Client.connect(url.replace("http://", "ws://") + "/ws?from=0")
+        ws = Client.connect(url.replace("http://", "ws://") + "/ws?from=0", headers={"Origin": url})
         try:
             ws.send(
                 json.dumps({"type": "note", "kind": "on", "pitch": 60, "velocity": 80, "id": 7})

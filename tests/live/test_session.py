@@ -117,7 +117,7 @@ def test_a_watcher_resumes_where_it_was_and_another_sees_it_all():
     session.note("on", 61)
     assert drain(session.subscribe(made))[0]["sounding"] == [61]
     session.restart()
-    assert session.normalized == [] and session.notes == [] and session.now() == 0.0
+    assert len(session.normalized) == len(session.notes) == 0 and session.now() == 0.0
     assert session.epoch == 1
     play(session, clock, random_notes(2.0, seed=2), 2.0, 1 / FPS)
     # a page from before the restart asks to resume at frame 40: it is given the new frame 0 on
