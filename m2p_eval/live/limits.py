@@ -36,7 +36,6 @@ class LiveLimits:
 #: WebSocket close codes (RFC 6455, 7.4.1) the server ends a page's socket with.
 CLOSE_POLICY = 1008  # too many messages
 CLOSE_TOO_BIG = 1009  # a message over max_message_bytes (simple_websocket's own close)
-CLOSE_TRY_LATER = 1013  # too many pages at once
 
 
 class TokenBucket:

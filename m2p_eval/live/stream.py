@@ -2,10 +2,10 @@
 (the messages are listed in :mod:`m2p_eval.live.server`).
 
 A page is sent the poses from ``FRAME`` on (the latest ``max_replay_frames`` at most; none
-without ``from``). Past the caps of :class:`~m2p_eval.live.limits.LiveLimits` a socket is
-closed with a reason: 1013 when ``max_sockets`` pages are connected already, 1008 for
-messages faster than ``messages_per_s`` (beyond a ``burst``), 1009 for one over
-``max_message_bytes``.
+without ``from``). Past the caps of :class:`~m2p_eval.live.limits.LiveLimits`: a socket is
+refused before its handshake (503, with a sentence) while ``max_sockets`` pages are connected,
+and closed with a code and reason for messages faster than ``messages_per_s`` beyond a
+``burst`` (1008) or one over ``max_message_bytes`` (1009).
 """
 
 from __future__ import annotations
@@ -15,32 +15,41 @@ import json
 import socket
 import threading
 
-from flask import Blueprint, request
+from flask import Blueprint, Response, g, request
 from flask_sock import Sock
 from simple_websocket import ConnectionClosed
 
 from m2p_eval.live.app_state import app_state
-from m2p_eval.live.limits import CLOSE_POLICY, CLOSE_TRY_LATER, TokenBucket
+from m2p_eval.live.limits import CLOSE_POLICY, TokenBucket
 from m2p_eval.live.session import LiveSession, expand
 
 bp = Blueprint("stream", __name__)
 sock = Sock()  # its routes go on the blueprint; the app reads SOCK_SERVER_OPTIONS
 
 
-@sock.route("/ws", bp=bp)
-def stream(ws):
+@bp.before_request
+def _take_a_place() -> Response | None:
+    """A place for one more socket, or 503 (before the handshake: no thread is kept)."""
     state = app_state()
     if not state.sockets.acquire(blocking=False):
-        ws.close(CLOSE_TRY_LATER, f"at most {state.limits.max_sockets} pages at once")
-        return
-    try:
-        _serve(ws, state)
-    finally:
-        state.sockets.release()
+        sentence = f"at most {state.limits.max_sockets} pages at once; close one and reload\n"
+        refusal = Response(sentence, status=503, mimetype="text/plain")
+        refusal.headers["Retry-After"] = "5"
+        return refusal
+    g.live_socket = True
+    return None
 
 
-def _serve(ws, state) -> None:
+@bp.teardown_request
+def _give_back(_error: BaseException | None) -> None:
+    if g.pop("live_socket", False):  # however the socket ended, or its handshake failed
+        app_state().sockets.release()
+
+
+@sock.route("/ws", bp=bp)
+def stream(ws):
     """One page's socket: its notes in (at the limited rate), the session's messages out."""
+    state = app_state()
     session, file_started, limits = state.session, state.file_started, state.limits
     _no_delay(ws)
     first = _whole(request.args.get("from"), None)

@@ -213,24 +213,24 @@ def test_sockets_are_capped(tmp_path):
     _, server = serve(tmp_path, max_sockets=4)
     with server as url:
         threads_before = threading.active_count()
-        held = [Client.connect(ws_url(url), headers={"Origin": url}) for _ in range(4)]
-        turned_away = [Client.connect(ws_url(url), headers={"Origin": url}) for _ in range(20)]
-        closes = [close_of(ws) for ws in turned_away]
+        held = []
+        for _ in range(4):  # each counted once its hello comes (the handshake comes first)
+            held.append(Client.connect(ws_url(url), headers={"Origin": url}))
+            assert json.loads(held[-1].receive(timeout=5))[0]["type"] == "hello"
+        turned_away = [raw(url, upgrade(url, f"Origin: {url}\r\n")) for _ in range(20)]
         threads = threading.active_count() - threads_before
         held.pop().close()
         deadline = time.monotonic() + 5
-        while True:  # the server lets the closed socket go, and a page may join again
-            again = Client.connect(ws_url(url), headers={"Origin": url})
-            try:
-                assert json.loads(again.receive(timeout=5))[0]["type"] == "hello"
-                break
-            except ConnectionClosed:
-                assert time.monotonic() < deadline, "a closed socket still counted after 5 s"
-                time.sleep(0.1)
-        for ws in [*held, again]:
+        while not raw(url, upgrade(url, f"Origin: {url}\r\n"), whole=False).startswith(
+            b"HTTP/1.1 101"
+        ):  # the server lets the closed socket go, and a page may join again
+            assert time.monotonic() < deadline, "a closed socket still counted after 5 s"
+            time.sleep(0.1)
+        for ws in held:
             ws.close()
-    assert closes == [(1013, "at most 4 pages at once")] * 20
-    assert threads < 40  # the turned away let go (each held socket: 2 threads a side)
+    for answer in turned_away:
+        assert answer.startswith(b"HTTP/1.1 503") and b"at most 4 pages at once" in answer
+    assert threads < 30  # none kept for the turned away (each held socket: 2 threads a side)
 
 
 def test_a_replay_only_from_a_requested_frame_and_capped(tmp_path):

@@ -194,3 +194,34 @@ def test_saved_times_stay_in_their_frames_even_just_before_a_boundary(tmp_path):
         (read[:, 0] / (1 / FPS)).astype(int), (notes[:, 0] / (1 / FPS)).astype(int)
     )
     np.testing.assert_array_equal(piano_roll(read, FPS, 40), piano_roll(notes, FPS, 40))
+
+
+def test_the_history_is_bounded_and_a_save_holds_what_is_kept(tmp_path):
+    """A session past its caps keeps the latest poses and notes only; a replay is capped; the
+    saved take starts at the first frame kept, its notes shifted with it."""
+    from m2p_eval.live.limits import LiveLimits
+
+    limits = LiveLimits(max_poses_kept=60, max_notes_kept=1000, max_replay_frames=20)
+    checkpoint = small_checkpoint()
+    clock = Clock()
+    session = LiveSession(checkpoint, clock=clock, limits=limits)
+    notes = random_notes(6.0, seed=4)
+    play(session, clock, notes, 6.0, 1 / FPS)
+    assert session.frames_made > 120 and len(session.normalized) == len(session.pixels) == 60
+    assert session.first_kept_frame == session.frames_made - 60
+    replay = drain(session.subscribe(0))
+    frames = [p["frame"] for m in replay[1:] for p in m["poses"]]
+    assert frames == list(range(session.frames_made - 20, session.frames_made))
+    assert all(not m["poses"] for m in drain(session.subscribe(None))[1:])  # asked for none
+    first = session.first_kept_frame
+    paths = save_session(session, tmp_path, "small.pt")
+    pose = read_pose_csv(paths["pose"], FPS)
+    assert pose.n_frames == 60
+    np.testing.assert_allclose(pose.xy, np.array(session.pixels), atol=1e-3)
+    saved = read_midi(paths["midi"]).notes
+    kept = notes[notes[:, 0] >= first / FPS]
+    np.testing.assert_allclose(saved[:, 0], kept[:, 0] - first / FPS, atol=1 / FPS)
+    small = LiveSession(checkpoint, clock=clock, limits=LiveLimits(max_notes_kept=10))
+    for k in range(50):
+        small.note("on" if k % 2 == 0 else "off", 60)
+    assert len(small.notes) == 10
