@@ -108,6 +108,20 @@ def test_overlapping_pieces_that_sum_to_the_whole_are_accepted(app):
     assert person.rate(position, clip, 3).status_code == 200
 
 
+def test_scattered_bytes_are_recorded_up_to_a_cap_and_the_whole_clip_still_counts(app):
+    """A script asking for every other byte leaves a small record; then the whole clip counts."""
+    from m2p_eval.survey.storage.served import MAX_RANGES
+
+    person, position, clip = _ready(app)
+    for k in range(MAX_RANGES + 20):
+        assert person.download(clip, {"Range": f"bytes={2 * k + 1}-{2 * k + 1}"}).status_code == 206
+    kept = parse_ranges(_trial(app, position).clip_bytes_served, clip)
+    assert len(kept) == MAX_RANGES and kept[-1] == (2 * MAX_RANGES - 1, 2 * MAX_RANGES)
+    _refused(person, position, clip)
+    assert person.download(clip, {"Range": "bytes=0-"}).status_code == 206
+    assert person.rate(position, clip, 3).status_code == 200
+
+
 def test_head_304_and_unsatisfiable_ranges_send_nothing_and_count_nothing(app):
     person, position, clip = _ready(app)
     size = _size(app, clip)

@@ -17,6 +17,9 @@ from m2p_eval.survey.storage.tables import trials
 Ranges = list[tuple[int, int]]
 #: Tries of the compare-and-swap write before a concurrent request's record is left to it.
 SWAP_TRIES = 8
+#: The most separate ranges kept for one clip: a player asks for a few; a script that asks for
+#: thousands of scattered bytes has the rest left unrecorded (its row and time stay small).
+MAX_RANGES = 64
 
 
 def parse_ranges(text: str, file_id: str) -> Ranges:
@@ -78,7 +81,8 @@ class ClipServing(StoreBase):
                 values: dict[str, object] = {}
                 if row.clip_served_at is None:
                     ranges = merged(parse_ranges(old, file_id), start, stop)
-                    values["clip_bytes_served"] = format_ranges(file_id, ranges)
+                    if len(ranges) <= MAX_RANGES:
+                        values["clip_bytes_served"] = format_ranges(file_id, ranges)
                     if covers(ranges, size):
                         values["clip_served_at"] = self.now()
                 if plain:
@@ -88,6 +92,8 @@ class ClipServing(StoreBase):
                     values["clip_first_requested_at"] = sa.func.coalesce(
                         trials.c.clip_first_requested_at, self.now()
                     )
+                if not values:
+                    return
                 # compare and swap: a concurrent request's ranges are never written over
                 swapped = conn.execute(
                     sa.update(trials)
