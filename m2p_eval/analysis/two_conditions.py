@@ -446,7 +446,7 @@ def _rater_blocks(inputs: Inputs, table: pd.DataFrame, flagged: str = "") -> lis
             f"{limits.watch_tolerance_s:g} s), a video reported as not playing, the consent "
             f"and instructions passed faster than {limits.reading_wpm:g} words a minute, a "
             "completion shorter than the clips and the quickest answers take, most clips "
-            "fetched whole without a Range request. "
+            "fetched whole by requests no media element makes. "
             + (
                 f"Excluded (--exclude-failed-checks): {len(excluded)}."
                 if excluded

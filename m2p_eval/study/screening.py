@@ -26,7 +26,8 @@ flagged, with one :class:`Flag` a reason, for:
 - ``short``: a completion shorter than its clips and the quickest answers take
   (``completion_s`` under ``clips_answered_s + clips_answered x fast_answer_s``);
 - ``download``: more than ``plain_fraction`` of the rated clips fetched whole by a request
-  without a Range header (``clip_plain_requests``), which no browser's player sends.
+  that no media element makes (``clip_plain_requests``: neither a Range header nor
+  ``Sec-Fetch-Dest: video``/``audio``), as a script's HTTP client fetches a file.
 
 The limits (:data:`SCREENING`) and why each is where it is:
 
@@ -370,7 +371,7 @@ def _download(frame: pd.DataFrame, limits: Limits) -> Iterator[tuple[str, Flag]]
     share, counts = plain.mean(), plain.sum()
     for participant in share[share > limits.plain_fraction].index:
         n = int(counts[participant])
-        text = f"fetched {n} clip(s) whole without a Range request, as no browser's player does"
+        text = f"fetched {n} clip(s) whole by a request no browser's player makes"
         yield participant, Flag("download", {"n": n}, text)
 
 

@@ -69,7 +69,7 @@ ADMIN_TEXTS: dict[str, dict[str, str]] = {
         "flag_watched": "{n} clip(s) watched less than {fraction} through",
         "flag_reading": "consent and instructions read in {s} s (at least {n} s at the fastest)",
         "flag_short": "completed in {s} s, under the {n} s its clips take",
-        "flag_download": "{n} clip(s) fetched whole without a Range request (no browser's player)",
+        "flag_download": "{n} clip(s) fetched whole by a request no browser's player makes",
         "funnel_heading": "Where people drop out",
         "col_reached": "Reached",
         "col_dropped_here": "Dropped here",

@@ -65,5 +65,18 @@ def _record_served(participant_id: str, item_id: str, file_id: str, response: Re
         stop,
         size,
         download=start == 0 and request.headers.get("If-None-Match") is None,
-        plain=response.status_code == 200 and "Range" not in request.headers,
+        plain=response.status_code == 200 and not _from_player(),
     )
+
+
+#: The ``Sec-Fetch-Dest`` of a request made by a ``<video>`` or ``<audio>`` element.
+PLAYER_DESTINATIONS = frozenset({"video", "audio"})
+
+
+def _from_player() -> bool:
+    """Whether this request looks like a media element's: it asks for a Range (Chromium,
+    Firefox, Safari) or its browser names a video or audio element as its destination
+    (WebKitGTK's player asks for the whole file, with ``Sec-Fetch-Dest: video``). A script's
+    HTTP client sends neither unless it is written to."""
+    destination = request.headers.get("Sec-Fetch-Dest", "").lower()
+    return "Range" in request.headers or destination in PLAYER_DESTINATIONS

@@ -140,8 +140,8 @@ def test_a_participant_takes_the_survey(served, engine, tmp_path):
         clip: rating for clip, rating in answered.items() if clip in stimuli
     }
     assert (rows.plays == 1).all()
-    # the engine's player asks for every clip with a Range header (the screening's download
-    # rule flags clips fetched whole without one, as no player does)
+    # the engine's player asks for every clip as a media element does, with a Range header or
+    # Sec-Fetch-Dest: video (the screening's download rule flags clips fetched otherwise)
     assert (rows.clip_plain_requests == 0).all(), rows.clip_plain_requests.tolist()
     assert rows.watched_s.between(CLIP_S - 0.25, CLIP_S + 0.25).all(), rows.watched_s.tolist()
     assert (rows.server_watch_s >= CLIP_S - 0.5).all() and (rows.early_ratings == 0).all()

@@ -189,3 +189,29 @@ def test_the_watch_is_timed_to_the_millisecond_by_the_servers_clock(app):
     watch(app, 0.001)
     assert person.rate(position, clip, 4).status_code == 200
     assert stored(app) == 1
+
+
+def test_only_requests_no_media_element_makes_count_as_plain(app):
+    """A whole-file answer counts as a plain request unless it came from a media element: one
+    with a Range header (Chromium, Firefox, Safari) or ``Sec-Fetch-Dest: video`` or ``audio``
+    (WebKitGTK's player asks for the whole file); a 304 sends nothing."""
+    person = Participant(app)
+    person.enrol()
+    _, clip = person.trial()
+    requests = (
+        ({}, 1),
+        ({"Sec-Fetch-Dest": "empty"}, 1),  # fetch() from a page: not a player's request
+        ({"Sec-Fetch-Dest": "document"}, 1),  # the clip opened as a page of its own
+        ({"Sec-Fetch-Dest": "video"}, 0),
+        ({"Sec-Fetch-Dest": "Audio"}, 0),
+        ({"Range": "bytes=0-"}, 0),
+        ({"Range": "bytes=0-", "Sec-Fetch-Dest": "empty"}, 0),
+    )
+    store = survey_state(app).store
+    for headers, counted in requests:
+        with store.engine.connect() as conn:
+            before = conn.execute(sa.select(sa.func.sum(trials.c.clip_plain_requests))).scalar()
+        assert person.download(clip, headers).status_code in (200, 206)
+        with store.engine.connect() as conn:
+            after = conn.execute(sa.select(sa.func.sum(trials.c.clip_plain_requests))).scalar()
+        assert after - before == counted, headers

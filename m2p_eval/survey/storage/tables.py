@@ -79,7 +79,7 @@ trials = sa.Table(
     # when they first made the whole file (a rating needs it under the watch check)
     sa.Column("clip_bytes_served", sa.Text, nullable=False, default=""),
     sa.Column("clip_served_at", sa.String(32), nullable=True),
-    # requests without a Range header answered with the whole file: no media element asks so
+    # whole-file answers to requests no media element makes (no Range, no Sec-Fetch-Dest video)
     sa.Column("clip_plain_requests", sa.Integer, nullable=False, default=0),
     sa.UniqueConstraint("participant_id", "clip_id", name="one_trial_per_clip"),
 )
