@@ -175,6 +175,9 @@ def _sampler(sizes: tuple[int, int, int, int], settings: MixedSettings):
         progress_bar=settings.progress,
         jit_model_args=True,
     )
+    # NumPyro turns the bar off where CI or PYTEST_XDIST_WORKER is set, and without it every
+    # run compiles the sampler again (about 1.5 s a fit, a 12 s first compile aside): keep ours
+    mcmc.progress_bar = settings.progress
     _SAMPLERS[key] = mcmc
     return mcmc
 

@@ -202,3 +202,13 @@ def test_refusals_name_the_option(tmp_path, capsys, monkeypatch):
     monkeypatch.setitem(sys.modules, "numpyro", None)  # as if the extra were not installed
     assert main(["analyze", str(results), "-o", str(out), "--mixed-model"]) == 2
     assert "pip install 'm2p-eval[mixed]'" in capsys.readouterr().err and not out.exists()
+
+
+def test_the_sampler_keeps_its_bar_where_numpyro_would_drop_it(monkeypatch):
+    """NumPyro turns its progress bar off under CI or pytest-xdist, and without the bar it
+    compiles the sampler again at every run: the fit keeps the bar its settings ask for."""
+    from m2p_eval.analysis.mixed import _sampler
+
+    monkeypatch.setenv("CI", "true")
+    monkeypatch.setenv("PYTEST_XDIST_WORKER", "gw0")
+    assert _sampler((3, 4, 5, 2), MixedSettings(chains=1, warmup=100, draws=100)).progress_bar
