@@ -105,16 +105,19 @@ def run_demo(
     design: str = "rating",
     conditions: int | None = None,
     objective: str = "paper",
+    size: DemoSize | None = None,
 ) -> int:
     """The whole study; ``design`` rating (the paper's), preference or appropriateness;
     ``conditions`` 2 (recorded, the model) or 3 (and the model trained without the beat branch;
-    the side-by-side designs' default); ``objective`` the models' training objective."""
+    the side-by-side designs' default); ``objective`` the models' training objective; ``size``
+    the data set, training and clip length (default :data:`QUICK` or :data:`FULL`, as
+    ``quick``)."""
     if participants < 2:
         raise InputError(f"--participants {participants}: a paired analysis needs at least 2.")
     conditions = conditions or (2 if design == "rating" else 3)
     if conditions not in (2, 3):
         raise InputError(f"--conditions {conditions}: expected 2 or 3.")
-    size = QUICK if quick else FULL
+    size = size or (QUICK if quick else FULL)
     plan = DemoPlan(out, participants, size, seed, jobs, design, conditions, objective)
     started = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)

@@ -3,6 +3,8 @@ results.csv has a row per simulated rater and clip, the analysis agrees with res
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -10,6 +12,7 @@ import pytest
 from m2p_eval.analysis.signed_rank import signed_rank
 from m2p_eval.cli import main
 from m2p_eval.demo.raters import EnergyCache, MotionRater, motion_energy
+from m2p_eval.demo.run import QUICK, run_demo
 from m2p_eval.model.checkpoint import Checkpoint
 from m2p_eval.stimuli.encode import probe
 from m2p_eval.study import read_manifest
@@ -162,10 +165,12 @@ def test_the_appropriateness_demo_recovers_what_its_raters_hear(tmp_path):
     """``demo --design appropriateness`` (three conditions): side-by-side clips, raters who
     prefer the half whose motion follows the onsets they hear, and the analysis finds the
     recorded motion (made for this music) preferred to the same motion made for other music.
-    Its models are trained with the lively objective (``--objective``)."""
+    Its models are trained with the lively objective (``--objective``); its clips are 3 s
+    (the library's ``size``: --quick's 6 s clips took most of its time)."""
     out = tmp_path / "appropriateness"
-    argv = ["demo", "--out", str(out), "--quick", "--participants", "4", "--objective", "lively"]
-    assert main([*argv, "--design", "appropriateness"]) == 0
+    size = dataclasses.replace(QUICK, clip_s=3.0)
+    kept = {"participants": 4, "objective": "lively", "design": "appropriateness"}
+    assert run_demo(out, quick=True, size=size, **kept) == 0
     for name in ("model.pt", "model_no_beats.pt"):
         trained = Checkpoint.load(out / name).history["train_config"]
         assert trained["objective"] == "lively" and trained["speed_weight"] > 0
