@@ -178,6 +178,7 @@ def test_power_analysis(tmp_path, capsys):
     assert (out / "power.png").exists()
 
 
+@pytest.mark.slow  # two analyses with their figures
 def test_flagged_raters_are_listed_and_can_be_excluded(tmp_path, capsys):
     frame = paper_sized(tmp_path / "results.csv", pieces=6)
     frame.loc[frame.participant_id == "P03", "rating"] = 3

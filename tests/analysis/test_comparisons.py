@@ -156,6 +156,7 @@ def _write(path, frame: pd.DataFrame) -> None:
     path.write_text("# made_by: tests.analysis.test_comparisons\n" + frame.to_csv(index=False))
 
 
+@pytest.mark.slow  # an analysis with its bootstrap and figures
 def test_analyze_a_preference_study_end_to_end(tmp_path, capsys):
     from m2p_eval.cli import main
 

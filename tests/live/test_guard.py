@@ -234,12 +234,12 @@ def test_sockets_are_capped(tmp_path):
 
 
 def test_a_replay_only_from_a_requested_frame_and_capped(tmp_path):
-    session, server = serve(tmp_path, max_replay_frames=30)
+    session, server = serve(tmp_path, max_replay_frames=20)
     with server as url:
-        while session.frames_made < 90:
+        while session.frames_made < 40:  # 1.3 s of poses
             time.sleep(0.05)
         received = {}
-        for query in ("", "?from=0", "?from=80"):
+        for query in ("", "?from=0", "?from=30"):
             ws = Client.connect(ws_url(url, query), headers={"Origin": url})
             messages = json.loads(ws.receive(timeout=5))
             while len(messages) < 2:
@@ -252,10 +252,10 @@ def test_a_replay_only_from_a_requested_frame_and_capped(tmp_path):
         frames = [p["frame"] for p in first["poses"]]
         if query == "":  # no replay: the live poses, from the first one made after joining
             assert frames[0] >= hello["frames"]
-        elif query == "?from=0":  # the latest 30 only
-            assert frames[0] == hello["frames"] - 30 and len(frames) == 30
+        elif query == "?from=0":  # the latest 20 only
+            assert frames[0] == hello["frames"] - 20 and len(frames) == 20
         else:
-            assert frames[0] == 80
+            assert frames[0] == 30
 
 
 def test_the_token_bucket():

@@ -31,6 +31,7 @@ def _run(study, people: int, rating_of) -> tuple[object, pd.DataFrame]:
     return app, pd.read_csv(io.StringIO(text), comment="#", keep_default_na=False)
 
 
+@pytest.mark.slow  # a study rendered for each design
 @pytest.mark.parametrize("design", ["preference", "appropriateness"])
 def test_each_pair_once_in_one_arrangement_and_the_page_asks_the_design_question(tmp_path, design):
     study = tiny_survey_study(
