@@ -14,6 +14,7 @@ from m2p_eval.analysis import figures as plots
 from m2p_eval.analysis.figures import FigureFiles
 from m2p_eval.analysis.report import Block
 from m2p_eval.analysis.settings import AnalysisSettings
+from m2p_eval.errors import InputError
 from m2p_eval.study.survey_texts import RATING_LABELS
 
 Progress = Callable[[str], None]
@@ -244,12 +245,40 @@ def mixed_data(fit) -> dict | None:
     }
 
 
-def rater_blocks(flags: pd.DataFrame, excluded: list[str]) -> list[Block]:
-    """The report's "Raters" section: how many were flagged and excluded, and who and why."""
+def rater_blocks(flags: pd.DataFrame, excluded: list[str], flagged: str = "") -> list[Block]:
+    """The report's "Raters" section: how many were flagged and excluded, who and why, and
+    ``flagged`` (:func:`flagged_sentence`: the conclusion with and without them)."""
     said = f"{len(flags)} participant(s) flagged" + (
         f", {len(excluded)} excluded." if excluded else " (kept)."
     )
-    return [("h2", "Raters"), ("p", said), *([("table", flags)] if len(flags) else [])]
+    return [
+        ("h2", "Raters"),
+        ("p", said),
+        *([("table", flags)] if len(flags) else []),
+        *([("p", flagged + ".")] if flagged else []),
+    ]
+
+
+def flagged_sentence(inputs: Inputs, conclusion: Callable[[pd.DataFrame], str]) -> str:
+    """How the conclusion changes without the flagged participants: "N participant(s)
+    flagged; with them excluded the conclusion is ...; with them, ..." where ``conclusion``
+    states a design's headline for a set of ratings (empty when nobody was flagged)."""
+    if not len(inputs.flags):
+        return ""
+    every, kept = inputs.with_and_without_flagged()
+
+    def said(frame: pd.DataFrame | None) -> str:
+        if frame is None:
+            return "no participant is left"
+        try:
+            return conclusion(frame)
+        except InputError:  # too few ratings left for the design's tests
+            return "too few ratings are left to test"
+
+    return (
+        f"{len(inputs.flags)} participant(s) flagged; with them excluded the conclusion is "
+        f"{said(kept)}; with them, {said(every)}"
+    )
 
 
 @dataclass(frozen=True)

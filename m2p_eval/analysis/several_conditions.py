@@ -28,6 +28,7 @@ from m2p_eval.analysis.sections import (
     Inputs,
     Section,
     fit_mixed,
+    flagged_sentence,
     measure,
     measures_section,
     mixed_data,
@@ -36,6 +37,7 @@ from m2p_eval.analysis.sections import (
     mixed_setting,
     rater_blocks,
 )
+from m2p_eval.analysis.settings import AnalysisSettings
 from m2p_eval.analysis.two_conditions import MEASURE_FILES, MIXED_FILES
 from m2p_eval.study.screening import natural_key
 from m2p_eval.study.survey_texts import RATING_ENDS, RATING_SCALE
@@ -61,6 +63,7 @@ def analyze_conditions(inputs: Inputs) -> Analysis:
         pairs = pairs.rename(columns={"p_holm": "p_adjusted"})
     # two conditions unpaired: the rank-sum test is the piece's test; no omnibus test
     decisive = omnibus if several else pairs
+    flagged = flagged_sentence(inputs, lambda ratings: _pieces_differing(ratings, settings))
     votes = votes_table(frame, order)
     description, provenance = _provenance(inputs, order, paired, test)
     differ = decisive.loc[decisive["significant"], "piece"].nunique()
@@ -86,9 +89,11 @@ def analyze_conditions(inputs: Inputs) -> Analysis:
     figure = plots.conditions_figure(frame, order, marks, description)
     tests = (test, omnibus, pair_test, pairs)
     blocks = _blocks(provenance, sentence, methods, several, tests, votes, inputs, extra.blocks)
+    blocks += rater_blocks(inputs.flags, inputs.excluded, flagged)
     omnibus_part = {omnibus_name: omnibus} if several else {}
     results = _results(inputs, provenance, sentence, order, paired, omnibus_part, pairs, votes)
     results |= {
+        "flagged_conclusion": flagged,
         "mixed_model": mixed_data(mixed),
         "measures": None if measured is None else measured[0],
         "software": versions(),
@@ -108,7 +113,8 @@ def analyze_conditions(inputs: Inputs) -> Analysis:
         results=results,
         flags=inputs.flags,
         excluded=inputs.excluded,
-        console=[*_console_table(omnibus, pairs, paired, several), sentence],
+        console=[*_console_table(omnibus, pairs, paired, several), sentence]
+        + ([flagged] if flagged else []),
         listed=(listed, []),
     )
 
@@ -170,7 +176,6 @@ def _blocks(provenance, sentence, methods, several, tests, votes, inputs, extra)
         *extra,
         ("h2", "Counterbalancing: votes per piece and condition"),
         ("table", votes),
-        *rater_blocks(inputs.flags, inputs.excluded),
     ]
     return blocks
 
@@ -189,6 +194,19 @@ def _results(inputs, provenance, sentence, order, paired, omnibus_part, pairs, v
         "excluded": inputs.excluded,
         "input": inputs.facts,
     }
+
+
+def _pieces_differing(frame: pd.DataFrame, settings: AnalysisSettings) -> str:
+    """The headline's count for these ratings: the pieces whose conditions differ (the
+    omnibus test of three or more conditions, else the pair's test corrected over pieces)."""
+    paired = is_paired(frame)
+    omnibus, pairs = (compare_conditions if paired else compare_unpaired)(frame, settings)
+    if frame["condition"].nunique() >= 3:
+        differ = omnibus.loc[omnibus["significant"], "piece"].nunique()
+    else:
+        corrected = adjust(pairs["p_value"].to_numpy(), settings.correction) < settings.alpha
+        differ = pairs.loc[corrected, "piece"].nunique()
+    return f"conditions differ for {differ} of {len(omnibus)} pieces"
 
 
 def votes_table(frame: pd.DataFrame, order: list[str]) -> pd.DataFrame:

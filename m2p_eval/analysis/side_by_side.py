@@ -14,7 +14,7 @@ from m2p_eval.analysis.comparisons import BOOTSTRAP, mas_table, pair_table, stre
 from m2p_eval.analysis.conditions import condition_order
 from m2p_eval.analysis.outputs import Analysis, make_provenance, note_blocks, versions
 from m2p_eval.analysis.report import Block
-from m2p_eval.analysis.sections import Inputs, Section, rater_blocks
+from m2p_eval.analysis.sections import Inputs, Section, flagged_sentence, rater_blocks
 from m2p_eval.study.screening import natural_key
 
 
@@ -44,6 +44,12 @@ def analyze_side_by_side(inputs: Inputs) -> Analysis:
     votes = side_votes(frame, order)
     made = (_appropriateness if appropriateness else _preference)(inputs, order, description)
     sentence, methods, figure_text, section, data = made
+    flagged = flagged_sentence(
+        inputs,
+        lambda ratings: (_matched_preferred if appropriateness else _pairs_differing)(
+            ratings, order, settings
+        ),
+    )
     tables = section.tables | {"votes.csv": votes, "flags.csv": inputs.flags_table()}
     blocks: list[Block] = [
         ("h1", f"Perception study ({design}): analysis"),
@@ -60,10 +66,11 @@ def analyze_side_by_side(inputs: Inputs) -> Analysis:
             + ("condition" if appropriateness else "pair"),
         ),
         ("table", votes),
-        *rater_blocks(inputs.flags, inputs.excluded),
+        *rater_blocks(inputs.flags, inputs.excluded, flagged),
     ]
     results = {
         "summary": sentence,
+        "flagged_conclusion": flagged,
         "design": design,
         "settings": provenance,
         "conditions": order,
@@ -85,7 +92,7 @@ def analyze_side_by_side(inputs: Inputs) -> Analysis:
         results=results,
         flags=inputs.flags,
         excluded=inputs.excluded,
-        console=[sentence],
+        console=[sentence, *([flagged] if flagged else [])],
         listed=([*tables, "figure.png/.pdf"], []),
     )
 
@@ -183,6 +190,19 @@ def _preference(inputs: Inputs, order: list[str], description: str) -> tuple:
         "test, Holm). Right: Bradley-Terry strengths with bootstrap 95% intervals."
     )
     return sentence, methods, figure_text, section, {"preference": pairs, "strengths": fitted}
+
+
+def _matched_preferred(frame: pd.DataFrame, order: list[str], settings) -> str:
+    """The appropriateness headline's count for these ratings."""
+    table = mas_table(frame, order, settings.alpha, settings.correction, settings.seed)
+    good = int((table["significant"] & (table["mas"] > 0)).sum())
+    return f"the matched motion preferred for {good} of {len(table)} conditions"
+
+
+def _pairs_differing(frame: pd.DataFrame, order: list[str], settings) -> str:
+    """The preference headline's count for these ratings."""
+    pairs = pair_table(frame, order, settings.alpha)
+    return f"{int(pairs['significant'].sum())} of {len(pairs)} pairs of conditions differ"
 
 
 def _prior_caveat(pairs: pd.DataFrame, order: list[str]) -> list[Block]:

@@ -21,6 +21,7 @@ from m2p_eval.analysis.sections import (
     Inputs,
     Section,
     fit_mixed,
+    flagged_sentence,
     measure,
     measures_section,
     mixed_data,
@@ -65,7 +66,7 @@ def analyze_two_conditions(inputs: Inputs) -> Analysis:
     mixed = fit_mixed(frame, ["human", "generated"], settings, inputs.progress)
     measured = measure(frame, settings, inputs.progress)
     sentence = summary_sentence(table, settings)
-    flagged = flagged_sentence(inputs)
+    flagged = pieces_significant(inputs)
     description, provenance = _provenance(inputs)
     by_piece = answers_by_piece(frame)
     extra = Section()
@@ -410,24 +411,16 @@ def _answers_blocks(whole: dict) -> list[Block]:
     ]
 
 
-def flagged_sentence(inputs: Inputs) -> str:
-    """How the conclusion changes without the flagged: "N participant(s) flagged; with them
-    excluded ..., with them ..." in pieces significant (empty when nobody was flagged)."""
-    if not len(inputs.flags):
-        return ""
+def pieces_significant(inputs: Inputs) -> str:
+    """The conclusion with and without the flagged participants, in pieces significant."""
     settings = inputs.settings
-    every, kept = inputs.with_and_without_flagged()
 
     def significant(frame: pd.DataFrame) -> str:
         table = per_piece(frame, settings)
         return f"{int(table['significant'].sum())} of {len(table)} pieces significant"
 
-    without = "no participant is left" if kept is None else significant(kept)
-    return (
-        f"{len(inputs.flags)} participant(s) flagged; with them excluded the conclusion is "
-        f"{without}; with them, {significant(every)} (alpha {settings.alpha:g}, correction "
-        f"{settings.correction})"
-    )
+    sentence = flagged_sentence(inputs, significant)
+    return sentence and f"{sentence} (alpha {settings.alpha:g}, correction {settings.correction})"
 
 
 def _rater_blocks(inputs: Inputs, table: pd.DataFrame, flagged: str = "") -> list[Block]:
