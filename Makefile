@@ -28,10 +28,11 @@ $(VENV)/.installed: pyproject.toml scripts/install-system-packages.sh
 demo: setup
 	$(BIN)/m2p-eval demo --out $(DEMO)
 
-# Two workers (pytest-xdist), a test file each at a time: the suite spends much of its time
-# waiting on browsers, servers and clips played in real time, so two run in less time than one.
+# Three workers (pytest-xdist) on two cores, a test file each at a time: the suite spends much
+# of its time waiting on browsers, servers and clips played in real time, so a third worker
+# runs while two wait (measured: 514 s with two workers, 409 s with three).
 test: setup lint
-	$(PYTEST) -n 2 --dist loadfile
+	$(PYTEST) -n 3 --dist loadfile
 
 # The quick lane while you work: every module but the slow tests (the demo, the survey under load,
 # the browser, the paper's experiments, the longest trainings and renderings); two

@@ -30,17 +30,24 @@ SKELETON_PX = np.array(
 STEP_PX = {"human": 3.0, "generated": 0.8}  # how far a joint moves a frame (s.d.)
 
 
+def _drawn(piece: int) -> dict[str, list[np.ndarray]]:
+    """The frames of a piece's two clips (96 x 64 px), by condition, before encoding."""
+    background = default_background(96, 64)
+    rng = np.random.default_rng(piece)
+    drawn = {}
+    for condition, step in STEP_PX.items():
+        poses = SKELETON_PX + rng.normal(0, step, (FRAMES, 8, 2)).cumsum(axis=0)
+        drawn[condition] = list(draw_frames(background, poses))
+    return drawn
+
+
 def _study(folder, one_gop: bool) -> dict[str, list]:
     """16 pieces x 2 conditions of 1-second clips (96 x 64 px); the paths by condition."""
-    background = default_background(96, 64)
     paths: dict[str, list] = {"human": [], "generated": []}
     for piece in range(PIECES):
-        rng = np.random.default_rng(piece)
         tone = 0.1 * np.sin(2 * np.pi * (220 + 20 * piece) * np.arange(44100) / 44100)
-        for condition, step in STEP_PX.items():
-            poses = SKELETON_PX + rng.normal(0, step, (FRAMES, 8, 2)).cumsum(axis=0)
+        for condition, frames in _drawn(piece).items():
             path = folder / f"piece{piece:02d}-{condition}.mp4"
-            frames = list(draw_frames(background, poses))
             encode_mp4(path, frames, FPS, np.stack([tone, tone], 1), one_gop=one_gop)
             paths[condition].append(path)
     return paths
@@ -85,6 +92,25 @@ def test_padding_alone_leaves_the_adaptive_gop_in_ctts(encoded, tmp_path):
     # every chunk offset after it moves; the sample sizes themselves carry nothing
     assert "track0:vide/ctts_entries" in leaks and "box:moov[0]" in leaks
     assert not any("stsz" in name or "bytes_in_second" in name for name in leaks)
+
+
+def _psnr_db(decoded: np.ndarray, drawn: list[np.ndarray]) -> float:
+    """Peak signal-to-noise ratio of a clip's decoded frames against its drawn ones (dB)."""
+    error = np.mean((decoded.astype(float) - np.stack(drawn).astype(float)) ** 2)
+    return float(10 * np.log10(255**2 / error))
+
+
+@pytest.mark.slow
+def test_one_gop_shows_the_drawn_frames_as_faithfully_as_the_adaptive_gop(encoded):
+    """One GOP structure changes which frames are B-frames, so the decoded pixels are not the
+    adaptive encoder's; they are as close to what was drawn (within 0.5 dB, every clip)."""
+    for piece in range(PIECES):
+        for condition, drawn in _drawn(piece).items():
+            one, adaptive = (
+                _psnr_db(decode_frames(encoded[gop][condition][piece]), drawn)
+                for gop in (True, False)
+            )
+            assert one >= adaptive - 0.5 and one > 25.0, (piece, condition, one, adaptive)
 
 
 def _decoder_warnings(path) -> str:
