@@ -164,23 +164,35 @@ def _one_clip_results(
             path,
         )
     key = ["participant_id", "piece", "condition"]
-    duplicated = frame.duplicated(key, keep=False)
-    dropped = 0
-    if duplicated.any():
-        if keep not in ("first", "last"):
-            groups = frame[duplicated].groupby(key)["line"].apply(list)
-            first = groups.iloc[0]
-            raise InputError(
-                f"{path}: {len(groups)} participant(s) rated one clip more than once (first: "
-                f"participant {groups.index[0][0]}, piece {groups.index[0][1]}, "
-                f"{groups.index[0][2]}, lines {_rows(first)}); say which to keep with "
-                "--keep first or --keep last.",
-                path,
-            )
-        before = len(frame)
-        frame = frame.drop_duplicates(key, keep=keep)
-        dropped = before - len(frame)
+
+    def said(repeated: pd.DataFrame) -> str:
+        groups = repeated.groupby(key)["line"].apply(list)
+        (participant, piece, condition), first = groups.index[0], groups.iloc[0]
+        return (
+            f"{len(groups)} participant(s) rated one clip more than once (first: participant "
+            f"{participant}, piece {piece}, {condition}, lines {_rows(first)})"
+        )
+
+    frame, dropped = _without_repeats(frame, key, keep, path, said)
     return _finished(frame, path, raw, header, dropped)
+
+
+def _without_repeats(
+    frame: pd.DataFrame, key: list[str], keep: str | None, path: Path, said
+) -> tuple[pd.DataFrame, int]:
+    """The ratings with one row per ``key`` (``keep``: first or last) and how many were dropped;
+    without ``keep``, an InputError saying ``said(repeated rows)`` and how to choose."""
+    duplicated = frame.duplicated(key, keep=False)
+    if not duplicated.any():
+        return frame, 0
+    if keep not in ("first", "last"):
+        raise InputError(
+            f"{path}: {said(frame[duplicated])}; say which to keep with --keep first or "
+            "--keep last.",
+            path,
+        )
+    kept = frame.drop_duplicates(key, keep=keep)
+    return kept, len(frame) - len(kept)
 
 
 def _pair_results(
@@ -212,19 +224,11 @@ def _pair_results(
     key = ["participant_id", "piece", "left_condition", "right_condition"]
     if "matched_side" in frame.columns:
         key.append("matched_side")
-    duplicated = frame.duplicated(key, keep=False)
-    dropped = 0
-    if duplicated.any():
-        if keep not in ("first", "last"):
-            lines = frame.loc[duplicated, "line"].tolist()
-            raise InputError(
-                f"{path}: a participant answered one pair more than once (lines {_rows(lines)}); "
-                "say which to keep with --keep first or --keep last.",
-                path,
-            )
-        before = len(frame)
-        frame = frame.drop_duplicates(key, keep=keep)
-        dropped = before - len(frame)
+
+    def said(repeated: pd.DataFrame) -> str:
+        return f"a participant answered one pair more than once (lines {_rows(repeated.line.tolist())})"
+
+    frame, dropped = _without_repeats(frame, key, keep, path, said)
     return _finished(frame, path, raw, header, dropped)
 
 

@@ -254,3 +254,31 @@ def test_the_report_says_when_a_strength_is_set_by_the_prior(tmp_path):
     assert main(["analyze", str(results), "-o", str(tmp_path / "out")]) == 0
     report = (tmp_path / "out" / "report.md").read_text()
     assert "Note: human never lost a comparison; no maximum-likelihood strength exists" in report
+
+
+@pytest.mark.slow  # five analyses with their bootstraps
+def test_a_pair_answered_twice_is_refused_or_kept_as_asked(tmp_path, capsys):
+    """A pair answered twice is refused, naming the lines; --keep first analyses the file as
+    if the second answer were not there, --keep last as if the first were not."""
+    from m2p_eval.cli import main
+
+    frame = _preference_study(seed=2, people=4).assign(piece="piece1")
+    other = frame.iloc[[0]].assign(rating=5 if frame.rating.iloc[0] < 3 else 1)
+    twice = pd.concat([frame, other], ignore_index=True)
+    _write(tmp_path / "twice.csv", twice)
+    assert main(["analyze", str(tmp_path / "twice.csv"), "-o", str(tmp_path / "refused")]) == 2
+    said = capsys.readouterr().err
+    last = len(twice) + 2  # the file's line: a provenance line and the header come first
+    assert f"a participant answered one pair more than once (lines 3, {last})" in said
+    assert "--keep first or --keep last" in said and not (tmp_path / "refused").exists()
+    alone = {"first": frame, "last": pd.concat([frame.iloc[1:], other], ignore_index=True)}
+    for keep, expected in alone.items():
+        _write(tmp_path / f"{keep}.csv", expected)
+        for source, out in ((f"{keep}.csv", f"{keep}-alone"), ("twice.csv", f"{keep}-kept")):
+            argv = ["analyze", str(tmp_path / source), "-o", str(tmp_path / out)]
+            assert main([*argv, "--keep", keep]) == 0
+        tables = [
+            pd.read_csv(tmp_path / out / "preference.csv", comment="#")
+            for out in (f"{keep}-alone", f"{keep}-kept")
+        ]
+        pd.testing.assert_frame_equal(*tables)
