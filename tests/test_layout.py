@@ -163,3 +163,16 @@ def test_every_function_fits_on_a_screen_and_every_module_under_600_lines():
                 long.add(f"{module}.{node.name}")
     assert big == set()
     assert long == set(LONG_FUNCTIONS)
+
+
+def test_argparse_stays_in_the_command_layer():
+    """The library takes settings and paths; only the command modules (``commands.py``, a
+    ``*_command.py`` of one command, the registries and the shared ``command.py``) read argparse."""
+    layer = [
+        name
+        for name, path in modules().items()
+        if "argparse" in path.read_text(encoding="utf-8")
+        and name not in REGISTRIES
+        and not name.split(".")[-1].endswith(("commands", "_command", "command"))
+    ]
+    assert layer == [], layer

@@ -91,9 +91,11 @@ def fgd_encoder_command(args: argparse.Namespace) -> int:
 
 
 def evaluate_command(args: argparse.Namespace) -> int:
-    from m2p_eval.evaluation.evaluate import evaluate_checkpoint_command
+    from m2p_eval.evaluation.evaluate import EvaluationRun, evaluate_checkpoint
 
-    return evaluate_checkpoint_command(args)
+    fields = ("pieces", "performer", "bars_per_phrase", "fgd", "out")
+    run = EvaluationRun(args.checkpoint, args.data, **{f: getattr(args, f) for f in fields})
+    return evaluate_checkpoint(run)
 
 
 def add_experiment(sub: argparse._SubParsersAction) -> None:

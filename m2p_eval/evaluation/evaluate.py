@@ -7,8 +7,8 @@ the per-take results are averaged weighting each take by its frames.
 
 from __future__ import annotations
 
-import argparse
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -151,8 +151,24 @@ def _print_summary(table: pd.DataFrame, summary: dict) -> None:
         print(line)
 
 
+@dataclass(frozen=True)
+class EvaluationRun:
+    """What ``m2p-eval evaluate`` evaluates: a ``checkpoint`` file on the data set folder
+    ``data`` (the takes of ``pieces``, comma-separated, and ``performer``, when given), the
+    head's phrase boundaries every ``bars_per_phrase`` bars, with the FGD encoder file ``fgd``,
+    written under ``out`` (None: printed only)."""
+
+    checkpoint: str
+    data: str
+    pieces: str | None = None
+    performer: str | None = None
+    bars_per_phrase: int = 4
+    fgd: str | None = None
+    out: str | None = None
+
+
 def _write_evaluation(
-    args: argparse.Namespace,
+    args: EvaluationRun,
     checkpoint: Checkpoint,
     data: Sequence[TakeData],
     table: pd.DataFrame,
@@ -197,8 +213,8 @@ def _write_evaluation(
     )
 
 
-def evaluate_checkpoint_command(args: argparse.Namespace) -> int:
-    """``m2p-eval evaluate``: print the metrics, and write them under ``--out``."""
+def evaluate_checkpoint(args: EvaluationRun) -> int:
+    """``m2p-eval evaluate``: print the metrics, and write them under ``args.out``."""
     checkpoint = Checkpoint.load(args.checkpoint)
     takes = read_takes(args.data)
     pieces = args.pieces.split(",") if args.pieces else None
