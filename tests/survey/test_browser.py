@@ -46,6 +46,8 @@ TEXTS = {
 }
 #: Each run shoots every page in its language, and again in the other (the page's own switch).
 RUNS = [("laptop", "en"), ("phone", "ja")]
+#: The clips' length (seconds): every clip is played to its end in real time.
+CLIP_S = 1.5
 
 
 @pytest.fixture(scope="module")
@@ -55,11 +57,12 @@ def served_study(tmp_path_factory, small_study_template):
     require("chromium")
     study = small_study_copy(small_study_template, tmp_path_factory.mktemp("browser"))
     text = study.read_text().replace('screened_code = ""', 'screened_code = "SCREENED-TEST"')
+    text = text.replace("clip_s = 3.0 ", f"clip_s = {CLIP_S} ")  # played at 1x: short clips
     text = text.replace("# break_every = 14 ", "break_every = 4   ")
     text = text.replace("target_participants = 0 ", "target_participants = 6 ")
     text = text.replace("generated_checks = 2 ", "generated_checks = 1 ")  # one is enough here
     study.write_text(text)
-    assert "break_every = 4" in study.read_text()
+    assert "break_every = 4" in study.read_text() and f"clip_s = {CLIP_S} " in study.read_text()
     assert main(["render", str(study)]) == 0
     with serve(study) as base:
         yield study, base
@@ -314,7 +317,8 @@ def test_a_participant_takes_the_whole_survey(served_study, size, language, tmp_
             manifest[row.stimulus_id].piece,
             manifest[row.stimulus_id].condition,
         )
-        assert row.plays == 1 and 2.5 <= row.watched_s <= 3.2 and row.response_ms >= 0
+        assert row.plays == 1 and CLIP_S - 0.5 <= row.watched_s <= CLIP_S + 0.2
+        assert row.response_ms >= 0
         assert row.server_watch_s >= row.clip_s - 0.5 and row.early_ratings == 0
         assert row.clip_downloads >= 1 and row.page_loads >= 1
         assert row.completed == "yes" and row.age_group == "30s"
