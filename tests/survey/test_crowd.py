@@ -29,9 +29,15 @@ pytestmark = pytest.mark.slow
 
 CLIP_S = 1.0
 TOKEN = "crowd-token"
-#: Seconds an honest participant spends on each reading page (the default English texts'
-#: floor is 16.1 s for both together) and after a clip's end before answering.
-READ_S, THINK_S = 9.0, 1.0
+#: The study's own short consent and instructions texts (38 words together: a reading floor
+#: of 3.8 s at 600 words a minute), so that honest participants need not read for long.
+TEXTS = """
+[survey.text.en]
+consent_body = "You will watch short videos of a stick figure playing the piano and rate each. You may stop at any time."
+instructions_body = "Press play, watch each video to its end, then choose one of five answers by your impression."
+"""
+#: Seconds an honest participant spends on each reading page and after a clip's end.
+READ_S, THINK_S = 3.0, 1.0
 _CSRF = re.compile(r'<meta name="csrf-token" content="([^"]+)"')
 _TRIAL = re.compile(r'data-position="(\d+)" data-clip="(\w+)"')
 _VIDEO = re.compile(r'<video id="clip" src="([^"]+)"')
@@ -158,6 +164,7 @@ def test_a_crowd_of_bots_is_refused_or_flagged_and_no_honest_participant_is(tmp_
         # many (one address alone is stopped after 5 enrolments a minute)
         survey="min_watch_fraction = 1.0\nsound_check = true\nenrolments_per_minute = 0",
     )
+    study.write_text(study.read_text() + TEXTS)
     key = _key(study)
     started = time.monotonic()
     with serve(study, TOKEN) as base:
