@@ -158,7 +158,22 @@ def bradley_terry(wins: np.ndarray) -> np.ndarray:
 
 
 def strengths(frame: pd.DataFrame, order: list[str], seed: int) -> pd.DataFrame:
-    """Bradley-Terry strengths with participant-bootstrap 95 % intervals (``seed``)."""
+    """Bradley-Terry strengths (Bradley and Terry 1952; log-odds, centred on 0, with the weak
+    prior :data:`PRIOR`) with participant-bootstrap 95 % percentile intervals (``seed``).
+
+    Columns: ``condition, strength, strength_low, strength_high`` (log-odds), ``answers`` (the
+    answers that compared the condition with another).
+
+    >>> import pandas as pd
+    >>> answers = pd.DataFrame({"participant_id": [f"p{k}" for k in range(6) for _ in range(2)],
+    ...     "piece": "piece1", "left_condition": ["human", "beats"] * 6,
+    ...     "right_condition": ["beats", "human"] * 6,
+    ...     "rating": [1, 5, 2, 4, 1, 4, 4, 2, 1, 5, 2, 5]})  # the human half preferred 10 of 12
+    >>> strengths(answers, ["human", "beats"], seed=0)[["condition", "strength", "answers"]]
+      condition  strength  answers
+    0     human  0.799935       12
+    1     beats -0.799935       12
+    """
     done = outcomes(frame)
     estimate = bradley_terry(win_matrix(done, order))
     per_person = np.array(
@@ -203,8 +218,25 @@ def appropriateness_scores(frame: pd.DataFrame) -> pd.Series:
 def mas_table(
     frame: pd.DataFrame, order: list[str], alpha: float, correction: str, seed: int
 ) -> pd.DataFrame:
-    """Per condition (system): MAS with a participant bootstrap 95 % interval, the matched
-    clip's share, a sign test of matched against mismatched preferences."""
+    """Per condition (system): the mean appropriateness score (MAS, the GENEA challenges'
+    measure: -2 to +2, 0 = chance) with a participant-bootstrap 95 % interval, the matched
+    clip's share, a two-sided sign test of matched against mismatched preferences (SciPy's
+    ``binomtest``, ties left out), corrected over the conditions (``correction``).
+
+    Columns: ``condition, n`` (answers), ``mas, mas_low, mas_high``, ``matched_wins, ties,
+    mismatched_wins``, ``matched_share`` (0-1, a tie half a win), ``p_value, p_adjusted,
+    significant``.
+
+    >>> import pandas as pd
+    >>> answers = pd.DataFrame({"participant_id": [f"p{k}" for k in range(8)],
+    ...     "piece": "piece1", "condition": "beats", "left_condition": "beats",
+    ...     "right_condition": "beats", "matched_side": ["left", "right"] * 4,
+    ...     "rating": [1, 5, 2, 4, 1, 3, 2, 5]})  # the matched side chosen 7 times, a tie once
+    >>> table = mas_table(answers, ["beats"], 0.05, "holm", seed=0)
+    >>> table[["condition", "n", "mas", "matched_wins", "mismatched_wins", "p_value"]]
+      condition  n    mas  matched_wins  mismatched_wins   p_value
+    0     beats  8  1.375             7                0  0.015625
+    """
     scored = frame.assign(score=appropriateness_scores(frame))
     rng = np.random.default_rng(seed)
     rows = []

@@ -102,7 +102,30 @@ def compare_conditions(
     frame: pd.DataFrame, settings: AnalysisSettings
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """(Friedman per piece, signed-rank per pair of conditions and piece) of ratings with
-    columns participant_id, piece, condition, rating."""
+    columns participant_id, piece, condition, rating, each participant rating every condition.
+
+    The first table: ``piece, conditions, n_blocks`` (participants who rated every condition),
+    ``chi2, p_value`` (Friedman 1937, as R's ``friedman.test``), ``p_adjusted`` (over the pieces,
+    ``settings.correction``), ``kendall_w`` (0-1), ``significant``. The second: ``piece, first,
+    second, n_pairs, mean_first, mean_second, mean_difference`` (rating points), ``statistic``
+    (R's V), ``p_value`` (Wilcoxon's signed-rank test, as R's ``wilcox.test``), ``p_holm`` (Holm
+    1979, over the pairs of a piece), ``significant, rank_biserial, method``.
+
+    >>> import pandas as pd
+    >>> from m2p_eval.analysis import AnalysisSettings
+    >>> ratings = pd.DataFrame({"participant_id": [f"p{k}" for k in range(6) for _ in range(3)],
+    ...     "piece": "piece1", "condition": ["human", "beats", "nobeats"] * 6,
+    ...     "rating": [5, 3, 1, 4, 3, 2, 5, 4, 1, 4, 2, 2, 5, 3, 1, 3, 3, 2]})
+    >>> omnibus, pairs = compare_conditions(ratings, AnalysisSettings())
+    >>> omnibus[["piece", "n_blocks", "chi2", "p_value", "significant"]]
+        piece  n_blocks  chi2   p_value  significant
+    0  piece1         6  11.0  0.004087         True
+    >>> pairs[["first", "second", "statistic", "p_holm"]]
+       first   second  statistic    p_holm
+    0  human    beats       15.0  0.076868
+    1  human  nobeats       21.0  0.076790
+    2  beats  nobeats       15.0  0.076868
+    """
     order = condition_order(set(frame["condition"]))
     wide = frame.pivot_table(
         index=["piece", "participant_id"], columns="condition", values="rating", aggfunc="first"
@@ -178,7 +201,30 @@ def compare_unpaired(
     frame: pd.DataFrame, settings: AnalysisSettings
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """(Kruskal-Wallis per piece, rank-sum per pair of conditions and piece) of ratings where
-    each participant rated each piece in one condition only."""
+    each participant rated each piece in one condition only.
+
+    The first table: ``piece, conditions, n_ratings, h, p_value`` (Kruskal and Wallis 1952, as
+    R's ``kruskal.test``), ``p_adjusted`` (over the pieces), ``epsilon_squared`` (0-1),
+    ``significant``. The second: ``piece, first, second, n_first, n_second, mean_first,
+    mean_second, mean_difference`` (rating points), ``statistic`` (R's W), ``p_value``
+    (Wilcoxon's rank-sum test, as R's ``wilcox.test`` with its continuity correction),
+    ``p_holm`` (Holm 1979, over the pairs of a piece), ``significant, rank_biserial, method``.
+
+    >>> import pandas as pd
+    >>> from m2p_eval.analysis import AnalysisSettings
+    >>> ratings = pd.DataFrame({"participant_id": [f"p{k}" for k in range(9)],
+    ...     "piece": "piece1", "condition": ["human", "beats", "nobeats"] * 3,
+    ...     "rating": [5, 3, 1, 4, 3, 2, 5, 2, 1]})
+    >>> omnibus, pairs = compare_unpaired(ratings, AnalysisSettings())
+    >>> omnibus[["piece", "n_ratings", "h", "p_value"]]
+        piece  n_ratings         h   p_value
+    0  piece1          9  7.057471  0.029342
+    >>> pairs[["first", "second", "statistic", "p_value"]]
+       first   second  statistic   p_value
+    0  human    beats        9.0  0.072198
+    1  human  nobeats        9.0  0.072198
+    2  beats  nobeats        8.5  0.110149
+    """
     order = condition_order(set(frame["condition"]))
     tests, pairs = [], []
     for piece in sorted(frame["piece"].unique(), key=natural_key):

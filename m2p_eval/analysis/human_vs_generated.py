@@ -272,7 +272,24 @@ def power_curve(
 def power_analysis(frame: pd.DataFrame, settings: AnalysisSettings) -> dict[str, object]:
     """Participants needed for 80% power: per piece, to detect its observed difference; and
     for a planned difference of ``power_difference`` rating points, from the observed spread
-    (each piece's differences centred on zero, pooled, shifted by the planned difference)."""
+    (each piece's differences centred on zero, pooled, shifted by the planned difference).
+
+    Power is simulated (``settings.simulations`` studies a size, resampling the differences
+    with replacement, each by the two-sided signed-rank test, uncorrected, at
+    ``settings.alpha``) for the participant counts of :data:`POWER_GRID`. Returns ``grid``,
+    ``per_piece`` (a DataFrame: ``piece, observed_difference`` in rating points, ``n6 ... n200``
+    the power 0-1 at each size, ``n_for_80``, empty when no size reaches it), ``planned_curve``
+    and ``planned_n_for_80``.
+
+    >>> from m2p_eval.analysis import AnalysisSettings, example_ratings
+    >>> power = power_analysis(example_ratings(), AnalysisSettings(simulations=200))
+    >>> power["per_piece"][["piece", "observed_difference", "n6", "n_for_80"]]
+        piece  observed_difference     n6  n_for_80
+    0  piece1             2.166667  1.000       6.0
+    1  piece2             0.166667  0.075       NaN
+    >>> power["planned_n_for_80"]
+    40
+    """
     rng = np.random.default_rng(settings.seed)
     pieces, _ = paired(frame)
     per_piece_rows = []

@@ -75,13 +75,14 @@ def _analysis_modules():
         yield importlib.import_module(f"m2p_eval.analysis.{info.name}")
 
 
+@pytest.mark.slow  # the Bradley-Terry example bootstraps 2,000 fits
 def test_the_docstring_examples_run():
     """Every example in the analysis' docstrings, run as doctest runs them."""
     finder, runner = doctest.DocTestFinder(), doctest.DocTestRunner(optionflags=doctest.ELLIPSIS)
     screening = importlib.import_module("m2p_eval.study.screening")  # the flags' rule
     modules = [m2p_eval.analysis, *_analysis_modules(), screening]
     tests = [t for module in modules for t in finder.find(module) if t.examples]
-    assert len(tests) >= 10, [t.name for t in tests]
+    assert len(tests) >= 15, [t.name for t in tests]
     for test in tests:
         runner.run(test)
     assert runner.summarize(verbose=False).failed == 0
