@@ -151,34 +151,41 @@ def compare_conditions(
                 "kendall_w": float(w),
             }
         )
-        piece_pairs = []
-        for first, second in combinations(present, 2):
-            both = rows[[first, second]].dropna()
-            d = (both[first] - both[second]).to_numpy(float)
-            if len(d):
-                result = signed_rank(d, settings.zero_method, settings.continuity)
-                statistic, p_pair = result.r_plus, result.p_value
-                effect, method = result.rank_biserial, result.method
-            else:
-                statistic, p_pair, effect, method = np.nan, 1.0, np.nan, "no pairs"
-            piece_pairs.append(
-                {
-                    "piece": piece,
-                    "first": first,
-                    "second": second,
-                    "n_pairs": len(d),
-                    "mean_first": float(both[first].mean()) if len(d) else np.nan,
-                    "mean_second": float(both[second].mean()) if len(d) else np.nan,
-                    "mean_difference": float(d.mean()) if len(d) else np.nan,
-                    "statistic": float(statistic),
-                    "p_value": float(p_pair),
-                    "rank_biserial": float(effect),
-                    "method": method,
-                }
-            )
+        piece_pairs = [
+            _signed_rank_row(piece, rows, first, second, settings)
+            for first, second in combinations(present, 2)
+        ]
         pairs += _holm_within(piece_pairs, settings.alpha)
     friedman = _corrected(pd.DataFrame(tests), settings)
     return friedman[list(FRIEDMAN_COLUMNS)], pd.DataFrame(pairs)[list(PAIR_COLUMNS)]
+
+
+def _signed_rank_row(
+    piece: str, rows: pd.DataFrame, first: str, second: str, settings: AnalysisSettings
+) -> dict:
+    """One pair of conditions of a piece: its participants' ratings of both (``rows``, one
+    column a condition) and their signed-rank test."""
+    both = rows[[first, second]].dropna()
+    d = (both[first] - both[second]).to_numpy(float)
+    if len(d):
+        result = signed_rank(d, settings.zero_method, settings.continuity)
+        statistic, p_pair = result.r_plus, result.p_value
+        effect, method = result.rank_biserial, result.method
+    else:
+        statistic, p_pair, effect, method = np.nan, 1.0, np.nan, "no pairs"
+    return {
+        "piece": piece,
+        "first": first,
+        "second": second,
+        "n_pairs": len(d),
+        "mean_first": float(both[first].mean()) if len(d) else np.nan,
+        "mean_second": float(both[second].mean()) if len(d) else np.nan,
+        "mean_difference": float(d.mean()) if len(d) else np.nan,
+        "statistic": float(statistic),
+        "p_value": float(p_pair),
+        "rank_biserial": float(effect),
+        "method": method,
+    }
 
 
 def _holm_within(piece_pairs: list[dict], alpha: float) -> list[dict]:
@@ -251,37 +258,41 @@ def compare_unpaired(
                 "epsilon_squared": float(epsilon),
             }
         )
-        piece_pairs = []
-        for first, second in combinations(order, 2):
-            a, b = groups.get(first, np.array([])), groups.get(second, np.array([]))
-            if len(a) and len(b) and np.unique(np.concatenate([a, b])).size > 1:
-                method = "exact" if _exact(a, b) else "asymptotic"
-                result = mannwhitneyu(a, b, alternative="two-sided", method=method)
-                u, p_pair = float(result.statistic), float(result.pvalue)
-                effect = 2 * u / (len(a) * len(b)) - 1
-            elif len(a) and len(b):  # every rating the same: no difference to find
-                u, p_pair, effect, method = len(a) * len(b) / 2, 1.0, 0.0, "all ratings equal"
-            else:
-                u, p_pair, effect, method = np.nan, 1.0, np.nan, "no ratings"
-            piece_pairs.append(
-                {
-                    "piece": piece,
-                    "first": first,
-                    "second": second,
-                    "n_first": len(a),
-                    "n_second": len(b),
-                    "mean_first": float(a.mean()) if len(a) else np.nan,
-                    "mean_second": float(b.mean()) if len(b) else np.nan,
-                    "mean_difference": float(a.mean() - b.mean()) if len(a) and len(b) else np.nan,
-                    "statistic": u,
-                    "p_value": p_pair,
-                    "rank_biserial": float(effect),
-                    "method": method,
-                }
-            )
+        piece_pairs = [
+            _rank_sum_row(piece, groups, first, second) for first, second in combinations(order, 2)
+        ]
         pairs += _holm_within(piece_pairs, settings.alpha)
     omnibus = _corrected(pd.DataFrame(tests), settings)
     return omnibus[list(KRUSKAL_COLUMNS)], pd.DataFrame(pairs)[list(RANK_SUM_COLUMNS)]
+
+
+def _rank_sum_row(piece: str, groups: dict[str, np.ndarray], first: str, second: str) -> dict:
+    """One pair of conditions of a piece: the ratings of each (``groups``) and their rank-sum
+    test (exact where SciPy's rule allows, else asymptotic)."""
+    a, b = groups.get(first, np.array([])), groups.get(second, np.array([]))
+    if len(a) and len(b) and np.unique(np.concatenate([a, b])).size > 1:
+        method = "exact" if _exact(a, b) else "asymptotic"
+        result = mannwhitneyu(a, b, alternative="two-sided", method=method)
+        u, p_pair = float(result.statistic), float(result.pvalue)
+        effect = 2 * u / (len(a) * len(b)) - 1
+    elif len(a) and len(b):  # every rating the same: no difference to find
+        u, p_pair, effect, method = len(a) * len(b) / 2, 1.0, 0.0, "all ratings equal"
+    else:
+        u, p_pair, effect, method = np.nan, 1.0, np.nan, "no ratings"
+    return {
+        "piece": piece,
+        "first": first,
+        "second": second,
+        "n_first": len(a),
+        "n_second": len(b),
+        "mean_first": float(a.mean()) if len(a) else np.nan,
+        "mean_second": float(b.mean()) if len(b) else np.nan,
+        "mean_difference": float(a.mean() - b.mean()) if len(a) and len(b) else np.nan,
+        "statistic": u,
+        "p_value": p_pair,
+        "rank_biserial": float(effect),
+        "method": method,
+    }
 
 
 #: SciPy's own rule for an exact rank-sum p-value: both samples under 8 (and no ties).
