@@ -200,6 +200,7 @@ def test_flagged_raters_are_listed_and_can_be_excluded(tmp_path, capsys):
     assert "Excluded (--exclude-failed-checks): 2" in (out / "report.md").read_text()
 
 
+@pytest.mark.slow  # a survey taken, exported and analysed
 def test_the_surveys_export_is_what_analyze_reads(tmp_path, capsys):
     from m2p_eval.survey.app import create_app
     from m2p_eval.survey.state import survey_state

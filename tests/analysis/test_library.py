@@ -21,6 +21,7 @@ def _files(folder) -> dict[str, bytes]:
     return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
 
 
+@pytest.mark.slow  # two analyses written with their figures
 def test_the_command_and_the_function_write_the_same_files(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     frame = paper_sized(tmp_path / "results.csv", pieces=6)

@@ -14,6 +14,7 @@ import threading
 import time
 from pathlib import Path
 
+import pytest
 import requests
 from flask import Flask, Response
 from simple_websocket import Client, ConnectionClosed
@@ -233,6 +234,7 @@ def test_sockets_are_capped(tmp_path):
     assert threads < 30  # none kept for the turned away (each held socket: 2 threads a side)
 
 
+@pytest.mark.slow  # waits for 40 poses made in real time
 def test_a_replay_only_from_a_requested_frame_and_capped(tmp_path):
     session, server = serve(tmp_path, max_replay_frames=20)
     with server as url:

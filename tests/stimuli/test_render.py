@@ -130,6 +130,7 @@ def test_parallel_rendering_gives_the_same_files(study, rendered):
     assert first == second and len(first) == 12  # byte-identical clips, whoever renders them
 
 
+@pytest.mark.slow  # renders with the authors' network
 def test_an_asap_study_with_the_authors_network(tmp_path, reference_dir, asap_dir):
     assert (
         main(

@@ -7,6 +7,7 @@ import io
 import re
 
 import pandas as pd
+import pytest
 
 from m2p_eval.cli import main
 from m2p_eval.study import Workspace, read_manifest
@@ -17,6 +18,7 @@ from tests.helpers import tiny_survey_study
 from tests.survey_client import Participant
 
 
+@pytest.mark.slow  # renders a study's checks
 def test_checks_are_shown_in_the_participants_language_and_scored(tmp_path):
     study = tiny_survey_study(tmp_path, pieces=3, checks=1)
     rows = read_manifest(Workspace.of(study).manifest())
