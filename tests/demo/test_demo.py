@@ -165,10 +165,10 @@ def test_the_appropriateness_demo_recovers_what_its_raters_hear(tmp_path):
     """``demo --design appropriateness`` (three conditions): side-by-side clips, raters who
     prefer the half whose motion follows the onsets they hear, and the analysis finds the
     recorded motion (made for this music) preferred to the same motion made for other music.
-    Its models are trained with the lively objective (``--objective``); its clips are 3 s
+    Its models are trained with the lively objective (``--objective``); its clips are 2 s
     (the library's ``size``: --quick's 6 s clips took most of its time)."""
     out = tmp_path / "appropriateness"
-    size = dataclasses.replace(QUICK, clip_s=3.0)
+    size = dataclasses.replace(QUICK, clip_s=2.0)
     kept = {"participants": 4, "objective": "lively", "design": "appropriateness"}
     assert run_demo(out, quick=True, size=size, **kept) == 0
     for name in ("model.pt", "model_no_beats.pt"):
