@@ -32,7 +32,7 @@ demo: setup
 # of its time waiting on browsers, servers and clips played in real time, so a third worker
 # runs while two wait (measured: 514 s with two workers, 409 s with three).
 test: setup lint
-	$(PYTEST) -n 4 --dist loadfile
+	$(PYTEST) -n 3 --dist loadfile
 
 # The quick lane while you work: every module but the slow tests (the demo, the survey under load,
 # the browser, the paper's experiments, the longest trainings and renderings); two
