@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import itertools
 import re
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
 
 import sqlalchemy as sa
 
@@ -14,6 +17,23 @@ _addresses = itertools.count(1)
 #: Seconds a test participant given the clock spends on each reading page (the consent, the
 #: instructions): together over the screening's reading floor of the default texts.
 READ_S = 12.0
+
+
+@contextmanager
+def watch_check_app(root: Path, clip_s: float) -> Iterator:
+    """A survey app over a tiny two-piece study of ``clip_s``-second clips with the watch
+    check on (``min_watch_fraction = 1.0``), its store on a ManualClock, in ``root``."""
+    from m2p_eval.survey.app import create_app
+    from m2p_eval.survey.storage import ManualClock
+    from tests.helpers import tiny_survey_study
+
+    study = tiny_survey_study(root, pieces=2, clip_s=clip_s, survey="min_watch_fraction = 1.0")
+    url = f"sqlite:///{root / 'survey.db'}"
+    app = create_app(study, url, admin_token="t", announce=False, clock=ManualClock())
+    try:
+        yield app
+    finally:
+        survey_state(app).store.engine.dispose()
 
 
 def own_address(client) -> str:

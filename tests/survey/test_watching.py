@@ -13,20 +13,17 @@ from m2p_eval.errors import InputError
 from m2p_eval.survey.app import create_app
 from m2p_eval.survey.export import results_csv
 from m2p_eval.survey.state import survey_state
-from m2p_eval.survey.storage import ManualClock, make_engine, ratings, trials
+from m2p_eval.survey.storage import make_engine, ratings, trials
 from tests.helpers import tiny_survey_study
-from tests.survey_client import Participant
+from tests.survey_client import Participant, watch_check_app
 
 CLIP_S = 1.0  # tiny clips: the server asks for 1.0 s - 0.5 s tolerance = 0.5 s
 
 
 @pytest.fixture()
 def app(tmp_path):
-    study = tiny_survey_study(tmp_path, pieces=2, clip_s=CLIP_S, survey="min_watch_fraction = 1.0")
-    url = f"sqlite:///{tmp_path / 'w.db'}"
-    app = create_app(study, url, admin_token="t", announce=False, clock=ManualClock())
-    yield app
-    survey_state(app).store.engine.dispose()
+    with watch_check_app(tmp_path, CLIP_S) as made:
+        yield made
 
 
 def watch(app, seconds: float) -> None:
