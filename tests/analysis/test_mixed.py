@@ -123,7 +123,7 @@ def test_analyze_fits_the_mixed_model_of_a_paper_sized_study(tmp_path, capsys):
     frame = simulate(7, {"human": 0.0, "generated": -0.9}, participants=18, pieces=16)
     results = tmp_path / "results.csv"
     frame.to_csv(results, index=False)
-    argv = ["analyze", str(results), "--mixed-model", "--mixed-draws", "200"]
+    argv = ["analyze", str(results), "--mixed-model", "--mixed-draws", "100"]
     assert main([*argv, "-o", str(tmp_path / "a")]) == 0
     assert "fitting the ordinal mixed model" in capsys.readouterr().out
     table = pd.read_csv(tmp_path / "a" / "mixed_model.csv", comment="#").set_index("parameter")

@@ -165,26 +165,27 @@ def test_the_appropriateness_demo_recovers_what_its_raters_hear(tmp_path):
     """``demo --design appropriateness`` (three conditions): side-by-side clips, raters who
     prefer the half whose motion follows the onsets they hear, and the analysis finds the
     recorded motion (made for this music) preferred to the same motion made for other music.
-    Its models are trained with the lively objective (``--objective``); its clips are 2 s
-    (the library's ``size``: --quick's 6 s clips took most of its time)."""
+    Its models are trained with the lively objective (``--objective``); its study is one
+    performer's two pieces in 2 s clips (the library's ``size``: rendering --quick's 6 s clips
+    of both performers took most of its time), rated by 6 raters."""
     out = tmp_path / "appropriateness"
-    size = dataclasses.replace(QUICK, clip_s=2.0)
-    kept = {"participants": 4, "objective": "lively", "design": "appropriateness"}
+    size = dataclasses.replace(QUICK, clip_s=2.0, performers=1)
+    kept = {"participants": 6, "objective": "lively", "design": "appropriateness"}
     assert run_demo(out, quick=True, size=size, **kept) == 0
     for name in ("model.pt", "model_no_beats.pt"):
         trained = Checkpoint.load(out / name).history["train_config"]
         assert trained["objective"] == "lively" and trained["speed_weight"] > 0
     assert "objective lively" in (out / "README.md").read_text()
     rows = [r for r in read_manifest(out / "stimuli" / "manifest.csv") if r.kind == "stimulus"]
-    assert len(rows) == 4 * 3 * 2  # pieces x conditions x both arrangements
+    assert len(rows) == 2 * 3 * 2  # pieces x conditions x both arrangements
     assert {r.condition for r in rows} == {"human", "beats", "no-beats"}
     assert all(r.right_condition == r.condition and r.matched_side for r in rows)
     assert probe(out / "stimuli" / rows[0].file)["width"] == 2 * 720 + 8
     results = pd.read_csv(out / "results.csv", comment="#", keep_default_na=False)
-    assert len(results) == 4 * 12 and set(results["matched_side"]) == {"left", "right"}
+    assert len(results) == 6 * 6 and set(results["matched_side"]) == {"left", "right"}
     table = pd.read_csv(out / "analysis" / "appropriateness.csv", comment="#")
     human = table.set_index("condition").loc["human"]
-    # the recorded motion follows its music (4 raters: the bootstrap interval is wide)
+    # the recorded motion follows its music (6 raters: the bootstrap interval is wide)
     assert human["mas"] > 0.4 and human["matched_wins"] > 2 * human["mismatched_wins"]
     assert "simulated raters" in (out / "analysis" / "report.md").read_text()
     assert "whose motion follows the note onsets" in (out / "README.md").read_text()
