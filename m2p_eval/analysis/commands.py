@@ -128,6 +128,12 @@ def add_analyze(sub: argparse._SubParsersAction) -> None:
         "column, piece, condition say what each answer column is",
     )
     p.add_argument(
+        "--pseudonym-key",
+        metavar="FILE",
+        help="the key of an imported file's participant pseudonyms (default: "
+        ".m2p-pseudonym-key beside the ratings, made on first use)",
+    )
+    p.add_argument(
         "--bars",
         choices=BARS,
         default=BARS[0],
@@ -178,6 +184,7 @@ def analyze_command(args: argparse.Namespace) -> int:
         condition_map=parse_condition_map(args.condition_map),
         keep=args.keep,
         wide_key=args.wide,
+        pseudonym_key=args.pseudonym_key,
     )
     analysis = analyze(
         args.results, settings, reading, progress=lambda line: print(line, flush=True)

@@ -374,3 +374,24 @@ def measures_figure(
         axes[0, 0].legend(frameon=False, fontsize=8)
         figure.tight_layout()
         return FigureFiles(figure, description)
+
+
+def mos_figure(table: pd.DataFrame, midpoint: float, description: str) -> FigureFiles:
+    """Per piece, the mean opinion score with its 95 % interval, the scale's midpoint dashed,
+    * where the piece's ratings differ from it (a one-condition study)."""
+    pieces = list(table["piece"])
+    figure, axis = plt.subplots(figsize=(max(6.0, 0.45 * len(pieces) + 1.5), 3.6))
+    x = np.arange(len(pieces))
+    error = np.vstack([table["mos"] - table["mos_low"], table["mos_high"] - table["mos"]])
+    colour = COLOURS.get(str(table["condition"].iloc[0]), plt.get_cmap("tab10")(1))
+    axis.bar(x, table["mos"], 0.7, yerr=np.nan_to_num(error), capsize=2, color=colour)
+    axis.axhline(midpoint, color="0.3", linestyle="--", linewidth=1)
+    for i, row in enumerate(table.itertuples()):
+        if row.significant:
+            axis.text(i, 5.15, "*", ha="center", va="bottom", fontsize=13)
+    axis.set_xticks(x, pieces, rotation=45, ha="right", fontsize=9)
+    axis.set_yticks(range(1, 6), SCALE, fontsize=8)
+    axis.set_ylim(1, 5.6)
+    axis.set_ylabel("mean opinion score")
+    axis.spines[["top", "right"]].set_visible(False)
+    return FigureFiles(figure, description)

@@ -40,6 +40,12 @@ class ImportOptions:
     columns: dict[str, str] = field(default_factory=dict)  # ours -> theirs
     labels: dict[str, int] = field(default_factory=dict)  # normalised text -> rating
     key: Path | None = None  # --wide KEY.csv
+    pseudonym_key: Path | None = None  # --pseudonym-key FILE (m2p_eval.analysis.pseudonyms)
+
+    @property
+    def imported(self) -> bool:
+        """Whether the file is another tool's (read with --columns, --wide or --labels)."""
+        return bool(self.columns or self.labels or self.key is not None)
 
 
 def normalised(text: str) -> str:
@@ -121,6 +127,24 @@ def _rename(frame: pd.DataFrame, columns: dict[str, str], path: Path) -> pd.Data
     return frame.rename(columns={theirs: ours for ours, theirs in columns.items()})
 
 
+def participant_column(frame: pd.DataFrame) -> str | None:
+    """A wide file's participant column: the first of :data:`PARTICIPANT_NAMES` (case ignored)."""
+    found = {c.casefold().strip(): c for c in frame.columns}
+    return next((found[n] for n in PARTICIPANT_NAMES if n in found), None)
+
+
+def used_columns(frame: pd.DataFrame, options: ImportOptions) -> set[str]:
+    """The columns of ``frame`` (a file as read) that :func:`to_long` reads."""
+    used = {c for c in frame.columns if c in (*OURS, "left_condition", "right_condition")}
+    used |= set(options.columns.values())
+    if options.key is not None and Path(options.key).is_file():
+        key = pd.read_csv(options.key, dtype=str, keep_default_na=False, comment="#")
+        used |= set(key.get("column", []))
+        if "participant_id" not in options.columns:
+            used.add(participant_column(frame) or "participant_id")
+    return used
+
+
 def _wide(frame: pd.DataFrame, key_path: Path, path: Path) -> pd.DataFrame:
     """One row a participant, one column a clip -> one row a rating."""
     if not key_path.is_file():
@@ -143,8 +167,7 @@ def _wide(frame: pd.DataFrame, key_path: Path, path: Path) -> pd.DataFrame:
             key_path,
         )
     if "participant_id" not in frame.columns:
-        found = {c.casefold().strip(): c for c in frame.columns}
-        name = next((found[n] for n in PARTICIPANT_NAMES if n in found), None)
+        name = participant_column(frame)
         ids = frame[name] if name else "row-" + frame["line"].astype(str)
         frame = frame.assign(participant_id=ids)
     rows = []

@@ -31,6 +31,8 @@ import pandas as pd
 from m2p_eval.errors import InputError
 
 ANSWERS = 5
+#: The scale's midpoint, 3 ("can't tell"): the answers above it are 4 and 5 (indices 3, 4).
+MIDPOINT = 3
 #: Diagnostics beyond which the report warns.
 MAX_R_HAT, MIN_ESS = 1.01, 400
 #: NUTS step size adaptation target (NumPyro default 0.8): higher, smaller steps, fewer
@@ -60,6 +62,9 @@ class MixedFit:
     parameters: pd.DataFrame
     answers: pd.DataFrame
     fitted_shares: pd.DataFrame  # condition x answer 1-5: the model's shares for these ratings
+    #: per condition, P(an answer above the scale's midpoint, 4 or 5) for a typical participant
+    #: and piece: ``condition, estimate, ci_low, ci_high`` (the one-condition design's measure)
+    above_midpoint: pd.DataFrame = field(default_factory=pd.DataFrame)
     diagnostics: dict = field(default_factory=dict)
 
     def effects(self) -> pd.DataFrame:
@@ -143,8 +148,10 @@ def _sampler(sizes: tuple[int, int, int, int], settings: MixedSettings):
     n_participants, n_pieces, n_clips, n_conditions = sizes
 
     def model(participant, piece, clip, condition, rating=None):
-        free = numpyro.sample("effect", dist.Normal(0.0, 2.5).expand([n_conditions - 1]))
-        effect = jax.numpy.concatenate([jax.numpy.zeros(1), free])
+        effect = jax.numpy.zeros(1)  # one condition: the intercept form, thresholds alone
+        if n_conditions > 1:
+            free = numpyro.sample("effect", dist.Normal(0.0, 2.5).expand([n_conditions - 1]))
+            effect = jax.numpy.concatenate([effect, free])
         first = numpyro.sample("first_threshold", dist.Normal(0.0, 3.0))
         gaps = numpyro.sample("log_gaps", dist.Normal(0.0, 1.0).expand([ANSWERS - 2]))
         cut = numpyro.deterministic(
@@ -216,8 +223,6 @@ def fit_mixed_model(
             "--mixed-model needs NumPyro and JAX: pip install 'm2p-eval[mixed]' "
             "(make setup installs them)."
         )
-    if len(conditions) < 2:
-        raise InputError("--mixed-model: the ratings have one condition; nothing to compare.")
     # one order of the ratings whatever the file's (a survey's export orders them by arrival):
     # the sampler's sums, and so its draws, then depend on the ratings alone
     frame = frame.sort_values(
@@ -249,9 +254,9 @@ def fit_mixed_model(
     r_hats = np.concatenate([np.atleast_1d(stats[k]["r_hat"]) for k in sampled])
     ess = np.concatenate([np.atleast_1d(stats[k]["n_eff"]) for k in sampled])
 
-    effect = np.concatenate(
-        [np.zeros(samples["effect"].shape[:-1] + (1,)), samples["effect"]], axis=-1
-    ).reshape(-1, len(conditions))
+    free = samples.get("effect", np.zeros(samples["thresholds"].shape[:-1] + (0,)))
+    effect = np.concatenate([np.zeros(free.shape[:-1] + (1,)), free], axis=-1)
+    effect = effect.reshape(-1, len(conditions))
     thresholds = samples["thresholds"].reshape(-1, ANSWERS - 1)
     answers = _answer_table(effect, thresholds, conditions)
     # the answers the model expects for the study's own ratings (its participants and pieces):
@@ -267,6 +272,7 @@ def fit_mixed_model(
         parameters=parameters,
         answers=answers,
         fitted_shares=fitted_shares,
+        above_midpoint=_above_midpoint(effect, thresholds, conditions),
         diagnostics={
             "chains": settings.chains,
             "warmup": settings.warmup,
@@ -337,6 +343,23 @@ def _answer_table(effect: np.ndarray, thresholds: np.ndarray, conditions: list[s
                 }
             )
     return pd.DataFrame(answers)
+
+
+def _above_midpoint(effect: np.ndarray, thresholds: np.ndarray, conditions: list[str]):
+    """Per condition, the posterior of P(answer 4 or 5) for a typical participant and piece."""
+    rows = []
+    for i, condition in enumerate(conditions):
+        values = answer_probabilities(effect[:, i], thresholds)[:, MIDPOINT:].sum(axis=1)
+        low, high = np.quantile(values, [0.025, 0.975])
+        rows.append(
+            {
+                "condition": condition,
+                "estimate": float(values.mean()),
+                "ci_low": float(low),
+                "ci_high": float(high),
+            }
+        )
+    return pd.DataFrame(rows)
 
 
 def _fitted_shares(samples, effect, thresholds, coded, frame, conditions) -> pd.DataFrame:

@@ -144,6 +144,8 @@ def make_provenance(facts: dict, note: str | None, **entries: str) -> dict[str, 
         "input": f"{facts['path']} (sha256 {facts['sha256']})",
         **entries,
     }
+    if facts.get("pseudonym_key"):
+        provenance["participants"] = "keyed pseudonyms of the file's ids (HMAC-SHA256)"
     if note:
         provenance["note"] = " ".join(note.split())
     return provenance

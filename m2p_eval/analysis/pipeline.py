@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from m2p_eval.analysis.conditions import is_paired
+from m2p_eval.analysis.conditions import condition_order, is_paired
 from m2p_eval.analysis.imports import ImportOptions
 from m2p_eval.analysis.outputs import Analysis
 from m2p_eval.analysis.ratings import parse_results, read_results
@@ -62,23 +62,63 @@ def analyze(
     settings.check()
     inputs = _read(ratings, settings, reading or Reading(), progress or (lambda _: None))
     frame = inputs.frame
+    holds = holdings(frame)
     if "left_condition" in frame.columns:
         from m2p_eval.analysis.side_by_side import analyze_side_by_side
 
         if settings.mixed_model or settings.study:
             raise InputError(
-                f"{inputs.source}: --mixed-model and --study are for ratings of one clip "
-                "at a time; a side-by-side study has its own models (Bradley-Terry strengths, "
-                "the mean appropriateness score)."
+                f"{inputs.source} holds {holds}; --mixed-model and --study are for ratings of "
+                "one clip at a time: analyse it without them for its own models (Bradley-Terry "
+                "strengths, the mean appropriateness score)."
             )
         return analyze_side_by_side(inputs)
-    if set(frame["condition"]) != {"human", "generated"} or not is_paired(frame):
+    paper = set(frame["condition"]) == {"human", "generated"} and is_paired(frame)
+    if not paper and (settings.power or settings.equivalence_margin is not None):
+        option = "--power" if settings.power else "--equivalence-margin"
+        instead = "the midpoint test" if frame["condition"].nunique() == 1 else "its tests"
+        raise InputError(
+            f"{inputs.source} holds {holds}; {option} is for the paper's design (human and "
+            f"generated clips of each piece, both rated by each participant): analyse it "
+            f"without {option} for {instead}."
+        )
+    if frame["condition"].nunique() == 1:
+        from m2p_eval.analysis.one_condition import analyze_one_condition
+
+        return analyze_one_condition(inputs)
+    if not paper:
         from m2p_eval.analysis.several_conditions import analyze_conditions
+
+        if frame["condition"].nunique() == 2 and "human" not in set(frame["condition"]):
+            first, second = condition_order(set(frame["condition"]))
+            inputs.progress(
+                f"note: {first} and {second} are analysed as two systems compared with each "
+                f"other; if one of them is recorded motion, say so: --condition-map {first}=human"
+            )
 
         return analyze_conditions(inputs)
     from m2p_eval.analysis.two_conditions import analyze_two_conditions
 
     return analyze_two_conditions(inputs)
+
+
+def holdings(frame: pd.DataFrame) -> str:
+    """What a file of ratings holds, in words: "96 ratings of 2 conditions (beats, flat) of 16
+    pieces by 12 participants, paired" (for a refusal, to say what the file is)."""
+    if "left_condition" in frame.columns:
+        names = sorted(set(frame["left_condition"]) | set(frame["right_condition"]))
+        kind = "appropriateness" if "matched_side" in frame.columns else "preference"
+        return (
+            f"{len(frame)} side-by-side answers ({kind}) of {len(names)} conditions "
+            f"({', '.join(names)}) by {frame['participant_id'].nunique()} participants"
+        )
+    names = condition_order(set(frame["condition"]))
+    return (
+        f"{len(frame)} ratings of {len(names)} condition{'s' if len(names) > 1 else ''} "
+        f"({', '.join(names)}) of {frame['piece'].nunique()} pieces by "
+        f"{frame['participant_id'].nunique()} participants"
+        + ("" if len(names) == 1 else ", paired" if is_paired(frame) else ", unpaired")
+    )
 
 
 def _read(
@@ -93,6 +133,7 @@ def _read(
         columns=dict(reading.columns),
         labels=dict(reading.labels),
         key=Path(reading.wide_key) if reading.wide_key else None,
+        pseudonym_key=Path(reading.pseudonym_key) if reading.pseudonym_key else None,
     )
     condition_map = dict(reading.condition_map)
     if isinstance(ratings, pd.DataFrame):
@@ -103,6 +144,13 @@ def _read(
     else:
         source = str(ratings)
         frame, facts = read_results(ratings, condition_map, reading.keep, options)
+    for warning in facts["warnings"]:
+        progress(f"warning: {warning}")
+    if facts["pseudonym_key"]:
+        progress(
+            f"{source}: participant ids replaced by keyed pseudonyms (key {facts['pseudonym_key']}"
+            ": keep it with the ratings, not with the report)"
+        )
     flags = flag_participants(frame, settings.screening())
     unscreened = frame
     excluded = flags["participant_id"].tolist() if settings.exclude_flagged else []
@@ -110,7 +158,9 @@ def _read(
         frame = frame[~frame["participant_id"].isin(excluded)]
         if frame.empty:
             raise InputError(
-                f"{source}: every participant was flagged; nothing is left to analyse."
+                f"{source}: every participant was flagged, so --exclude-failed-checks leaves "
+                "nothing to analyse; analyse without it (flags.csv then says who was flagged "
+                "and why)."
             )
     return Inputs(
         frame, facts, flags, excluded, settings, source, progress, reading.keep, unscreened

@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from m2p_eval.analysis.imports import ImportOptions, to_long
+from m2p_eval.analysis.imports import ImportOptions, to_long, used_columns
+from m2p_eval.analysis.pseudonyms import anonymised, column_warnings
 from m2p_eval.errors import InputError
 from m2p_eval.provenance import strip_header
 from m2p_eval.study.ids import CONDITIONS
@@ -87,7 +88,26 @@ def parse_results(
             f"{path} is not a readable CSV ({' '.join(str(error).split())}).", path
         ) from None
     frame["line"] = np.arange(len(frame)) + skipped + 2  # the file's line numbers
-    frame = to_long(frame, path, options or ImportOptions())
+    options = options or ImportOptions()
+    read = frame
+    frame = to_long(frame, path, options)
+    checked, facts = _checked(frame, path, raw, header, condition_map, keep)
+    checked, key_file = anonymised(checked, options.imported, options.pseudonym_key, path)
+    # another tool's columns that no output gets, but whose holder should know they are there
+    facts["warnings"] = column_warnings(read, used_columns(read, options), path) if key_file else []
+    facts["pseudonym_key"] = None if key_file is None else str(key_file)
+    return checked, facts
+
+
+def _checked(
+    frame: pd.DataFrame,
+    path: Path,
+    raw: bytes,
+    header: list[str],
+    condition_map: dict[str, str] | None,
+    keep: str | None,
+) -> tuple[pd.DataFrame, dict[str, object]]:
+    """The long-layout ``frame``'s checks: the required columns, the ratings, the design's."""
     sides = "left_condition" in frame.columns  # a side-by-side design (preference, appropriateness)
     if sides:
         frame = frame.assign(condition=frame.get("condition", frame["left_condition"]))
@@ -143,26 +163,8 @@ def _checked_ratings(
 def _one_clip_results(
     frame: pd.DataFrame, path: Path, raw: bytes, header: list[str], keep: str | None
 ) -> tuple[pd.DataFrame, dict[str, object]]:
-    """The checks of ratings of one clip at a time: known conditions (or three and more), both
-    of human and generated, duplicates kept as ``keep`` says or refused."""
-    unknown = sorted(set(frame["condition"]) - set(CONDITIONS))
-    several = frame["condition"].nunique() >= 3  # recorded motion and several systems
-    if unknown and not several:
-        lines_of = frame.loc[frame.condition.isin(unknown), "line"].tolist()
-        raise InputError(
-            f"{path}: condition(s) {', '.join(repr(u) for u in unknown)} on line(s) "
-            f"{_rows(lines_of)}; expected human or generated (map others with "
-            f"--condition-map {unknown[0]}=human).",
-            path,
-        )
-    present = set(frame["condition"])
-    if present != set(CONDITIONS) and not several:
-        only = ", ".join(sorted(present))
-        raise InputError(
-            f"{path} holds only {only} ratings; the paired analysis needs both human and "
-            "generated ratings of each piece.",
-            path,
-        )
+    """The checks of ratings of one clip at a time (one condition, the paper's two, or several
+    systems), duplicates kept as ``keep`` says or refused."""
     key = ["participant_id", "piece", "condition"]
 
     def said(repeated: pd.DataFrame) -> str:

@@ -85,7 +85,9 @@ class Reading:
     (normalised as :func:`m2p_eval.analysis.imports.normalised` does; empty: the five answers
     in English and Japanese); ``condition_map``: a condition's name -> human or generated;
     ``keep``: which of a participant's duplicate ratings of one clip to keep (first, last; None
-    refuses duplicates); ``wide_key``: the key file of a wide layout (a row a participant).
+    refuses duplicates); ``wide_key``: the key file of a wide layout (a row a participant);
+    ``pseudonym_key``: the key of an imported file's participant pseudonyms (None: a key file
+    beside the ratings, :mod:`m2p_eval.analysis.pseudonyms`).
     """
 
     columns: dict[str, str] = field(default_factory=dict)
@@ -93,3 +95,4 @@ class Reading:
     condition_map: dict[str, str] = field(default_factory=dict)
     keep: str | None = None
     wide_key: str | Path | None = None
+    pseudonym_key: str | Path | None = None

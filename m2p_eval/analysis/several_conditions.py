@@ -229,6 +229,14 @@ def _methods(inputs: Inputs, order: list[str], pieces: int, paired: bool, severa
     correction = (
         f", corrected over pieces ({settings.correction})" if settings.correction != "none" else ""
     )
+    if paired and not several:
+        return (
+            f"{participants} participants rated the clips of {pieces} pieces in two "
+            f"conditions ({', '.join(order)}) on five points ({RATING_ENDS}). Per piece, a "
+            "two-sided Wilcoxon signed-rank test compared the conditions over the participants "
+            f"who rated both{correction}; the effect size is the matched-pairs rank-biserial "
+            "correlation."
+        )
     if paired:
         return (
             f"{participants} participants rated the clips of {pieces} pieces in "
@@ -271,6 +279,14 @@ def _console_table(omnibus, pairs, paired: bool, several: bool) -> list[str]:
             lines.append(
                 f"{str(row['piece'])[:13]:<14}{row[n]:>4}{format_value(row[statistic]):>9}"
                 f"{format_value(row['p_adjusted']):>9}{format_value(row[effect]):>8}"
+            )
+        return lines
+    if paired:  # two conditions, paired: the signed-rank test of each piece
+        lines = [f"{'piece':<14}{'n':>4}{'V':>8}{'p adj':>9}{'r':>7}"]
+        for row in pairs.itertuples():
+            lines.append(
+                f"{str(row.piece)[:13]:<14}{row.n_pairs:>4}{format_value(row.statistic):>8}"
+                f"{format_value(row.p_adjusted):>9}{format_value(row.rank_biserial):>7}"
             )
         return lines
     lines = [f"{'piece':<14}{'n1':>4}{'n2':>4}{'U':>8}{'p adj':>9}{'r':>7}"]

@@ -22,6 +22,7 @@ def add_study(sub: argparse._SubParsersAction) -> None:
         "m2p-eval study init data/ --model model.pt -o study.toml\n"
         "m2p-eval study init data/ --model model.pt -o study.toml --performer A --pieces P01,P02 --take 2\n"
         "m2p-eval study init performances/ --model authors.pt -o study.toml   # MIDI only: generated\n"
+        "m2p-eval study init performances/ --model authors.pt -o study.toml --pieces 4   # 4, seeded\n"
         "m2p-eval study init data/ --model beats=a.pt --model nobeats=b.pt -o study.toml   # 3 conditions",
         study_init_command,
         description=(
@@ -44,7 +45,18 @@ def add_study(sub: argparse._SubParsersAction) -> None:
         "NAME=CKPT names a system (repeat for several systems in one study)",
     )
     p.add_argument("-o", "--output", required=True, help="study file to write (study.toml)")
-    p.add_argument("--pieces", help="only these pieces, comma-separated")
+    p.add_argument(
+        "--pieces",
+        metavar="N|A,B",
+        help="N: that many pieces, drawn with the seed; or the pieces named, comma-separated",
+    )
+    p.add_argument(
+        "--piece",
+        action="append",
+        metavar="NAME",
+        help="only this piece (repeatable): a data set's piece (P01) or a study piece's id "
+        "(A_P01), or a MIDI file's path below the folder; with --pieces N, drawn from these",
+    )
     p.add_argument("--performer", help="only this performer's takes")
     p.add_argument(
         "--take",
@@ -96,14 +108,26 @@ def parse_models(values: list[str]) -> dict[str, str]:
     return models
 
 
+def parse_pieces(pieces: str | None, piece: list[str]) -> tuple[list[str] | None, int | None]:
+    """``--pieces`` (a number, or names comma-separated) and ``--piece`` values -> (the names,
+    None for all; how many to draw, None for all)."""
+    names = [name.strip() for name in piece if name.strip()]
+    count = None
+    if pieces and pieces.strip().lstrip("-").isdigit():
+        count = int(pieces)
+        if count < 1:
+            raise InputError(f"--pieces {pieces}: expected a number of pieces, at least 1.")
+    elif pieces:
+        names += [name.strip() for name in pieces.split(",") if name.strip()]
+    return names or None, count
+
+
 def study_init_command(args: argparse.Namespace) -> int:
     from m2p_eval.study.initialize import PieceChoice, init_study
 
+    names, count = parse_pieces(args.pieces, args.piece or [])
     choice = PieceChoice(
-        pieces=args.pieces.split(",") if args.pieces else None,
-        performer=args.performer,
-        take=args.take,
-        unseen=args.unseen,
+        pieces=names, performer=args.performer, take=args.take, unseen=args.unseen, count=count
     )
     made = init_study(
         args.data,
@@ -118,6 +142,9 @@ def study_init_command(args: argparse.Namespace) -> int:
     )
     output, study = Path(args.output), made.study
     frame = f"{made.width}x{made.height} px at {made.fps:g} fps"
+    if count is not None:
+        chosen = ", ".join(piece.piece_id for piece in study.pieces)
+        print(f"chose {count} of {made.offered} pieces (seed {args.seed}): {chosen}")
     if made.performances_only:
         print(
             f"wrote {output}: {len(study.pieces)} performances, generated condition only (no "

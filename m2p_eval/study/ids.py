@@ -20,10 +20,14 @@ RECORDED = "human"
 CONDITION_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_-]{0,31}")
 
 
+def keyed_id(key: bytes, *parts: str) -> str:
+    """The first 12 hex digits of HMAC-SHA256(``key``, ``parts`` joined by ``"\\x00"``)."""
+    return hmac.new(key, "\x00".join(parts).encode(), hashlib.sha256).hexdigest()[:12]
+
+
 def derived_id(study_name: str, seed: int, *parts: str) -> str:
     """A 12-hex-digit id of ``parts``, keyed by the study's name and seed."""
-    key = f"{study_name}\x00{seed}".encode()
-    return hmac.new(key, "\x00".join(parts).encode(), hashlib.sha256).hexdigest()[:12]
+    return keyed_id(f"{study_name}\x00{seed}".encode(), *parts)
 
 
 def stimulus_id(study_name: str, seed: int, piece: str, condition: str) -> str:

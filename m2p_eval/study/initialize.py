@@ -20,6 +20,7 @@ from typing import Any
 from m2p_eval.errors import InputError
 from m2p_eval.study.ids import CONDITIONS, RECORDED
 from m2p_eval.study.schema import DEFAULT_CLIP_S, Study
+from m2p_eval.study.seeding import study_rng
 from m2p_eval.study.writer import study_text, write_study
 
 DEFAULT_FRAME = (720, 480)
@@ -35,18 +36,24 @@ class NewStudy:
     fps: float
     width: int
     height: int
+    #: How many pieces the data offered before ``PieceChoice.count`` drew some of them.
+    offered: int = 0
 
 
 @dataclass(frozen=True)
 class PieceChoice:
-    """Which takes of a data set become the study's pieces: ``pieces`` and ``performer`` (None:
-    all), the ``take``-th take of each performer and piece or, with ``unseen``, the first take
-    the models were not trained on."""
+    """Which pieces a study takes from its data: ``pieces`` (names, None: all; a data set's
+    piece such as ``P01``, or a study piece's id such as ``A_P01`` or, for a folder of MIDI
+    performances, its id or its path below the folder without ``.mid``), then ``count`` of
+    them (None: all) drawn with the study's seed. From a data set: ``performer`` (None: all),
+    the ``take``-th take of each performer and piece or, with ``unseen``, the first take the
+    models were not trained on."""
 
     pieces: Sequence[str] | None = None
     performer: str | None = None
     take: int = 1
     unseen: bool = False
+    count: int | None = None
 
 
 def _relative(path: Path | None, root: Path) -> str:
@@ -83,9 +90,12 @@ def init_study(
         raise InputError("--unseen needs --model: the checkpoint whose training takes to avoid.")
     performances_only = data.is_dir() and not (data / "takes.csv").exists()
     if performances_only:
-        pieces, fps = _performance_pieces(data, root, checkpoints)
+        pieces, fps = _performance_pieces(data, root, checkpoints, choice)
     else:
         pieces, fps = _dataset_pieces(data, root, models, checkpoints, choice)
+    offered = len(pieces)
+    name = name or data.resolve().name
+    pieces = _drawn(pieces, choice.count, name, seed)
     width, height = _frame_size(background, data, performances_only)
     if list(models) in ([], ["generated"]):  # the paper's two conditions
         systems, model, named = ("generated",), models.get("generated", ""), {}
@@ -94,7 +104,7 @@ def init_study(
         named = {system: _relative(Path(path), root) for system, path in models.items()}
     conditions = systems if performances_only else (RECORDED, *systems)
     text = study_text(
-        name or data.resolve().name,
+        name,
         seed,
         _relative(Path(model), root) if model else "",
         pieces,
@@ -109,7 +119,37 @@ def init_study(
         survey=survey,
         texts=texts,
     )
-    return NewStudy(write_study(output, text), performances_only, fps, width, height)
+    study = write_study(output, text)
+    return NewStudy(study, performances_only, fps, width, height, offered)
+
+
+def _drawn(pieces: list[dict], count: int | None, name: str, seed: int) -> list[dict]:
+    """``count`` of ``pieces`` (all with None), drawn with the study's seed, in their order."""
+    if count is None:
+        return pieces
+    if not 1 <= count <= len(pieces):
+        raise InputError(
+            f"--pieces {count}: expected a number from 1 to {len(pieces)}, the pieces the data "
+            "offer" + (" (after --piece / --performer)." if len(pieces) else ".")
+        )
+    chosen = study_rng(name, seed, "chosen pieces").choice(len(pieces), count, replace=False)
+    return [pieces[index] for index in sorted(chosen)]
+
+
+def _named(pieces: list[dict], names: Sequence[str] | None, data: Path) -> list[dict]:
+    """The ``pieces`` that ``names`` name (a piece's ``id`` or one of its ``names``), in their
+    order; all with None."""
+    if not names:
+        return pieces
+    aliases = [{piece["id"], *piece.get("names", ())} for piece in pieces]
+    unknown = [n for n in names if not any(n in each for each in aliases)]
+    if unknown:
+        ids = sorted(piece["id"] for piece in pieces)
+        raise InputError(
+            f"--piece {unknown[0]}: {data} has no such piece; expected one of "
+            f"{', '.join(ids[:6])}" + (f" and {len(ids) - 6} more." if len(ids) > 6 else ".")
+        )
+    return [piece for piece, each in zip(pieces, aliases, strict=True) if each & set(names)]
 
 
 def _load_checkpoints(models: Mapping[str, str]) -> dict:
@@ -121,8 +161,16 @@ def _load_checkpoints(models: Mapping[str, str]) -> dict:
     return {system: Checkpoint.load(path) for system, path in models.items()}
 
 
-def _performance_pieces(data: Path, root: Path, checkpoints: dict) -> tuple[list, float]:
-    """A folder of MIDI performances' pieces and the models' one frame rate."""
+def _performance_pieces(
+    data: Path, root: Path, checkpoints: dict, choice: PieceChoice
+) -> tuple[list, float]:
+    """A folder of MIDI performances' pieces (those ``choice`` names) and the models' one frame
+    rate."""
+    if choice.performer or choice.unseen or choice.take != 1:
+        raise InputError(
+            f"{data} is a folder of MIDI performances, one piece a file: --performer, --take "
+            "and --unseen are for a data set (takes.csv); choose with --piece or --pieces."
+        )
     pieces = _midi_pieces(data, root)
     if not pieces:
         raise InputError(
@@ -139,6 +187,10 @@ def _performance_pieces(data: Path, root: Path, checkpoints: dict) -> tuple[list
             + ", ".join(f"{n}: {c.config.fps:g} fps" for n, c in checkpoints.items())
             + "); expected one frame rate for every system of a study."
         )
+    pieces = [
+        {key: value for key, value in piece.items() if key != "names"}
+        for piece in _named(pieces, choice.pieces, data)
+    ]
     return pieces, next(iter(checkpoints.values())).config.fps
 
 
@@ -153,7 +205,7 @@ def _dataset_pieces(
     if choice.unseen:  # no system was trained on a take of the study
         for each in checkpoints.values():
             trained |= set(each.training_data.get("train_takes", "").split(","))
-    pieces = _take_pieces(choice, takes, trained, root)
+    pieces = _take_pieces(choice, takes, trained, root, data)
     fps = takes[0].fps
     for system, each in checkpoints.items():
         if abs(each.config.fps - fps) > 1e-9:
@@ -178,42 +230,33 @@ def _midi_pieces(folder: Path, root: Path) -> list[dict[str, str]]:
                 "take": str(relative),
                 "midi": _relative(midi, root),
                 "beats": _relative(beats, root) if beats.is_file() else "",
+                "names": (relative.as_posix(), midi.relative_to(folder).as_posix()),
             }
         )
     return pieces
 
 
-def _take_pieces(choice: PieceChoice, takes: list, trained: set[str], root: Path) -> list:
-    """Pieces from a data set: one take for each performer and piece, the ``take``-th, or with
-    ``unseen`` the first one the model was not trained on."""
+def _take_pieces(
+    choice: PieceChoice, takes: list, trained: set[str], root: Path, data: Path
+) -> list:
+    """Pieces from a data set: one take for each performer and piece (those ``choice`` names),
+    the ``take``-th, or with ``unseen`` the first one the model was not trained on."""
     from m2p_eval.data.takes import select_takes
 
-    chosen = select_takes(
-        takes,
-        performer=choice.performer,
-        pieces=list(choice.pieces) if choice.pieces else None,
-    )
+    chosen = select_takes(takes, performer=choice.performer)
     if not chosen:
-        raise InputError("no takes match --pieces / --performer in the data set.")
+        raise InputError(f"--performer {choice.performer}: no take of the data set is theirs.")
     groups: dict[tuple[str, str], list] = {}
     for take in chosen:
         groups.setdefault((take.performer, take.piece), []).append(take)
+    offered = [
+        {"id": f"{performer}_{piece}", "names": (piece,), "key": (performer, piece)}
+        for performer, piece in sorted(groups)
+    ]
     pieces = []
-    for (performer, piece), group in sorted(groups.items()):
-        group = sorted(group, key=lambda t: t.take_id)
-        if choice.unseen:
-            unseen = [t for t in group if t.take_id not in trained]
-            if not unseen:
-                raise InputError(
-                    f"--unseen: the model was trained on every take of {performer} playing {piece}."
-                )
-            take = unseen[0]
-        elif not 1 <= choice.take <= len(group):
-            raise InputError(
-                f"--take {choice.take}: {performer} played {piece} {len(group)} times."
-            )
-        else:
-            take = group[choice.take - 1]
+    for entry in _named(offered, choice.pieces, data):
+        (performer, piece), group = entry["key"], sorted(groups[entry["key"]], key=_take_id)
+        take = _one_take(choice, performer, piece, group, trained)
         pieces.append(
             {
                 "id": f"{performer}_{piece}",
@@ -225,6 +268,24 @@ def _take_pieces(choice: PieceChoice, takes: list, trained: set[str], root: Path
             }
         )
     return pieces
+
+
+def _take_id(take) -> str:
+    return take.take_id
+
+
+def _one_take(choice: PieceChoice, performer: str, piece: str, group: list, trained: set[str]):
+    """The take of ``group`` (one performer's takes of a piece, in order) that ``choice`` asks."""
+    if choice.unseen:
+        unseen = [t for t in group if t.take_id not in trained]
+        if not unseen:
+            raise InputError(
+                f"--unseen: the model was trained on every take of {performer} playing {piece}."
+            )
+        return unseen[0]
+    if not 1 <= choice.take <= len(group):
+        raise InputError(f"--take {choice.take}: {performer} played {piece} {len(group)} times.")
+    return group[choice.take - 1]
 
 
 def image_size(path: Path) -> tuple[int, int]:

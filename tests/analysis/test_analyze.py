@@ -240,11 +240,6 @@ BAD = [
         "rating must be a whole number from 1 to 5 or one of the five answers' texts; line(s) 3 ('6'), 4 ('x'), 5 ('2.5')",
     ),
     (
-        "conditions",
-        "participant_id,piece,condition,rating\na,p,real,3\na,p,model,2\n",
-        "condition(s) 'model', 'real' on line(s) 2, 3; expected human or generated",
-    ),
-    (
         "duplicates",
         "participant_id,piece,condition,rating\na,p,human,3\na,p,human,4\na,p,generated,2\n",
         "1 participant(s) rated one clip more than once (first: participant a, piece p, human, lines 2, 3)",

@@ -60,8 +60,12 @@ def test_reading_options_reach_the_reader(tmp_path):
         condition_map={"real": "human", "model": "generated"},
     )
     assert analyze(frame, reading=reading).summary == analyze(example_ratings()).summary
-    with pytest.raises(InputError, match="condition"):
-        analyze(frame, reading=Reading(columns={"participant_id": "subject"}))
+    heard = []  # without the map: two systems, compared with each other, and the way to map
+    unmapped = analyze(
+        frame, reading=Reading(columns={"participant_id": "subject"}), progress=heard.append
+    )
+    assert unmapped.design == "conditions"
+    assert any("--condition-map model=human" in line for line in heard)
 
 
 def test_settings_are_checked_before_anything_is_read():

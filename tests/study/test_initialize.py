@@ -66,3 +66,71 @@ def test_unseen_without_a_model_is_refused(data_and_model, tmp_path):
     with pytest.raises(InputError, match="--unseen needs --model"):
         init_study(data, tmp_path / "s.toml", choice=PieceChoice(unseen=True))
     assert not (tmp_path / "s.toml").exists()
+
+
+def _ids(path) -> list[str]:
+    return [piece.piece_id for piece in read_study(path).pieces]
+
+
+def test_pieces_n_draws_that_many_with_the_seed_from_midi_performances(
+    data_and_model, asap_dir, tmp_path, capsys
+):
+    """``--pieces 4`` on a folder of MIDI performances (the ASAP sample: 16) writes 4 of its
+    pieces, in their order, says which; the same seed draws the same ones, another seed others."""
+    _, model = data_and_model
+    init = ["study", "init", str(asap_dir), "--model", str(model)]
+    assert main([*init, "-o", str(tmp_path / "all.toml")]) == 0
+    every = _ids(tmp_path / "all.toml")
+    assert len(every) == len(list(asap_dir.rglob("*.mid"))) == 16
+    capsys.readouterr()
+    assert main([*init, "-o", str(tmp_path / "four.toml"), "--pieces", "4"]) == 0
+    four = _ids(tmp_path / "four.toml")
+    said = capsys.readouterr().out
+    assert f"chose 4 of 16 pieces (seed 0): {', '.join(four)}" in said
+    assert "4 performances" in said
+    assert len(set(four)) == 4 and four == [piece for piece in every if piece in four]
+    assert main([*init, "-o", str(tmp_path / "again.toml"), "--pieces", "4"]) == 0
+    assert (tmp_path / "again.toml").read_bytes() == (tmp_path / "four.toml").read_bytes()
+    assert main([*init, "-o", str(tmp_path / "other.toml"), "--pieces", "4", "--seed", "1"]) == 0
+    assert set(_ids(tmp_path / "other.toml")) != set(four)
+
+
+def test_piece_names_pieces_by_id_or_path_and_bad_choices_are_refused(
+    data_and_model, asap_dir, tmp_path, capsys
+):
+    _, model = data_and_model
+    init = ["study", "init", str(asap_dir), "--model", str(model), "-o", str(tmp_path / "s.toml")]
+    first = next(iter(sorted(asap_dir.rglob("*.mid"))))
+    path = first.relative_to(asap_dir).with_suffix("").as_posix()  # Bach/Fugue/bwv_854/LuA01M
+    by_id = "Chopin_Etudes_op_10_4_ADIG02"
+    assert main([*init, "--piece", by_id, "--piece", path]) == 0
+    assert _ids(tmp_path / "s.toml") == [path.replace("/", "_"), by_id]
+    refusals = {
+        "--piece nothing: ": ["--piece", "nothing"],
+        "--pieces 17: expected a number from 1 to 16": ["--pieces", "17"],
+        "--pieces 2: expected a number from 1 to 1": ["--piece", by_id, "--pieces", "2"],
+        "--pieces 0: expected a number of pieces": ["--pieces", "0"],
+        "--performer, --take and --unseen are for a data set": ["--performer", "A"],
+    }
+    (tmp_path / "s.toml").unlink()
+    for message, options in refusals.items():
+        assert main([*init, *options]) == 2, options
+        said = capsys.readouterr().err
+        assert message in said and "Traceback" not in said, said
+        assert not (tmp_path / "s.toml").exists()
+
+
+def test_a_data_sets_pieces_are_chosen_by_piece_or_id_then_drawn(data_and_model, tmp_path):
+    data, model = data_and_model
+    every = init_study(data, tmp_path / "all.toml", {"generated": str(model)}).study
+    ids = [piece.piece_id for piece in every.pieces]
+    assert len(ids) == 4  # two performers x two pieces
+    one_piece = PieceChoice(pieces=["P01"])
+    chosen = init_study(data, tmp_path / "p01.toml", {"generated": str(model)}, choice=one_piece)
+    assert [p.piece_id for p in chosen.study.pieces] == [i for i in ids if i.endswith("_P01")]
+    drawn = PieceChoice(pieces=["P01", ids[1]], count=2)
+    two = init_study(data, tmp_path / "two.toml", {"generated": str(model)}, choice=drawn)
+    assert two.offered == 3 and len(two.study.pieces) == 2
+    assert {p.piece_id for p in two.study.pieces} <= {i for i in ids if i.endswith("_P01")} | {
+        ids[1]
+    }

@@ -1,0 +1,137 @@
+"""Raters kept anonymous: a Google Forms export that holds e-mail addresses (its participant
+column, a contact column) and a comment box is analysed, and no output holds an address; the
+participants are keyed pseudonyms (HMAC-SHA256 of the address, checked with Python's hmac), the
+same with the same key; the unused columns get a warning that names them."""
+
+from __future__ import annotations
+
+import hashlib
+import hmac
+import re
+import stat
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from m2p_eval.analysis.pseudonyms import KEY_FILE, is_free_text
+from m2p_eval.cli import main
+from m2p_eval.study.schema import RATING_LABELS
+
+PIECES, PEOPLE = 4, 8
+ADDRESS = re.compile(rb"[A-Za-z0-9._%+-]+@[A-Za-z0-9.-]+\.[A-Za-z]{2,}")
+
+
+def _forms_export(folder) -> tuple[str, str, pd.DataFrame]:
+    """A Forms-like wide file (a row a participant, text answers), its key, and the ratings."""
+    rng = np.random.default_rng(5)
+    rows, answers = [], []
+    for p in range(PEOPLE):
+        row = {"Timestamp": "2026/12/16 10:00:00 AM GMT", "Email Address": f"p{p:02d}@uni.example"}
+        for k in range(PIECES):
+            for condition, shift in (("human", 0.7), ("generated", -0.5)):
+                value = 3 if p == 0 else int(np.clip(round(3 + shift + rng.normal()), 1, 5))
+                row[f"Clip {k + 1} {condition}"] = RATING_LABELS[value].capitalize()
+                answers.append((f"p{p:02d}@uni.example", f"piece{k + 1}", condition, value))
+        row["Contact e-mail (optional)"] = f"Someone.Else{p}@mail.example" if p % 2 else ""
+        row["Any other comments?"] = f"the {p + 1}th clip looked a little stiff to me, honestly"
+        rows.append(row)
+    path = folder / "forms.csv"
+    pd.DataFrame(rows).to_csv(path, index=False)
+    key = pd.DataFrame(
+        [
+            (f"Clip {k + 1} {c}", f"piece{k + 1}", c)
+            for k in range(PIECES)
+            for c in ("human", "generated")
+        ],
+        columns=["column", "piece", "condition"],
+    )
+    key.to_csv(folder / "key.csv", index=False)
+    ratings = pd.DataFrame(answers, columns=["participant_id", "piece", "condition", "rating"])
+    return str(path), str(folder / "key.csv"), ratings
+
+
+def _outputs(folder) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.mark.slow  # three analyses with figures and reports
+def test_a_forms_export_with_addresses_leaves_none_in_any_output(tmp_path, capsys):
+    results, key, ratings = _forms_export(tmp_path)
+    out = tmp_path / "out"
+    assert main(["analyze", results, "--wide", key, "-o", str(out)]) == 0
+    said = capsys.readouterr()
+    console = said.out + said.err
+    assert "column 'Contact e-mail (optional)' holds e-mail addresses" in console
+    assert "column 'Any other comments?' holds free text" in console
+    assert "participant ids replaced by keyed pseudonyms" in console
+    files = _outputs(out)
+    assert {"report.md", "report.html", "results.json", "flags.csv", "per_piece.csv"} <= set(files)
+    for name, data in files.items():
+        assert not ADDRESS.search(data), name
+        assert b"uni.example" not in data and b"mail.example" not in data, name
+        assert b"stiff to me" not in data, name
+    # the key: 32 random bytes beside the ratings, its owner's only; the pseudonym its HMAC
+    key_file = tmp_path / KEY_FILE
+    assert stat.S_IMODE(key_file.stat().st_mode) == 0o600
+    secret = bytes.fromhex(key_file.read_text().strip())
+    assert len(secret) == 32
+    expected = "rater-" + hmac.new(secret, b"p00@uni.example", hashlib.sha256).hexdigest()[:12]
+    flags = pd.read_csv(out / "flags.csv", comment="#")
+    assert list(flags["participant_id"]) == [expected]  # p00 gave every clip "I can't tell"
+    assert "participants: keyed pseudonyms" in files["per_piece.csv"].decode()
+    # the numbers are those of the same ratings under their addresses, read as our own file
+    truth = tmp_path / "truth" / "results.csv"
+    truth.parent.mkdir()
+    ratings.to_csv(truth, index=False)
+    assert main(["analyze", str(truth), "-o", str(tmp_path / "truth_out")]) == 0
+    columns = ["piece", "n_pairs", "statistic", "p_value", "mean_human", "mean_generated"]
+    pd.testing.assert_frame_equal(
+        pd.read_csv(out / "per_piece.csv", comment="#")[columns],
+        pd.read_csv(tmp_path / "truth_out" / "per_piece.csv", comment="#")[columns],
+    )
+    # a participant column of addresses is pseudonymised in the survey's own layout too
+    truth_flags = pd.read_csv(tmp_path / "truth_out" / "flags.csv", comment="#")
+    assert truth_flags["participant_id"].str.fullmatch(r"rater-[0-9a-f]{12}").all()
+    # the same key, the same pseudonyms: a second run writes the same tables
+    again = tmp_path / "again"
+    assert main(["analyze", results, "--wide", key, "-o", str(again)]) == 0
+    assert _outputs(again)["flags.csv"] == files["flags.csv"]
+    other = tmp_path / "other.key"
+    other.write_text("ab" * 32)
+    assert (
+        main(
+            [
+                "analyze",
+                results,
+                "--wide",
+                key,
+                "--pseudonym-key",
+                str(other),
+                "-o",
+                str(tmp_path / "o"),
+            ]
+        )
+        == 0
+    )
+    assert pd.read_csv(tmp_path / "o" / "flags.csv", comment="#")["participant_id"][0] != expected
+
+
+def test_a_bad_pseudonym_key_is_one_sentence(tmp_path, capsys):
+    results, key, _ = _forms_export(tmp_path)
+    bad = tmp_path / "bad.key"
+    bad.write_text("not hex")
+    out = tmp_path / "out"
+    argv = ["analyze", results, "--wide", key, "--pseudonym-key", str(bad), "-o", str(out)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert f"{bad}: expected a pseudonym key of at least 32 hex digits." in err
+    assert "Traceback" not in err and not out.exists()
+
+
+def test_free_text_is_told_from_answers_from_a_list():
+    comments = pd.Series(["it felt a bit robotic to me", "", "the wrists moved too much here"])
+    assert is_free_text(comments)
+    assert not is_free_text(pd.Series(["Probably human", "Clearly generated", "I can't tell"]))
+    assert not is_free_text(pd.Series(["the same long answer from a list"] * 6))
+    assert not is_free_text(pd.Series(["", ""]))
