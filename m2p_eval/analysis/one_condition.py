@@ -27,6 +27,7 @@ from m2p_eval.analysis.report import Block, format_value
 from m2p_eval.analysis.sections import (
     Inputs,
     Section,
+    data_blocks,
     fit_mixed,
     flagged_sentence,
     measure,
@@ -173,6 +174,12 @@ def analyze_one_condition(inputs: Inputs) -> Analysis:
     figure = plots.mos_figure(table, MIDPOINT, description)
     blocks = _blocks(provenance, sentence, methods, table, clips, inputs, extra.blocks)
     blocks += rater_blocks(inputs.flags, inputs.excluded, flagged)
+    blocks += data_blocks(
+        inputs,
+        f"alpha {settings.alpha:g}; correction over pieces {correction_of(settings)} (raw "
+        f"p-values beside it); zero differences: {settings.zero_method}; continuity "
+        f"correction: {'on' if settings.continuity else 'off'}",
+    )
     results = {
         "summary": sentence,
         "settings": provenance,

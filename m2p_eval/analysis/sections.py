@@ -314,3 +314,29 @@ class Inputs:
     def flags_table(self) -> pd.DataFrame:
         """flags.csv: each flagged participant, why, and whether they were left out."""
         return self.flags.assign(excluded=self.flags["participant_id"].isin(self.excluded))
+
+
+def data_blocks(inputs: Inputs, tests: str) -> list[Block]:
+    """The report's "Settings and data": the input (rows, hash, what it says made it), the
+    duplicates, the participants' ids, ``tests`` (the tests' settings, in words), the software."""
+    from m2p_eval.analysis.outputs import versions
+
+    facts = inputs.facts
+    return [
+        ("h2", "Settings and data"),
+        (
+            "list",
+            [
+                f"input: {facts['path']} ({facts['rows']} rows, sha256 {facts['sha256']})",
+                *[f"input says: {line}" for line in facts["provenance"]],
+                f"duplicates dropped (--keep {inputs.keep}): {facts['duplicates_dropped']}"
+                if facts["duplicates_dropped"]
+                else "duplicate ratings: none",
+                "participants: keyed pseudonyms of the file's ids (HMAC-SHA256)"
+                if facts.get("pseudonym_key")
+                else "participants: the file's own ids",
+                tests,
+                "software: " + ", ".join(f"{k} {v}" for k, v in versions().items()),
+            ],
+        ),
+    ]
