@@ -105,7 +105,7 @@ def restart():
 
 def _note_wav(pitch: int) -> bytes:
     """One note at the clips' fixed velocity, rendered by FluidSynth, as a mono 16-bit WAV."""
-    from m2p_eval.stimuli.audio import render_excerpt, wav_bytes
+    from m2p_eval.music.synthesis import render_excerpt, wav_bytes
 
     notes = np.array([[0.0, SAMPLE_S - 0.3, pitch, 64]])
     audio = render_excerpt(

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from m2p_eval.stimuli.audio import render_excerpt
+from m2p_eval.music.synthesis import render_excerpt
 from m2p_eval.stimuli.clip import render_clip
 from m2p_eval.stimuli.drawing import EXAMPLE_POSE_PX, SkeletonStyle, default_background, draw_frames
 from m2p_eval.stimuli.encode import encode_mp4, ffmpeg_command, raw_video_args, video_codec_args

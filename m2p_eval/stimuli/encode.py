@@ -25,7 +25,7 @@ from pathlib import Path
 import imageio_ffmpeg
 import numpy as np
 
-from m2p_eval.stimuli.audio import write_wav
+from m2p_eval.music.synthesis import write_wav
 
 _STDERR_LINES = 15
 #: One GOP structure for every clip: frame types fixed by the frame's number alone (no scene-cut

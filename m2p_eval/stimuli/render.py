@@ -13,6 +13,7 @@ from __future__ import annotations
 import hashlib
 import json
 import multiprocessing
+import sys
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -23,13 +24,14 @@ from tqdm import tqdm
 from m2p_eval import __version__
 from m2p_eval.errors import InputError
 from m2p_eval.model.checkpoint import Checkpoint
+from m2p_eval.music.synthesis import default_soundfont, render_excerpt
 from m2p_eval.provenance import file_sha256, made_by
-from m2p_eval.stimuli.audio import default_soundfont, render_excerpt
 from m2p_eval.stimuli.banner import Banner, font_path
 from m2p_eval.stimuli.blinding import pad_clips
 from m2p_eval.stimuli.clip import render_clip
 from m2p_eval.stimuli.drawing import SkeletonStyle, default_background, load_background
 from m2p_eval.stimuli.gallery import write_gallery
+from m2p_eval.stimuli.loudness import PEAK_CEILING_DBTP, Level, at_level, level_for
 from m2p_eval.stimuli.pairs import excerpt_tempo_bpm, plan_pairs, tempo_partners
 from m2p_eval.study import (
     RECORDED,
@@ -137,14 +139,16 @@ def sound_jobs(study: Study, out_dir: Path, background: np.ndarray) -> list[Clip
         onsets = np.linspace(0.4, SOUND_S - 0.9, count)
         pitches = rng.choice([60, 62, 64, 65, 67, 69, 71, 72], count)
         notes = np.column_stack([onsets, onsets + 0.45, pitches, np.full(count, 64)])
-        audio = _synthesised(study, notes, np.zeros((0, 3)), 0.0, frames / study.fps)
+        audio, level = _leveled(
+            study, _synthesised(study, notes, np.zeros((0, 3)), 0.0, frames / study.fps)
+        )
         sid = derived_id(study.name, study.seed, "sound", str(version))
         inputs = hashlib.sha256(
             json.dumps([__version__, study.render_settings(), notes.tolist()]).encode()
         ).hexdigest()
         row = ManifestRow(
             sid, "", "", "", "", 0.0, frames / study.fps, f"{sid}.mp4", "", inputs,
-            kind="sound", item=sid, answers=str(count),
+            kind="sound", item=sid, answers=str(count), **_level_fields(level),
         )  # fmt: skip
         jobs.append(ClipJob(row, out_dir / row.file, None, audio, study.fps, SkeletonStyle()))
     return jobs
@@ -189,10 +193,24 @@ def _synthesised(
     )
 
 
-def _audio(source: PieceMotion, stretch: Excerpt) -> np.ndarray:
-    """A stretch of the piece's performance, synthesised (:func:`_synthesised`)."""
+def _audio(source: PieceMotion, stretch: Excerpt) -> tuple[np.ndarray, Level]:
+    """A stretch of the piece's performance, synthesised (:func:`_synthesised`) and brought to
+    the study's loudness (:func:`_leveled`)."""
     notes, pedal = source.performance.notes, source.performance.pedal
-    return _synthesised(source.study, notes, pedal, stretch.start_s, stretch.duration_s)
+    audio = _synthesised(source.study, notes, pedal, stretch.start_s, stretch.duration_s)
+    return _leveled(source.study, audio)
+
+
+def _leveled(study: Study, audio: np.ndarray) -> tuple[np.ndarray, Level]:
+    """``audio`` at the study's ``loudness_lufs`` (:mod:`m2p_eval.stimuli.loudness`)."""
+    level = level_for(audio, SAMPLE_RATE, study.loudness_lufs)
+    return at_level(audio, level), level
+
+
+def _level_fields(level: Level) -> dict[str, str]:
+    """A manifest row's loudness columns: as measured (LUFS) and the gain (dB)."""
+    measured = f"{level.measured_lufs:.2f}" if np.isfinite(level.measured_lufs) else ""
+    return {"loudness_lufs": measured, "gain_db": f"{level.gain_db:.2f}"}
 
 
 def _stimulus_jobs(
@@ -204,12 +222,12 @@ def _stimulus_jobs(
 ) -> list[ClipJob]:
     """The piece's stimulus clips, a condition each, over one audio track."""
     study, piece = source.study, source.piece
-    audio = _audio(source, excerpt)
+    audio, level = _audio(source, excerpt)  # one track, one gain, for every condition
     jobs = []
     for condition in study.conditions:
         poses = source.clip_motion(condition, excerpt)
         inputs = _inputs_hash(study, piece, condition, condition, excerpt.start_frame, hashes)
-        row = source.stimulus_row(condition, excerpt, inputs)
+        row = replace(source.stimulus_row(condition, excerpt, inputs), **_level_fields(level))
         jobs.append(ClipJob(row, out_dir / row.file, poses, audio, study.fps, style))
     return jobs
 
@@ -224,7 +242,7 @@ def _extra_jobs(
 ) -> tuple[list[ClipJob], list[Extra]]:
     """The clips of the ``extras`` the piece has room for, each cut from a stretch apart from
     the piece's stimulus ``excerpt``; returns them and the extras that need another piece."""
-    cuts: dict[tuple[str, int], tuple[Excerpt, np.ndarray] | None] = {}
+    cuts: dict[tuple[str, int], tuple[Excerpt, np.ndarray, Level] | None] = {}
     jobs, unplaced = [], []
     for extra in extras:
         key = (extra.kind, extra.index)
@@ -237,7 +255,7 @@ def _extra_jobs(
             except InputError:  # no stretch apart from the stimulus: another piece, then
                 cuts[key] = None
             else:
-                cuts[key] = (other, _audio(source, other))
+                cuts[key] = (other, *_audio(source, other))
         if cuts[key] is None:
             unplaced.append(extra)
         else:
@@ -250,6 +268,7 @@ def _extra_job(
     extra: Extra,
     stretch: Excerpt,
     sound: np.ndarray,
+    level: Level,
     out_dir: Path,
     style: SkeletonStyle,
     hashes: dict[Path | None, str],
@@ -274,7 +293,7 @@ def _extra_job(
         sid, piece.piece_id, extra.condition, piece.performer, piece.take, stretch.start_s,
         stretch.duration_s, f"{sid}.mp4", "", inputs, kind=extra.kind, item=extra.item,
         answers=str(extra.answer) if extra.answer else "", language=extra.language,
-        right_condition=extra.right_condition,
+        right_condition=extra.right_condition, **_level_fields(level),
     )  # fmt: skip
     poses = source.clip_motion(extra.condition, stretch)
     right = None
@@ -388,6 +407,24 @@ def _clip_jobs(
     return jobs
 
 
+def quieter_than_asked(study: Study, rows: list[ManifestRow]) -> list[str]:
+    """A sentence for each piece (or sound check) whose clips play more than 0.5 LU under the
+    study's loudness: their gain was held back to keep the true peak at the ceiling."""
+    said = {}
+    for row in rows:
+        if not row.loudness_lufs:
+            continue
+        level = float(row.loudness_lufs) + float(row.gain_db)
+        if level < study.loudness_lufs - 0.5:
+            what = f"piece {row.piece}'s {row.kind} clip" if row.piece else "the sound check"
+            said.setdefault(
+                (row.piece, row.kind),
+                f"{what} plays at {level:.1f} LUFS, under the study's {study.loudness_lufs:g}: "
+                f"louder, its true peak would pass {PEAK_CEILING_DBTP:g} dBTP.",
+            )
+    return list(said.values())
+
+
 def _unchanged(job: ClipJob, previous: dict[str, ManifestRow]) -> ManifestRow | None:
     """The previous manifest's row of a clip made from the same inputs, still on disk as it was
     written; None when the clip must be rendered."""
@@ -465,6 +502,8 @@ def render_study(
     if study.side_by_side:
         all_jobs = side_by_side_jobs(study, all_jobs, out)
     all_jobs += sound_jobs(study, out, background)
+    for said in quieter_than_asked(study, [job.row for job in all_jobs]):
+        print(f"note: {said}", file=sys.stderr)
     kept = [(job, _unchanged(job, previous)) for job in all_jobs]
     todo = [job for job, old in kept if old is None]
     rows = [old for _, old in kept if old is not None]

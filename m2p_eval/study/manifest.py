@@ -48,6 +48,11 @@ class ManifestRow:
     answers: str = ""
     #: The language of a check's drawn instruction; empty otherwise.
     language: str = ""
+    #: The clip's audio as synthesised: its integrated loudness (LUFS, ITU-R BS.1770) and the
+    #: gain render gave it (dB; a piece's conditions share it), both to 0.01; empty in a
+    #: manifest from before loudness normalisation.
+    loudness_lufs: str = ""
+    gain_db: str = ""
     #: Side-by-side designs: the right half's condition (``condition`` is the left half's) ...
     right_condition: str = ""
     #: ... and, for appropriateness, the piece whose excerpt each half's motion was made for
@@ -156,6 +161,8 @@ def read_manifest(path: str | PathLike[str]) -> list[ManifestRow]:
                 record.get("item", "") or "",
                 record.get("answers", "") or "",
                 record.get("language", "") or "",
+                record.get("loudness_lufs", "") or "",
+                record.get("gain_db", "") or "",
                 *(_side(record, key, where, path) for key in SIDE_COLUMNS),
             )
         )

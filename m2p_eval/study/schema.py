@@ -171,6 +171,13 @@ class Study:
         default_text="none (TimGM6mb, shipped with pretty_midi)",
         allowed_text="existing `.sf2`",
     )
+    loudness_lufs: float = setting(
+        -23.0,
+        "every clip's integrated loudness (ITU-R BS.1770), LUFS: one gain a piece, the same "
+        "for its conditions, true peak at most -1 dBTP",
+        low=-70.0,
+        high=-5.0,
+    )
     conditions: tuple[str, ...] = setting(
         CONDITIONS,
         "conditions to render: `human` is the recorded motion; every other condition is a "

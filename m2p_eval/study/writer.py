@@ -98,6 +98,7 @@ def _study_lines(
         _setting(f"height = {height}", "pixels (even)"),
         "velocity = 64                  # every note-on at this velocity (the paper: one fixed velocity)",
         'soundfont = ""                 # a General MIDI .sf2; empty: TimGM6mb, shipped with pretty_midi',
+        "loudness_lufs = -23            # every clip at this loudness (EBU R 128), one gain a piece",
         conditions_line,
     ]
 

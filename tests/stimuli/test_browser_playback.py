@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from m2p_eval.stimuli.audio import render_excerpt
+from m2p_eval.music.synthesis import render_excerpt
 from m2p_eval.stimuli.blinding import pad_clips
 from m2p_eval.stimuli.clip import render_clip
 from m2p_eval.stimuli.drawing import EXAMPLE_POSE_PX, default_background

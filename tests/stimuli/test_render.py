@@ -27,6 +27,31 @@ def rendered(study) -> Path:
     return out
 
 
+def test_every_clip_plays_at_the_studys_loudness(study, rendered):
+    """Each clip's audio, decoded from the MP4 (after AAC), measures the study's loudness_lufs
+    within 0.5 LU and peaks under -1 dBTP; a piece's conditions share one gain; the manifest
+    says what was measured and the gain (ITU-R BS.1770, tests/stimuli/test_loudness.py)."""
+    from m2p_eval.stimuli.loudness import integrated_lufs, true_peak_dbtp
+    from m2p_eval.study import read_study
+
+    target = read_study(study).loudness_lufs
+    assert target == -23.0  # study init's default
+    every = read_manifest(rendered / "manifest.csv")
+    assert {r.kind for r in every} == {"stimulus", "practice", "check", "sound"}
+    for row in every:
+        audio = decode_audio(rendered / row.file)
+        assert integrated_lufs(audio, 44100) == pytest.approx(target, abs=0.5), row
+        assert true_peak_dbtp(audio) <= -1.0 + 0.1, row  # (AAC's own overshoot: 0.1 dB)
+        assert float(row.loudness_lufs) + float(row.gain_db) == pytest.approx(target, abs=0.02)
+    gains = {}
+    for row in every:
+        if row.kind == "stimulus":
+            gains.setdefault(row.piece, set()).add(row.gain_db)
+    assert all(len(piece) == 1 for piece in gains.values()) and len(gains) == 2
+    quiet = [float(r.loudness_lufs) for r in every]
+    assert max(quiet) < -26  # the synthesiser's own level: quieter than the target
+
+
 def test_study_init_lists_every_performer_and_piece(study):
     text = study.read_text()
     assert 'id = "A_P01"' in text and 'id = "B_P01"' in text and "velocity = 64" in text

@@ -63,7 +63,7 @@ def test_the_key_lists_are_the_fields_in_order():
     # render hashes these in this order: a change here changes every clip's inputs_sha256
     assert RENDER_SETTINGS == (
         "name", "seed", "model", "background", "clip_s", "fps", "width", "height", "velocity",
-        "soundfont", "conditions", "hand_marks", "max_silence_s",
+        "soundfont", "loudness_lufs", "conditions", "hand_marks", "max_silence_s",
     )  # fmt: skip
     assert PIECE_KEYS == ("id", "performer", "take", "midi", "pose", "beats")
     assert SURVEY_KEYS[-3:] == ("languages", "text", "questions")

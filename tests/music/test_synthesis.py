@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from m2p_eval.errors import InputError
-from m2p_eval.stimuli.audio import (
+from m2p_eval.music.synthesis import (
     DEFAULT_SOUNDFONT,
     default_soundfont,
     render_excerpt,

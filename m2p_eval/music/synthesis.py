@@ -1,8 +1,11 @@
-"""Re-synthesise an excerpt's MIDI as audio at one fixed velocity, for the perception study's clips.
+"""Re-synthesise a performance's MIDI as audio at one fixed velocity: the perception study's
+clips, and the reference that a video's own sound is lined up with (``m2p-eval import-video``).
 
 Every note-on is sent at the same velocity so that loudness and dynamics cannot give the
-condition away; the gain is fixed too (no per-clip normalisation), so equal inputs are equally
-loud in every clip. Audio comes from FluidSynth with a General MIDI SoundFont (by default the
+condition away; the synthesiser's gain is fixed too, and ``render`` then gives each piece one
+gain that brings its clips to the study's loudness (:mod:`m2p_eval.stimuli.loudness`).
+
+Audio comes from FluidSynth with a General MIDI SoundFont (by default the
 ``TimGM6mb.sf2`` that ships inside pretty_midi), rendered offline with ``get_samples`` between
 events, so event timing is sample-accurate. Reverb and chorus are off, so clips are dry, and the
 output is deterministic: the same inputs give the same samples.
