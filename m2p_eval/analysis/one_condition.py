@@ -312,10 +312,13 @@ def _blocks(provenance, sentence, methods, table, clips, inputs, extra) -> list[
 
 
 def _console_table(table: pd.DataFrame) -> list[str]:
-    lines = [f"{'piece':<22}{'n':>4}{'MOS':>7}{'V':>7}{'p adj':>9}  looked"]
+    """Per piece: votes, MOS, V, adjusted p and which way it looked (* where significant)."""
+    width = min(40, max(6, *(len(str(p)) for p in table["piece"]))) + 2
+    lines = [f"{'piece':<{width}}{'n':>4}{'MOS':>7}{'V':>7}{'p adj':>9}  looked"]
     for row in table.itertuples():
         lines.append(
-            f"{str(row.piece)[:21]:<22}{row.votes:>4}{row.mos:>7.2f}{format_value(row.statistic):>7}"
-            f"{format_value(row.p_adjusted):>9}  {row.looked}" + (" *" if row.significant else "")
+            f"{str(row.piece)[: width - 2]:<{width}}{row.votes:>4}{row.mos:>7.2f}"
+            f"{format_value(row.statistic):>7}{format_value(row.p_adjusted):>9}  {row.looked}"
+            + (" *" if row.significant else "")
         )
     return lines

@@ -92,8 +92,8 @@ def analyze(
         if frame["condition"].nunique() == 2 and "human" not in set(frame["condition"]):
             first, second = condition_order(set(frame["condition"]))
             inputs.progress(
-                f"note: {first} and {second} are analysed as two systems compared with each "
-                f"other; if one of them is recorded motion, say so: --condition-map {first}=human"
+                f"note: {first} and {second} are compared as two generated systems; if one of "
+                f"them is recorded motion, say so: --condition-map {first}=human"
             )
 
         return analyze_conditions(inputs)

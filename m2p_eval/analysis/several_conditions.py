@@ -269,30 +269,32 @@ def _methods(inputs: Inputs, order: list[str], pieces: int, paired: bool, severa
 
 
 def _console_table(omnibus, pairs, paired: bool, several: bool) -> list[str]:
-    """The omnibus tests (several conditions) or the rank-sum tests, as the command prints."""
+    """The omnibus tests (several conditions) or the rank-sum tests, as the command prints;
+    the piece column 14 characters wide, or as wide as the longest name (at most 42)."""
+    w = min(42, max(14, *(len(str(piece)) + 2 for piece in omnibus["piece"])))
     if several:
         n, statistic, effect = (
             ("n_blocks", "chi2", "kendall_w") if paired else ("n_ratings", "h", "epsilon_squared")
         )
-        lines = [f"{'piece':<14}{'n':>4}{statistic:>9}{'p':>9}{'effect':>8}"]
+        lines = [f"{'piece':<{w}}{'n':>4}{statistic:>9}{'p':>9}{'effect':>8}"]
         for row in omnibus.to_dict("records"):
             lines.append(
-                f"{str(row['piece'])[:13]:<14}{row[n]:>4}{format_value(row[statistic]):>9}"
+                f"{str(row['piece'])[: w - 1]:<{w}}{row[n]:>4}{format_value(row[statistic]):>9}"
                 f"{format_value(row['p_adjusted']):>9}{format_value(row[effect]):>8}"
             )
         return lines
     if paired:  # two conditions, paired: the signed-rank test of each piece
-        lines = [f"{'piece':<14}{'n':>4}{'V':>8}{'p adj':>9}{'r':>7}"]
+        lines = [f"{'piece':<{w}}{'n':>4}{'V':>8}{'p adj':>9}{'r':>7}"]
         for row in pairs.itertuples():
             lines.append(
-                f"{str(row.piece)[:13]:<14}{row.n_pairs:>4}{format_value(row.statistic):>8}"
+                f"{str(row.piece)[: w - 1]:<{w}}{row.n_pairs:>4}{format_value(row.statistic):>8}"
                 f"{format_value(row.p_adjusted):>9}{format_value(row.rank_biserial):>7}"
             )
         return lines
-    lines = [f"{'piece':<14}{'n1':>4}{'n2':>4}{'U':>8}{'p adj':>9}{'r':>7}"]
+    lines = [f"{'piece':<{w}}{'n1':>4}{'n2':>4}{'U':>8}{'p adj':>9}{'r':>7}"]
     for row in pairs.itertuples():
         lines.append(
-            f"{str(row.piece)[:13]:<14}{row.n_first:>4}{row.n_second:>4}"
+            f"{str(row.piece)[: w - 1]:<{w}}{row.n_first:>4}{row.n_second:>4}"
             f"{format_value(row.statistic):>8}{format_value(row.p_adjusted):>9}"
             f"{format_value(row.rank_biserial):>7}"
         )

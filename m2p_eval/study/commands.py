@@ -146,9 +146,14 @@ def study_init_command(args: argparse.Namespace) -> int:
         chosen = ", ".join(piece.piece_id for piece in study.pieces)
         print(f"chose {count} of {made.offered} pieces (seed {args.seed}): {chosen}")
     if made.performances_only:
+        systems = (
+            "generated condition only"
+            if study.conditions == ("generated",)
+            else f"{len(study.conditions)} generated systems ({', '.join(study.conditions)})"
+        )
         print(
-            f"wrote {output}: {len(study.pieces)} performances, generated condition only (no "
-            f"recorded poses in {args.data}), {frame}; edit it, then 'm2p-eval render {output}'"
+            f"wrote {output}: {len(study.pieces)} performances, {systems} (no recorded poses "
+            f"in {args.data}), {frame}; edit it, then 'm2p-eval render {output}'"
         )
     else:
         print(
