@@ -6,6 +6,12 @@ BIN := $(VENV)/bin
 # A CPU build of this torch lies on these machines' disk; elsewhere pip fetches it.
 TORCH ?= torch==2.13.0
 DEMO ?= demo
+# import-video's pose estimation: MediaPipe 0.10.14, the last release whose wheel ships its pose
+# models (later ones download them at run time, which fails offline). Installed without its own
+# dependencies, whose opencv-contrib-python would replace the headless OpenCV the project uses;
+# these are the ones it needs.
+MEDIAPIPE ?= mediapipe==0.10.14
+MEDIAPIPE_DEPS ?= absl-py flatbuffers "protobuf>=4.25.3,<5"
 
 # pytest with bytecode written (some shells set PYTHONDONTWRITEBYTECODE): its rewritten test
 # modules are then cached in __pycache__, and a later run collects in half the time.
@@ -23,6 +29,8 @@ $(VENV)/.installed: pyproject.toml scripts/install-system-packages.sh
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --disable-pip-version-check "$(TORCH)"
 	$(BIN)/python -m pip install -q --disable-pip-version-check -e '.[test,mixed]'
+	$(BIN)/python -m pip install -q --disable-pip-version-check --no-deps "$(MEDIAPIPE)"
+	$(BIN)/python -m pip install -q --disable-pip-version-check $(MEDIAPIPE_DEPS)
 	touch $@
 
 demo: setup

@@ -10,6 +10,7 @@ from m2p_eval.command import add_command
 
 #: The benchmarks, in the study's flow order, and the stage module that declares each.
 TARGETS = {
+    "video": "m2p_eval.data.commands",
     "model": "m2p_eval.model.commands",
     "stimuli": "m2p_eval.stimuli.commands",
     "survey": "m2p_eval.survey.commands",
@@ -21,10 +22,10 @@ def add_bench(sub: argparse._SubParsersAction) -> None:
     p = add_command(
         sub,
         "bench",
-        "measure speed: the model (offline, online, a reference loop), stimulus rendering, the survey under load",
+        "measure speed: a video's poses, the model (offline, online, a reference loop), stimulus rendering, the survey under load",
         "m2p-eval bench model\nm2p-eval bench model --checkpoint authors.pt --seconds 60\n"
         "m2p-eval bench stimuli --clips 32 --jobs 2\nm2p-eval bench survey --participants 100\n"
-        "m2p-eval bench live",
+        "m2p-eval bench live\nm2p-eval bench video",
         lambda args: p.error("name what to measure: " + ", ".join(TARGETS)),
     )
     targets = p.add_subparsers(title="what to measure", metavar="TARGET")

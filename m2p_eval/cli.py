@@ -22,6 +22,7 @@ COMMANDS = {
     # inputs: MIDI, beats and poses; data sets of takes
     "inspect": "m2p_eval.data.commands",
     "import-pose": "m2p_eval.pose.commands",
+    "import-video": "m2p_eval.data.commands",
     "synth-data": "m2p_eval.data.commands",
     # the model: import the authors' network, train, generate
     "import-weights": "m2p_eval.model.commands",

@@ -48,7 +48,7 @@ def test_the_registry_lists_every_command_in_flow_order_each_with_an_example(cap
     listing = capsys.readouterr().out
     places = [re.search(rf"^    {name}( |$)", listing, re.M).start() for name in cli.COMMANDS]
     assert places == sorted(places)  # --help lists them as the registry does: the study's flow
-    benches = {"bench model", "bench stimuli", "bench survey", "bench live"}
+    benches = {"bench video", "bench model", "bench stimuli", "bench survey", "bench live"}
     assert set(every_command()) == {*cli.COMMANDS, *benches}
     for command in every_command():
         with pytest.raises(SystemExit) as exit_info:

@@ -1,5 +1,6 @@
-"""``m2p-eval synth-data`` (the virtual pianist) and ``m2p-eval inspect`` (is a MIDI, beat or
-pose file usable?): the inputs of a study."""
+"""``m2p-eval synth-data`` (the virtual pianist), ``m2p-eval import-video`` (a take from a
+video and its MIDI) and ``m2p-eval inspect`` (is a MIDI, beat or pose file usable?): the inputs
+of a study."""
 
 from __future__ import annotations
 
@@ -102,7 +103,69 @@ def add_inspect(sub: argparse._SubParsersAction) -> None:
     add_pose_reading_options(p)
 
 
-COMMANDS = {"inspect": add_inspect, "synth-data": add_synth_data}
+def add_import_video(sub: argparse._SubParsersAction) -> None:
+    p = add_command(
+        sub,
+        "import-video",
+        "make a take of a data set from a video of a pianist and the MIDI of the same performance",
+        "m2p-eval import-video take.mp4 --midi take.mid -o mydata/\n"
+        "m2p-eval import-video take.mp4 --midi take.mid -o mydata/ --offset 2.35 --performer A",
+        import_video_command,
+        description=(
+            "Estimate the upper-body pose of every frame with MediaPipe Pose, line the video up "
+            "with the MIDI by cross-correlating the onsets of the video's sound with those of the "
+            "MIDI synthesised with the SoundFont, and write the pose file (on the MIDI's clock), "
+            "a copy of the MIDI and a row of takes.csv with the offset and its confidence."
+        ),
+    )
+    p.add_argument("video", help="a video of the pianist with its sound (MP4, MOV, MKV)")
+    p.add_argument("--midi", required=True, help="the MIDI of the same performance")
+    p.add_argument("-o", "--output", required=True, help="the data set folder (takes.csv)")
+    p.add_argument(
+        "--offset",
+        type=float,
+        metavar="SECONDS",
+        help="video time = MIDI time + SECONDS, set by hand (default: found from the sound)",
+    )
+    p.add_argument("--take-id", help="the take's id (default: the video's name)")
+    p.add_argument("--performer", default="me", help="who plays (default %(default)s)")
+    p.add_argument("--piece", help="what is played (default: the take's id)")
+    p.add_argument(
+        "--soundfont", help="the SoundFont the MIDI is synthesised with (default: TimGM6mb)"
+    )
+
+
+def import_video_command(args: argparse.Namespace) -> int:
+    from m2p_eval.data.video_take import import_video
+
+    made = import_video(
+        args.video,
+        args.midi,
+        args.output,
+        offset_s=args.offset,
+        take_id=args.take_id,
+        performer=args.performer,
+        piece=args.piece,
+        soundfont=args.soundfont,
+    )
+    how = (
+        "set by hand"
+        if made.by_hand
+        else f"from the sound, confidence {made.offset.confidence:.2f}"
+    )
+    print(
+        f"wrote {made.pose}: {made.n_frames} frames on the MIDI's clock, {made.n_interpolated} "
+        f"joint-frames interpolated; offset {made.offset.seconds:+.3f} s ({how}); take "
+        f"{made.take_id} in {made.takes}"
+    )
+    return 0
+
+
+COMMANDS = {
+    "inspect": add_inspect,
+    "synth-data": add_synth_data,
+    "import-video": add_import_video,
+}
 
 
 def _guess_kind(path: Path) -> str:
@@ -170,3 +233,38 @@ def inspect_command(args: argparse.Namespace) -> int:
         lo, hi = pose.xy.reshape(-1, 2).min(0), pose.xy.reshape(-1, 2).max(0)
         print(f"  x {lo[0]:.1f}-{hi[0]:.1f} px, y {lo[1]:.1f}-{hi[1]:.1f} px")
     return 0
+
+
+def video_bench_command(args: argparse.Namespace) -> int:
+    from m2p_eval.data.bench import run_video_benchmark
+
+    info, timings = run_video_benchmark(Path(args.video) if args.video else None, args.seconds)
+    print(
+        f"import-video's poses of {info.n_frames} frames ({info.width}x{info.height}, "
+        f"{info.fps:g} fps, {info.duration_s:.1f} s of video), MediaPipe Pose (full):"
+    )
+    baseline = timings[0][1]
+    for jobs, seconds in timings:
+        print(
+            f"  {jobs} process{'es' if jobs > 1 else ''}: {seconds:6.1f} s, "
+            f"{info.n_frames / seconds:5.1f} frames/s, {info.duration_s / seconds:4.2f}x real "
+            f"time, {baseline / seconds:4.2f}x one process"
+        )
+    return 0
+
+
+def add_bench(sub: argparse._SubParsersAction) -> None:
+    p = add_command(
+        sub,
+        "video",
+        "import-video's pose estimation: frames a second, against real time and one process",
+        "m2p-eval bench video\nm2p-eval bench video --video take.mp4",
+        video_bench_command,
+    )
+    p.add_argument("--video", help="a video of your own (default: a constructed 720p one)")
+    p.add_argument(
+        "--seconds",
+        type=float,
+        default=20.0,
+        help="the constructed video's length (default %(default)s)",
+    )

@@ -223,3 +223,33 @@ def mean_normalization(data: Iterable[TakeData]) -> Normalization:
         float(np.mean([n.mean_y for n in norms])),
         float(np.mean([n.std for n in norms])),
     )
+
+
+def listed_takes(folder: Path) -> set[str]:
+    """The take ids ``folder/takes.csv`` lists (none where it has no takes.csv)."""
+    takes = Path(folder) / "takes.csv"
+    if not takes.exists():
+        return set()
+    table = pd.read_csv(takes, dtype=str, keep_default_na=False, comment="#")
+    return set(table.get("take_id", []))
+
+
+def append_take(folder: Path, row: dict[str, str], header: str) -> Path:
+    """Add ``row`` to ``folder/takes.csv`` (made with :data:`TAKES_CSV_COLUMNS` if absent; a
+    column only ``row`` has is added, empty for the other takes) and write it atomically under
+    ``header`` (its ``#`` lines); a take id already listed is refused."""
+    from m2p_eval.files import write_atomically
+
+    takes = Path(folder) / "takes.csv"
+    table = (
+        pd.read_csv(takes, dtype=str, keep_default_na=False, comment="#")
+        if takes.exists()
+        else pd.DataFrame(columns=TAKES_CSV_COLUMNS)
+    )
+    if row["take_id"] in set(table.get("take_id", [])):
+        raise InputError(
+            f"{takes} already lists the take {row['take_id']}; expected a new take id.", takes
+        )
+    table = pd.concat([table, pd.DataFrame([row])], ignore_index=True).fillna("")
+    write_atomically(takes, header + table.to_csv(index=False))
+    return takes

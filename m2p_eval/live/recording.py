@@ -12,9 +12,8 @@ from pathlib import Path
 
 import mido
 import numpy as np
-import pandas as pd
 
-from m2p_eval.data.takes import TAKES_CSV_COLUMNS
+from m2p_eval.data.takes import append_take
 from m2p_eval.files import write_atomically
 from m2p_eval.music.beats import Beats, beat_annotations_text
 from m2p_eval.music.midi import midi_file_bytes
@@ -116,7 +115,6 @@ def save_session(session, out_dir: str | Path, checkpoint_name: str) -> dict[str
         comment = f"the metronome of m2p-eval live ({provenance['metronome']})"
         write_atomically(paths["beats"], beat_annotations_text(beats, (comment,)))
         beats_name = paths["beats"].name
-    takes = out / "takes.csv"
     row = {
         "take_id": take_id,
         "performer": "live",
@@ -127,13 +125,6 @@ def save_session(session, out_dir: str | Path, checkpoint_name: str) -> dict[str
         "fps": f"{session.fps:g}",
         "source": "generated (m2p-eval live)",
     }
-    table = (
-        pd.read_csv(takes, dtype=str, keep_default_na=False, comment="#")
-        if takes.exists()
-        else pd.DataFrame(columns=TAKES_CSV_COLUMNS)
-    )
-    table = pd.concat([table, pd.DataFrame([row])], ignore_index=True)
     header = f"# made_by: {made_by('live')}\n# note: sessions of m2p-eval live (generated motion)\n"
-    write_atomically(takes, header + table.to_csv(index=False))
-    paths["takes"] = takes
+    paths["takes"] = append_take(out, row, header)
     return paths

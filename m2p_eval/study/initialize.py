@@ -301,14 +301,17 @@ def image_size(path: Path) -> tuple[int, int]:
 def dataset_frame(data: Path) -> tuple[int, int] | None:
     """The camera frame (width, height in pixels) a data set records, or None where it has none.
 
-    From takes.csv's optional ``width`` and ``height`` columns (one size for every take), else
-    from the ``frame`` of the ``dataset.json`` that ``m2p-eval synth-data`` writes.
+    From takes.csv's optional ``width`` and ``height`` columns (one size for every take that
+    gives one), else from the ``frame`` of the ``dataset.json`` that ``m2p-eval synth-data``
+    writes.
     """
     import pandas as pd
 
     table = pd.read_csv(data / "takes.csv", dtype=str, keep_default_na=False, comment="#")
-    if {"width", "height"} <= set(table.columns):
-        sizes = set(zip(table["width"], table["height"], strict=True))
+    given = {"width", "height"} <= set(table.columns)
+    known = table[(table["width"] != "") | (table["height"] != "")] if given else table[:0]
+    if len(known):  # (the other takes of the data set: empty)
+        sizes = set(zip(known["width"], known["height"], strict=True))
         try:
             (size,) = {(int(w), int(h)) for w, h in sizes}
         except ValueError:

@@ -27,6 +27,7 @@ def rendered(study) -> Path:
     return out
 
 
+@pytest.mark.slow  # renders the study
 def test_every_clip_plays_at_the_studys_loudness(study, rendered):
     """Each clip's audio, decoded from the MP4 (after AAC), measures the study's loudness_lufs
     within 0.5 LU and peaks under -1 dBTP; a piece's conditions share one gain; the manifest
