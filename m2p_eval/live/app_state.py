@@ -20,6 +20,8 @@ class LiveAppState:
     """The session, where its takes are saved, and the page's drawing and sound.
 
     ``width`` x ``height`` is the picture in px; ``background_png`` the still under the skeleton;
+    ``keys`` where its keys are (:func:`~m2p_eval.stimuli.drawing.keyboard_keys`' dicts, with
+    their ``points``; empty: a picture whose keys are not known, where none can light);
     ``samples`` the note samples (WAV bytes by MIDI pitch) rendered so far; ``file_started`` is
     set once a file source has been restarted for its first visitor; ``allowed_hosts`` the
     ``Host`` values answered (see :mod:`~m2p_eval.live.guard`; the server's address once bound);
@@ -33,6 +35,7 @@ class LiveAppState:
     width: int
     height: int
     background_png: bytes
+    keys: list[dict] = field(default_factory=list)
     style: SkeletonStyle = field(default_factory=SkeletonStyle)
     samples: dict[int, bytes] = field(default_factory=dict)
     samples_lock: threading.Lock = field(default_factory=threading.Lock)

@@ -50,6 +50,28 @@ def add_live(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--out", default="live-sessions", help="where saved sessions go (default %(default)s/)"
     )
+    p.add_argument(
+        "--background",
+        metavar="IMAGE",
+        help="a still of the camera (PNG/JPEG) under the skeleton, as the study's clips have it "
+        "(default: the drawn keyboard)",
+    )
+    p.add_argument(
+        "--study",
+        help="a study.toml: its background and frame size (the clips' own picture)",
+    )
+    p.add_argument(
+        "--keyboard",
+        metavar="CORNERS",
+        help="where the background's keys are, so that they light and can be played: the key "
+        "bed's front-left, front-right, back-right and back-left corners, 'x,y x,y x,y x,y' px",
+    )
+    p.add_argument(
+        "--keys",
+        default="21-108",
+        metavar="LOW-HIGH",
+        help="the pitches of --keyboard's lowest and highest keys (default %(default)s: 88 keys)",
+    )
 
 
 def metronome_from(tempo: float | None, metre: str):
@@ -90,6 +112,38 @@ def build_session(args: argparse.Namespace):
     return checkpoint, session
 
 
+def live_picture(args: argparse.Namespace) -> dict:
+    """``create_app``'s picture from ``--study``, ``--background``, ``--keyboard`` and
+    ``--keys``: {} for the drawn keyboard."""
+    from m2p_eval.stimuli.drawing import keyboard_polygons, load_background, parse_corners
+
+    width, height, image = 720, 480, args.background
+    if args.study:
+        from m2p_eval.study import read_study
+
+        study = read_study(args.study)
+        width, height = study.width, study.height
+        image = image or (str(study.background) if study.background else None)
+    if image is None:
+        if args.keyboard:
+            raise InputError("--keyboard says where a background's keys are; give --background.")
+        return {} if not args.study else {"width": width, "height": height}
+    if not Path(image).is_file():
+        raise InputError(f"--background {image} does not exist; expected a PNG or JPEG.")
+    if not args.study:
+        from m2p_eval.study.initialize import image_size
+
+        width, height = image_size(Path(image))
+    keys = []
+    if args.keyboard:
+        low, _, high = args.keys.partition("-")
+        if not (low.isdigit() and high.isdigit() and 0 <= int(low) < int(high) <= 127):
+            raise InputError(f"--keys {args.keys!r}: expected LOW-HIGH pitches, such as 21-108.")
+        keys = keyboard_polygons(parse_corners(args.keyboard), int(low), int(high))
+    background = load_background(image, width, height)
+    return {"width": width, "height": height, "background": background, "keys": keys}
+
+
 def live_command(args: argparse.Namespace) -> int:
     from m2p_eval.live.server import LiveServer, create_app
     from m2p_eval.live.sources import read_port
@@ -99,9 +153,12 @@ def live_command(args: argparse.Namespace) -> int:
         open_port("list")  # prints the ports
         return 0
     _, session = build_session(args)
+    picture = live_picture(args)
     port = open_port(args.port) if args.port else None
     sources = {"file": args.file, "port": args.port}
-    app = create_app(session, args.out, Path(args.checkpoint).name, sources)
+    app = create_app(session, args.out, Path(args.checkpoint).name, sources, **picture)
+    if picture.get("background") is not None and not picture["keys"]:
+        print("note: no --keyboard: the picture's keys do not light; play the computer's keys")
     if not session.checkpoint.config.use_beats and session.metronome is None:
         print("no metronome: the checkpoint runs without beat features")
     server = LiveServer(app, session, args.host, args.http_port)

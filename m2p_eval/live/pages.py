@@ -11,7 +11,6 @@ from flask import Blueprint, Response, jsonify, render_template
 from m2p_eval.live.app_state import app_state
 from m2p_eval.live.recording import save_session
 from m2p_eval.pose.joints import JOINT_NAMES, LIMBS
-from m2p_eval.stimuli.drawing import keyboard_keys
 
 SAMPLE_RATE = 44100
 SAMPLE_S = 1.6  # seconds of each rendered note (its release is in the page)
@@ -46,7 +45,7 @@ def config():
             "limbs": [list(limb) for limb in LIMBS],
             "style": asdict(style),
             "joint_colors": [style.joint_color(j) for j in range(len(JOINT_NAMES))],
-            "keys": keyboard_keys(state.width, state.height),
+            "keys": state.keys,
             "metronome": None
             if metronome is None
             else {"bpm": metronome.bpm, "beats_per_bar": metronome.beats_per_bar},

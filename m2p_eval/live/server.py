@@ -33,7 +33,7 @@ from m2p_eval.live import guard, pages, stream
 from m2p_eval.live.app_state import EXTENSION, LiveAppState
 from m2p_eval.live.limits import LiveLimits
 from m2p_eval.live.session import LiveSession
-from m2p_eval.stimuli.drawing import default_background
+from m2p_eval.stimuli.drawing import default_background, keyboard_keys
 
 
 def create_app(
@@ -44,9 +44,14 @@ def create_app(
     width: int = 720,
     height: int = 480,
     limits: LiveLimits | None = None,
+    background: np.ndarray | None = None,
+    keys: list[dict] | None = None,
 ) -> Flask:
     """The live page's Flask app over ``session``; saved sessions go to ``out_dir``; the caps
-    of its sockets are ``limits`` (the history's and replay's are the session's own)."""
+    of its sockets are ``limits`` (the history's and replay's are the session's own). The
+    picture is ``background`` (RGB, ``height`` x ``width``) with its ``keys`` (where they are:
+    :func:`~m2p_eval.stimuli.drawing.keyboard_polygons`), else the drawn keyboard of the clips'
+    default background and its keys."""
     limits = limits or session.limits
     app = Flask(__name__)
     app.config["SOCK_SERVER_OPTIONS"] = {
@@ -60,7 +65,10 @@ def create_app(
         sources=sources or {},
         width=width,
         height=height,
-        background_png=_png(default_background(width, height)),
+        background_png=_png(
+            default_background(width, height) if background is None else background
+        ),
+        keys=keyboard_keys(width, height) if background is None else list(keys or []),
         limits=limits,
     )
     guard.install(app)

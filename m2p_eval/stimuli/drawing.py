@@ -110,8 +110,9 @@ def _keyboard_rows(height: int) -> tuple[int, int]:
 
 def keyboard_keys(width: int = 720, height: int = 480) -> list[dict]:
     """Where :func:`default_background` draws each key: one dict a key, ``pitch`` (MIDI, C2 to
-    B5), ``black``, and its rectangle ``x0``, ``x1``, ``y0``, ``y1`` in pixels (white keys
-    first, in pitch order, as they are drawn under the black ones)."""
+    B5), ``black``, and its rectangle ``x0``, ``x1``, ``y0``, ``y1`` in pixels, also as
+    ``points`` (its corners, as :func:`keyboard_polygons` gives them; white keys first, in pitch
+    order, as they are drawn under the black ones)."""
     top, bottom = _keyboard_rows(height)
     black_bottom = top + int(round((bottom - top) * 0.62))
     key_w = width / _WHITE_KEYS
@@ -129,7 +130,71 @@ def keyboard_keys(width: int = 720, height: int = 480) -> list[dict]:
         keys.append(
             {"pitch": pitch, "black": True, "x0": x0, "x1": x1, "y0": top, "y1": black_bottom}
         )
+    for key in keys:
+        x0, x1, y0, y1 = key["x0"], key["x1"], key["y0"], key["y1"]
+        key["points"] = [[x0, y1], [x1, y1], [x1, y0], [x0, y0]]
     return keys
+
+
+def _is_black(pitch: int) -> bool:
+    return pitch % 12 in (1, 3, 6, 8, 10)
+
+
+def keyboard_polygons(corners: np.ndarray, lowest: int = 21, highest: int = 108) -> list[dict]:
+    """The keys of a keyboard seen in a picture: ``corners`` (4, 2) pixels are its key bed's
+    front-left, front-right, back-right and back-left corners (front: the player's side; left:
+    the lowest key ``lowest``, a white key, to the highest, ``highest``); each key's outline is
+    the flat keyboard's rectangle mapped through the perspective these corners make. One dict a
+    key, as :func:`keyboard_keys` (``pitch``, ``black``, its bounding ``x0, x1, y0, y1``) with
+    ``points``, its four corners in pixels (white keys first, in pitch order)."""
+    corners = np.asarray(corners, dtype=np.float32).reshape(4, 2)
+    whites = [p for p in range(lowest, highest + 1) if not _is_black(p)]
+    if _is_black(lowest) or _is_black(highest) or len(whites) < 2:
+        raise InputError(
+            f"--keys {lowest}-{highest}: expected a range from a white key to a white key, "
+            "such as 21-108 (88 keys) or 36-96 (61 keys)."
+        )
+    flat = np.float32([[0, 0], [len(whites), 0], [len(whites), 1], [0, 1]])
+    mapping = cv2.getPerspectiveTransform(flat, corners)
+
+    def outline(x0: float, x1: float, front: float) -> list[list[float]]:
+        """The flat keyboard's rectangle from ``front`` (0: the keys' front edge) to the back."""
+        square = np.float32([[[x0, front], [x1, front], [x1, 1], [x0, 1]]])
+        return cv2.perspectiveTransform(square, mapping)[0].round(2).tolist()
+
+    keys = [(pitch, False, outline(k, k + 1, 0.0)) for k, pitch in enumerate(whites)]
+    for k, pitch in enumerate(whites[:-1]):
+        if _is_black(pitch + 1) and pitch + 1 <= highest:  # the back 62% of the key bed
+            keys.append((pitch + 1, True, outline(k + 0.7, k + 1.3, 0.38)))
+    return [
+        {
+            "pitch": pitch,
+            "black": black,
+            "points": points,
+            "x0": min(x for x, _ in points),
+            "x1": max(x for x, _ in points),
+            "y0": min(y for _, y in points),
+            "y1": max(y for _, y in points),
+        }
+        for pitch, black, points in keys
+    ]
+
+
+def parse_corners(text: str) -> np.ndarray:
+    """``--keyboard "x,y x,y x,y x,y"`` (front-left, front-right, back-right, back-left,
+    pixels) -> (4, 2)."""
+    try:
+        corners = np.array(
+            [[float(v) for v in pair.split(",")] for pair in text.replace(";", " ").split()]
+        )
+    except ValueError:
+        corners = np.zeros(0)
+    if corners.shape != (4, 2) or not np.isfinite(corners).all():
+        raise InputError(
+            f"--keyboard {text!r}: expected four corners x,y in pixels, front-left, "
+            'front-right, back-right and back-left, such as "90,330 420,520 470,470 140,300".'
+        )
+    return corners
 
 
 def load_background(path: str | PathLike[str], width: int, height: int) -> np.ndarray:

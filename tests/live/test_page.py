@@ -222,3 +222,64 @@ def test_a_web_midi_keyboard_plays_and_a_second_page_watches_the_same_session(tm
     for frame, normalized in mine:
         if frame in theirs:
             assert theirs[frame] == normalized  # one session, the same poses to every watcher
+
+
+def test_a_cameras_still_lights_the_keys_under_the_notes_played(tmp_path, reference_dir):
+    """``live --background STILL --keyboard CORNERS``: the page draws the still (the authors'
+    camera, as the study's clips have it) and lights each key where the still shows it (a slanted
+    key bed, mapped in perspective); a click on a key there plays that key."""
+    import argparse
+
+    from playwright.sync_api import sync_playwright
+
+    from m2p_eval.live.commands import live_picture
+
+    canvas = reference_dir / "canvas.png"
+    args = argparse.Namespace(
+        background=str(canvas), study=None, keyboard="380,480 75,322 40,338 330,495", keys="72-96"
+    )
+    picture = live_picture(args)
+    assert (picture["width"], picture["height"]) == (720, 480) and len(picture["keys"]) == 25
+    session = LiveSession(small_checkpoint())
+    app = create_app(session, tmp_path / "sessions", "small.pt", **picture)
+    pixel = """([x, y]) => Array.from(document.getElementById('view').getContext('2d')
+        .getImageData(Math.round(x), Math.round(y), 1, 1).data)"""
+    with LiveServer(app, session) as url, sync_playwright() as playwright:
+        browser, page = open_chromium(playwright)
+        try:
+            page.goto(url + "/")
+            wait_live(page)
+            spots = {}  # a point inside each key, near its front: (x, y) picture pixels
+            for key in picture["keys"]:
+                points = np.array(key["points"])
+                spots[key["pitch"]] = 0.75 * points[:2].mean(axis=0) + 0.25 * points[2:].mean(
+                    axis=0
+                )
+            before = {p: page.evaluate(pixel, list(spots[p])) for p in (74, 75, 88)}
+            rect = page.evaluate(
+                "() => { const r = document.getElementById('view').getBoundingClientRect();"
+                " return [r.left, r.top, r.width / live.config.width]; }"
+            )
+            for pitch in (
+                74,
+                75,
+            ):  # a white key and a black one, clicked where the still shows them
+                x, y = spots[pitch]
+                page.mouse.move(rect[0] + rect[2] * x, rect[1] + rect[2] * y)
+                page.mouse.down()
+                page.wait_for_function(f"() => live.lit.get({pitch}) === 1")
+                time.sleep(0.1)
+                lit = page.evaluate(pixel, list(spots[pitch]))
+                unlit = page.evaluate(pixel, list(spots[88]))
+                page.mouse.up()
+                assert lit[0] > 180 and lit[2] < 120 and lit != before[pitch], (pitch, lit)
+                assert unlit == before[88]  # a key not played stays as the still shows it
+            played = requests.get(url + "/notes.json", timeout=5).json()["notes"]
+        finally:
+            browser.close()
+    assert [int(note[2]) for note in played] == [74, 75]
+    # the still is the picture drawn: far from the keys, the page shows the canvas's pixels
+    import cv2
+
+    still = cv2.cvtColor(cv2.imread(str(canvas)), cv2.COLOR_BGR2RGB)
+    assert np.abs(np.array(before[88][:3]) - still[int(spots[88][1]), int(spots[88][0])]).max() < 40

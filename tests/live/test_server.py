@@ -7,6 +7,7 @@ import json
 import time
 import wave
 
+import cv2
 import numpy as np
 import pytest
 from simple_websocket import Client
@@ -74,10 +75,23 @@ def test_the_metronome_options():
         (["--tempo", "90", "--metre", "three"], "--metre 'three': expected beats/unit"),
         (["--smoothing", "4"], "--smoothing 4: expected a positive odd number of frames."),
         (["--port", "Nowhere"], "MIDI"),
+        (["--background", "nowhere.png"], "--background nowhere.png does not exist"),
+        (["--keyboard", "1,2 3,4 5,6 7,8"], "--keyboard says where a background's keys are"),
+        (["--background", "STILL", "--keyboard", "1,2 3,4"], "expected four corners x,y"),
+        (
+            ["--background", "STILL", "--keyboard", "0,40 60,40 60,20 0,20", "--keys", "22-60"],
+            "--keys 22-60: expected a range from a white key to a white key",
+        ),
+        (
+            ["--background", "STILL", "--keyboard", "0,40 60,40 60,20 0,20", "--keys", "9"],
+            "--keys '9'",
+        ),
     ],
 )
 def test_bad_options_are_one_sentence(tmp_path, capsys, options, said):
     small_checkpoint().save(tmp_path / "small.pt")
+    cv2.imwrite(str(tmp_path / "still.png"), np.zeros((48, 64, 3), np.uint8))
+    options = [str(tmp_path / "still.png") if o == "STILL" else o for o in options]
     assert main(["live", str(tmp_path / "small.pt"), *options]) == 2
     error = capsys.readouterr().err
     assert said in error and "Traceback" not in error

@@ -135,3 +135,35 @@ def test_load_background_errors_name_the_file(tmp_path):
     junk.write_bytes(b"not an image")
     with pytest.raises(InputError, match="junk.png"):
         load_background(junk, 80, 60)
+
+
+def test_a_keyboard_in_perspective_maps_the_flat_keys_through_its_corners():
+    """An axis-aligned key bed gives equal white keys and black keys over their gaps, in the
+    back 62%; a slanted one keeps each key's front corners on the front edge, in order."""
+    from m2p_eval.stimuli.drawing import keyboard_polygons
+
+    flat = keyboard_polygons(np.array([[0, 100], [150, 100], [150, 0], [0, 0]]), 60, 72)  # C4-C5
+    whites = [k for k in flat if not k["black"]]
+    blacks = [k for k in flat if k["black"]]
+    assert [k["pitch"] for k in whites] == [60, 62, 64, 65, 67, 69, 71, 72]
+    assert [k["pitch"] for k in blacks] == [61, 63, 66, 68, 70]
+    widths = [k["x1"] - k["x0"] for k in whites]
+    np.testing.assert_allclose(widths, 150 / 8, atol=0.01)
+    c_sharp = blacks[0]
+    assert c_sharp["x0"] == pytest.approx(0.7 * 150 / 8, abs=0.01)
+    assert (c_sharp["y0"], c_sharp["y1"]) == (pytest.approx(0), pytest.approx(62))
+    slanted = np.array([[380, 480], [75, 322], [40, 338], [330, 495]], float)
+    keys = keyboard_polygons(slanted, 72, 96)
+    front = slanted[1] - slanted[0]
+    fronts = []
+    for key in (k for k in keys if not k["black"]):
+        for point in key["points"][:2]:  # its front corners: on the front edge
+            offset = np.asarray(point) - slanted[0]
+            cross = front[0] * offset[1] - front[1] * offset[0]  # its distance from the edge
+            assert abs(cross) / np.linalg.norm(front) < 0.05
+            fronts.append(np.dot(offset, front) / np.dot(front, front))
+    assert (
+        fronts == sorted(fronts)
+        and fronts[0] == pytest.approx(0)
+        and fronts[-1] == pytest.approx(1)
+    )

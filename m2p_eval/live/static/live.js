@@ -110,12 +110,22 @@
   live.noteOn = (pitch, velocity = 64) => send("on", pitch, velocity);
   live.noteOff = (pitch) => send("off", pitch, 0);
 
+  function inside(points, x, y) {  // a point in a key's outline (its four corners, any shape)
+    let within = false;
+    for (let i = 0, j = points.length - 1; i < points.length; j = i, i += 1) {
+      const [xi, yi] = points[i];
+      const [xj, yj] = points[j];
+      if ((yi > y) !== (yj > y) && x < ((xj - xi) * (y - yi)) / (yj - yi) + xi) within = !within;
+    }
+    return within;
+  }
+
   function keyAt(x, y) {
     if (!live.config) return null;
     const keys = live.config.keys;
     for (const black of [true, false]) {
       for (const key of keys) {
-        if (key.black === black && x >= key.x0 && x < key.x1 && y >= key.y0 && y < key.y1) return key;
+        if (key.black === black && inside(key.points, x, y)) return key;
       }
     }
     return null;
@@ -312,7 +322,10 @@
         for (const key of keys) {
           if (key.black !== black || !live.lit.get(key.pitch)) continue;
           context.fillStyle = black ? "rgba(242, 183, 5, 0.95)" : "rgba(242, 183, 5, 0.55)";
-          context.fillRect(key.x0, key.y0, key.x1 - key.x0, key.y1 - key.y0);
+          context.beginPath();
+          key.points.forEach(([x, y], i) => (i ? context.lineTo(x, y) : context.moveTo(x, y)));
+          context.closePath();
+          context.fill();
         }
       }
       const pose = live.latest;
