@@ -31,7 +31,7 @@ def authors(tmp_path_factory, reference_dir):
 def _study(asap_dir, tmp_path, models: list[str], pieces: int, background):
     study = tmp_path / "study.toml"
     argv = ["study", "init", str(asap_dir), "-o", str(study), "--pieces", str(pieces)]
-    argv += ["--clip-s", "2", "--background", str(background)]
+    argv += ["--clip-s", "1.5", "--background", str(background)]
     for model in models:
         argv += ["--model", model]
     assert main(argv) == 0
@@ -39,6 +39,7 @@ def _study(asap_dir, tmp_path, models: list[str], pieces: int, background):
     for old, new in (
         ("sound_check = true", "sound_check = false"),
         ("generated_checks = 2", "generated_checks = 0"),
+        ("practice_trials = 1", "practice_trials = 0"),
         ("min_watch_fraction = 1.0", "min_watch_fraction = 0.0"),  # for the simulated raters
         ("enrolments_per_minute = 5", "enrolments_per_minute = 0"),  # all from one address
     ):

@@ -121,8 +121,9 @@ def correlations(
     clips = measured.merge(ratings, on=["piece", "condition"], how="inner")
     if len(clips) < 3:
         raise InputError(
-            f"--study: {len(clips)} of the study's clips have ratings in the results; "
-            "expected at least 3 (the same pieces and conditions)."
+            f"--study: the ratings hold {len(ratings)} clips (pieces and conditions), "
+            f"{len(clips)} of them the study's; expected at least 3 of the study's: give the "
+            "study the ratings came from, or analyse without --study."
         )
     rng = np.random.default_rng(seed)
     rows = []

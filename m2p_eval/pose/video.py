@@ -58,6 +58,16 @@ class VideoInfo:
         return ANALYSED_WIDTH, 2 * round(self.height * ANALYSED_WIDTH / self.width / 2)
 
 
+@contextlib.contextmanager
+def _spawning():
+    """Starting processes (ffmpeg, MediaPipe's workers) with fork-exec: JAX, if this process
+    has run it (the mixed model), warns that a fork may deadlock; the child execs at once, so
+    the warning does not apply and is not shown."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "os.fork", RuntimeWarning)
+        yield
+
+
 def _ffmpeg() -> str:
     import imageio_ffmpeg
 
@@ -71,26 +81,27 @@ def video_info(path: Path) -> VideoInfo:
     if not Path(path).is_file():
         raise InputError(f"{path} does not exist; expected a video (MP4, MOV, MKV).", path)
     try:
-        reader = imageio_ffmpeg.read_frames(str(path))
-        meta = next(reader)
-        reader.close()
-        n_frames, _ = imageio_ffmpeg.count_frames_and_secs(str(path))
+        with _spawning():
+            reader = imageio_ffmpeg.read_frames(str(path))
+            meta = next(reader)
+            reader.close()
+            n_frames, _ = imageio_ffmpeg.count_frames_and_secs(str(path))
     except (OSError, RuntimeError, StopIteration) as error:
         raise InputError(f"{path} is not a video ffmpeg can read ({error}).", path) from None
     width, height = meta["size"]
-    audio = subprocess.run(
-        [_ffmpeg(), "-hide_banner", "-i", str(path)], capture_output=True, text=True
-    ).stderr
+    with _spawning():
+        audio = subprocess.run(
+            [_ffmpeg(), "-hide_banner", "-i", str(path)], capture_output=True, text=True
+        ).stderr
     return VideoInfo(float(meta["fps"]), int(width), int(height), int(n_frames), "Audio:" in audio)
 
 
 def read_audio(path: Path, rate: int) -> np.ndarray:
     """The video's sound, mono float32 at ``rate`` Hz."""
-    done = subprocess.run(
-        [_ffmpeg(), "-v", "error", "-i", str(path), "-map", "0:a:0", "-ac", "1", "-ar",
-         str(rate), "-f", "f32le", "pipe:1"],
-        capture_output=True,
-    )  # fmt: skip
+    command = [_ffmpeg(), "-v", "error", "-i", str(path), "-map", "0:a:0", "-ac", "1", "-ar",
+               str(rate), "-f", "f32le", "pipe:1"]  # fmt: skip
+    with _spawning():
+        done = subprocess.run(command, capture_output=True)
     if done.returncode != 0:
         raise InputError(f"{path}: ffmpeg could not read its sound ({done.stderr[-200:]!r}).", path)
     return np.frombuffer(done.stdout, dtype="<f4").copy()
@@ -106,8 +117,11 @@ def _frames(path: Path, info: VideoInfo, first: int, count: int) -> Iterator[np.
     command = [_ffmpeg(), "-v", "error", "-i", str(path), "-map", "0:v:0", "-vf", chosen,
                "-fps_mode", "passthrough", "-f", "rawvideo", "-pix_fmt", "rgb24", "pipe:1"]  # fmt: skip
 
+    with _spawning():
+        ffmpeg = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+
     def decode() -> None:
-        with subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL) as ffmpeg:
+        with ffmpeg:
             try:
                 while len(raw := ffmpeg.stdout.read(size)) == size:
                     ready.put(np.frombuffer(raw, dtype=np.uint8).reshape(height, width, 3))
@@ -197,7 +211,11 @@ def _in_processes(path: Path, info: VideoInfo, bounds: np.ndarray, bar) -> np.nd
     from concurrent.futures import ProcessPoolExecutor
 
     context = multiprocessing.get_context("spawn")
-    with context.Manager() as manager, ProcessPoolExecutor(len(bounds) - 1, context) as pool:
+    with (
+        _spawning(),
+        context.Manager() as manager,
+        ProcessPoolExecutor(len(bounds) - 1, context) as pool,
+    ):
         done = manager.Queue()
         parts = [
             pool.submit(segment_landmarks, path, info, int(a), int(b - a), done)

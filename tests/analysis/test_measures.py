@@ -62,5 +62,5 @@ def test_several_conditions_get_a_row_per_measure_and_too_few_clips_are_refused(
     by_condition = table[table.level == "condition"].set_index("measure")
     assert len(by_condition) == len(MEASURES) and (by_condition["n"] == 3).all()
     assert by_condition.loc["motion_energy", "tau"] == pytest.approx(1.0)
-    with pytest.raises(InputError, match="2 of the study's clips have ratings"):
+    with pytest.raises(InputError, match="the ratings hold 2 clips .* 2 of them the study's"):
         correlations(measured, frame[(frame.piece == "p0") & (frame.condition != "b")])

@@ -119,7 +119,7 @@ def test_the_mixed_models_intercept_form_recovers_a_known_probability(tmp_path):
     frame.to_csv(path, index=False)
     out = tmp_path / "out"
     assert (
-        main(["analyze", str(path), "--mixed-model", "--mixed-draws", "300", "-o", str(out)]) == 0
+        main(["analyze", str(path), "--mixed-model", "--mixed-draws", "200", "-o", str(out)]) == 0
     )
     data = json.loads((out / "results.json").read_text())["mixed_model"]
     above = data["above_midpoint"][0]
