@@ -58,15 +58,21 @@ def holds_emails(values: pd.Series) -> bool:
     return bool(values.astype(str).str.contains(EMAIL).any())
 
 
+def _wordy(text: str) -> bool:
+    """Words rather than a code, a number or a time: 12 letters or more (any script), three
+    times as many as digits ("2026/12/16 10:00:00 AM GMT" is not; "felt stiff to me" is)."""
+    letters = sum(c.isalpha() for c in text)
+    return letters >= 12 and letters >= 3 * sum(c.isdigit() for c in text)
+
+
 def is_free_text(values: pd.Series) -> bool:
-    """Whether ``values`` read as people's own words: mostly several words, 20 characters and
-    more, and most of them different (a comment box, not an answer from a list)."""
+    """Whether ``values`` read as people's own words: mostly wordy (:func:`_wordy`), and
+    nearly all different (a comment box, not answers from a list)."""
     said = values.astype(str).str.strip()
     said = said[said != ""]
-    if said.empty:
-        return False
-    wordy = (said.str.len() >= 20) & (said.str.count(" ") >= 2)
-    return bool(wordy.mean() >= 0.5 and said.nunique() >= 0.5 * len(said))
+    if len(said) < 3:
+        return bool(len(said)) and bool(said.map(_wordy).all()) and said.str.len().min() >= 20
+    return bool(said.map(_wordy).mean() >= 0.5 and said.nunique() >= 0.8 * len(said))
 
 
 def pseudonym(key: bytes, participant: str) -> str:

@@ -316,27 +316,23 @@ class Inputs:
         return self.flags.assign(excluded=self.flags["participant_id"].isin(self.excluded))
 
 
-def data_blocks(inputs: Inputs, tests: str) -> list[Block]:
+def data_blocks(inputs: Inputs, tests: str, command=None) -> list[Block]:
     """The report's "Settings and data": the input (rows, hash, what it says made it), the
-    duplicates, the participants' ids, ``tests`` (the tests' settings, in words), the software."""
+    duplicates, the participants' pseudonyms (where the ids were replaced), ``tests`` (the
+    tests' settings, in words), ``command`` (the equivalent command line, if given), the
+    software."""
     from m2p_eval.analysis.outputs import versions
 
     facts = inputs.facts
-    return [
-        ("h2", "Settings and data"),
-        (
-            "list",
-            [
-                f"input: {facts['path']} ({facts['rows']} rows, sha256 {facts['sha256']})",
-                *[f"input says: {line}" for line in facts["provenance"]],
-                f"duplicates dropped (--keep {inputs.keep}): {facts['duplicates_dropped']}"
-                if facts["duplicates_dropped"]
-                else "duplicate ratings: none",
-                "participants: keyed pseudonyms of the file's ids (HMAC-SHA256)"
-                if facts.get("pseudonym_key")
-                else "participants: the file's own ids",
-                tests,
-                "software: " + ", ".join(f"{k} {v}" for k, v in versions().items()),
-            ],
-        ),
+    lines = [
+        f"input: {facts['path']} ({facts['rows']} rows, sha256 {facts['sha256']})",
+        *[f"input says: {line}" for line in facts["provenance"]],
+        f"duplicates dropped (--keep {inputs.keep}): {facts['duplicates_dropped']}"
+        if facts["duplicates_dropped"]
+        else "duplicate ratings: none",
     ]
+    if facts.get("pseudonym_key"):
+        lines.append("participants: keyed pseudonyms of the file's ids (HMAC-SHA256)")
+    lines += [tests, *([command] if command is not None else [])]
+    lines.append("software: " + ", ".join(f"{k} {v}" for k, v in versions().items()))
+    return [("h2", "Settings and data"), ("list", lines)]

@@ -20,6 +20,7 @@ from m2p_eval.analysis.report import Block, format_value
 from m2p_eval.analysis.sections import (
     Inputs,
     Section,
+    data_blocks,
     fit_mixed,
     flagged_sentence,
     measure,
@@ -492,7 +493,7 @@ def _power_blocks(power: dict | None, settings: AnalysisSettings) -> list[Block]
 
 def _settings_blocks(inputs: Inputs) -> list[Block]:
     """The input, its duplicates, the settings, the equivalent command and the software."""
-    settings, facts = inputs.settings, inputs.facts
+    settings = inputs.settings
     options = (
         (f" --correction {settings.correction}" if settings.correction != "none" else "")
         + (
@@ -504,21 +505,9 @@ def _settings_blocks(inputs: Inputs) -> list[Block]:
         + (" --power" if settings.power else "")
         + (f" --mixed-model --mixed-draws {settings.mixed_draws}" if settings.mixed_model else "")
     )
-    return [
-        ("h2", "Settings and data"),
-        (
-            "list",
-            [
-                f"input: {facts['path']} ({facts['rows']} rows, sha256 {facts['sha256']})",
-                *[f"input says: {line}" for line in facts["provenance"]],
-                f"duplicates dropped (--keep {inputs.keep}): {facts['duplicates_dropped']}"
-                if facts["duplicates_dropped"]
-                else "duplicate ratings: none",
-                f"alpha {settings.alpha:g}; correction {settings.correction} (raw p-values "
-                f"reported beside it); zero differences: {settings.zero_method}; continuity "
-                f"correction: {'on' if settings.continuity else 'off'}",
-                CommandLine(inputs.source, options),
-                "software: " + ", ".join(f"{k} {v}" for k, v in versions().items()),
-            ],
-        ),
-    ]
+    tests = (
+        f"alpha {settings.alpha:g}; correction {settings.correction} (raw p-values "
+        f"reported beside it); zero differences: {settings.zero_method}; continuity "
+        f"correction: {'on' if settings.continuity else 'off'}"
+    )
+    return data_blocks(inputs, tests, CommandLine(inputs.source, options))

@@ -27,7 +27,10 @@ def _forms_export(folder) -> tuple[str, str, pd.DataFrame]:
     rng = np.random.default_rng(5)
     rows, answers = [], []
     for p in range(PEOPLE):
-        row = {"Timestamp": "2026/12/16 10:00:00 AM GMT", "Email Address": f"p{p:02d}@uni.example"}
+        row = {
+            "Timestamp": f"2026/12/16 10:{p:02d}:07 AM GMT",
+            "Email Address": f"p{p:02d}@uni.example",
+        }
         for k in range(PIECES):
             for condition, shift in (("human", 0.7), ("generated", -0.5)):
                 value = 3 if p == 0 else int(np.clip(round(3 + shift + rng.normal()), 1, 5))
@@ -130,8 +133,16 @@ def test_a_bad_pseudonym_key_is_one_sentence(tmp_path, capsys):
 
 
 def test_free_text_is_told_from_answers_from_a_list():
-    comments = pd.Series(["it felt a bit robotic to me", "", "the wrists moved too much here"])
-    assert is_free_text(comments)
-    assert not is_free_text(pd.Series(["Probably human", "Clearly generated", "I can't tell"]))
+    comments = ["it felt a bit robotic to me", "", "the wrists moved too much here", "ok, fine"]
+    assert is_free_text(pd.Series(comments))
+    assert is_free_text(
+        pd.Series(["手首の動きがとても不自然に見えました", "ロボットのような動きでした", "よい"])
+    )
+    answers = ["Probably human", "Clearly generated", "I can't tell", "Probably human"] * 3
+    assert not is_free_text(pd.Series(answers))
     assert not is_free_text(pd.Series(["the same long answer from a list"] * 6))
-    assert not is_free_text(pd.Series(["", ""]))
+    times = [
+        f"2026/12/16 10:{m:02d}:{s:02d} AM GMT" for m, s in zip(range(9), range(9, 18), strict=True)
+    ]
+    assert not is_free_text(pd.Series(times))  # Google Forms' Timestamp: all different
+    assert not is_free_text(pd.Series(["", ""])) and not is_free_text(pd.Series(["5f3a9c2e81"] * 4))
