@@ -275,9 +275,20 @@ def test_a_cameras_still_lights_the_keys_under_the_notes_played(tmp_path, refere
                 assert lit[0] > 180 and lit[2] < 120 and lit != before[pitch], (pitch, lit)
                 assert unlit == before[88]  # a key not played stays as the still shows it
             played = requests.get(url + "/notes.json", timeout=5).json()["notes"]
+            assert page.is_visible("#picture-keys") and not page.is_visible("#no-picture-keys")
         finally:
             browser.close()
     assert [int(note[2]) for note in played] == [74, 75]
+    # without --keyboard the still's keys are not known: the page says to use the computer's
+    unknown = create_app(session, tmp_path / "s2", "small.pt", **(picture | {"keys": []}))
+    with LiveServer(unknown, session) as url, sync_playwright() as playwright:
+        browser, page = open_chromium(playwright)
+        try:
+            page.goto(url + "/")
+            wait_live(page)
+            assert page.is_visible("#no-picture-keys") and not page.is_visible("#picture-keys")
+        finally:
+            browser.close()
     # the still is the picture drawn: far from the keys, the page shows the canvas's pixels
     import cv2
 

@@ -404,6 +404,9 @@
     live.config = await response.json();
     canvas.width = live.config.width;
     canvas.height = live.config.height;
+    const pictureKeys = live.config.keys.length > 0;
+    document.getElementById("picture-keys").hidden = !pictureKeys;
+    document.getElementById("no-picture-keys").hidden = pictureKeys;
     const { delay_frames: delay, fps, tau_frames: tau, smoothing_frames: smoothing } = live.config;
     document.getElementById("model-delay").textContent = `${((1000 * delay) / fps).toFixed(0)} ms`;
     document.getElementById("model-delay-detail").textContent =
