@@ -124,6 +124,12 @@ def _rename(frame: pd.DataFrame, columns: dict[str, str], path: Path) -> pd.Data
             f"have (it has: {', '.join(list(frame.columns)[:12])}).",
             path,
         )
+    # a column of ours that the mapping replaces (participant_id=subject where the file also
+    # has a participant_id) gives way to the one named
+    replaced = [
+        ours for ours, theirs in columns.items() if ours in frame.columns and ours != theirs
+    ]
+    frame = frame.drop(columns=replaced)
     return frame.rename(columns={theirs: ours for ours, theirs in columns.items()})
 
 

@@ -72,7 +72,8 @@ def against_midpoint(frame: pd.DataFrame, settings: AnalysisSettings) -> pd.Data
     """One row a piece: its mean opinion score (``mos``, ``mos_low``, ``mos_high``: Student-t
     95 %; ``votes``), ``sd, median`` (rating points), ``n_midpoint`` (answers of 3), the
     signed-rank test of the ratings - 3 (``statistic``: R's V, ``p_value``, ``p_adjusted`` over
-    the pieces, ``significant``), ``looked`` (human: the median above the midpoint, generated: below, neither: at it),
+    the pieces, ``significant``), ``looked`` (the test's direction: human where the ratings' ranks above the midpoint
+    outweigh those below, R+ > R-; generated where they fall short; neither where equal),
     ``rank_biserial`` (-1 to 1) and ``method``.
 
     >>> import pandas as pd
@@ -114,8 +115,9 @@ def against_midpoint(frame: pd.DataFrame, settings: AnalysisSettings) -> pd.Data
     table = pd.DataFrame(rows)
     table["p_adjusted"] = adjust(table["p_value"].to_numpy(), correction_of(settings))
     table["significant"] = table["p_adjusted"] < settings.alpha
-    side = np.where(table["median"] > MIDPOINT, "human", "generated")
-    table["looked"] = np.where(table["median"] == MIDPOINT, "neither", side)
+    # the test's own direction: the ranks above the midpoint against those below it
+    direction = np.sign(table["rank_biserial"].fillna(0.0))
+    table["looked"] = np.select([direction > 0, direction < 0], ["human", "generated"], "neither")
     return table[list(PIECE_COLUMNS)]
 
 
@@ -241,7 +243,13 @@ def _methods(inputs: Inputs, condition: str, pieces: int) -> str:
     settings = inputs.settings
     return (
         f"{inputs.participants} participants rated the {condition} clips of {pieces} pieces on "
-        f"five points ({RATING_ENDS}); no recorded motion was shown. Per piece, the mean "
+        f"five points ({RATING_ENDS}); "
+        + (
+            "only recorded motion was shown"
+            if condition == "human"
+            else "no recorded motion was shown"
+        )
+        + ". Per piece, the mean "
         "opinion score is given with its Student-t 95% interval and its votes (ITU-T P.800.2), "
         "and a two-sided one-sample Wilcoxon signed-rank test compared the ratings with the "
         f"scale's midpoint ({MIDPOINT}, can't tell; zero differences: {settings.zero_method}), "

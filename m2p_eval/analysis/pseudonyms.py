@@ -2,12 +2,14 @@
 
 Another tool's export names its participants by what it has: an e-mail address (Google Forms'
 ``Email Address``), a panel id, a name. Before anything is checked or written, the participant
-column of such a file (read with ``--columns``, ``--wide`` or ``--labels``, or whose ids hold an
-e-mail address) is replaced by ``rater-`` and the first 12 hex digits of HMAC-SHA256(key, id).
+column of such a file (read with ``--columns``, ``--wide`` or ``--labels``, or whose ids are
+e-mail addresses or Prolific ids) is replaced by ``rater-`` and the first 12 hex digits of
+HMAC-SHA256(key, id); e-mail addresses in the file's ``#`` lines become ``[address]``.
 A rater keeps one pseudonym in every run with the same key, and without the key nobody can test
 a guessed address against a report. The key is 32 random bytes, in hex, in the file that
 ``--pseudonym-key`` names, else in ``.m2p-pseudonym-key`` beside the ratings (made on first
-use, readable by its owner only: keep it with the ratings, never with the report).
+use, readable by its owner only: keep it with the ratings, out of version control, never with
+the report); a DataFrame of ratings has no folder, so it needs its key named.
 
 Columns the analysis does not read but which hold e-mail addresses or free text get a warning
 naming them; none of them reaches an output (the analysis keeps only the columns it uses).
@@ -28,7 +30,11 @@ from m2p_eval.study.ids import keyed_id
 #: The key file made beside a ratings file when no ``--pseudonym-key`` is given.
 KEY_FILE = ".m2p-pseudonym-key"
 PREFIX = "rater-"
-EMAIL = re.compile(r"[^@\s,;<>]+@[^@\s,;<>]+\.[A-Za-z]{2,}")
+#: An e-mail address in any spelling people export: ``@``, full-width ``＠``, ``%40``, ``(at)``,
+#: ``[at]``, any domain (``localhost``, ``例え.テスト``, ``[192.168.0.1]``): something on both sides.
+EMAIL = re.compile(r"[^\s,;<>\"']+?(?:@|＠|%40|\(at\)|\[at\])[^\s,;<>\"']+", re.IGNORECASE)
+#: A Prolific participant id: 24 hexadecimal digits.
+PROLIFIC_ID = re.compile(r"[0-9a-fA-F]{24}")
 #: The survey's own columns (its export): none of them is free text.
 KNOWN = frozenset(
     [
@@ -56,6 +62,17 @@ KNOWN = frozenset(
 def holds_emails(values: pd.Series) -> bool:
     """Whether any value of ``values`` (strings) holds an e-mail address."""
     return bool(values.astype(str).str.contains(EMAIL).any())
+
+
+def identifies_people(values: pd.Series) -> bool:
+    """Whether participant ids say who someone is: an e-mail address or a Prolific id."""
+    text = values.astype(str).str.strip()
+    return holds_emails(text) or bool(text.str.fullmatch(PROLIFIC_ID).any())
+
+
+def without_addresses(line: str) -> str:
+    """``line`` with every e-mail address replaced by ``[address]`` (a file's ``#`` lines)."""
+    return EMAIL.sub("[address]", line)
 
 
 def _wordy(text: str) -> bool:
@@ -125,8 +142,14 @@ def anonymised(
     whose folder holds the default key file."""
     if "participant_id" not in frame.columns:
         return frame, None
-    if not (imported or holds_emails(frame["participant_id"])):
+    if not (imported or identifies_people(frame["participant_id"])):
         return frame, None
+    if key_file is None and beside.name.startswith("<"):  # a DataFrame: no folder of its own
+        raise InputError(
+            "these ratings' participant ids need keyed pseudonyms (another tool's ratings, or "
+            "ids that are e-mail addresses or Prolific ids); give the key's file: "
+            "Reading(pseudonym_key=PATH), made there if absent."
+        )
     path = Path(key_file) if key_file else beside.parent / KEY_FILE
     key = read_key(path)
     named = {each: pseudonym(key, each) for each in frame["participant_id"].unique()}

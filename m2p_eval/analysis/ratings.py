@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 
 from m2p_eval.analysis.imports import ImportOptions, to_long, used_columns
-from m2p_eval.analysis.pseudonyms import anonymised, column_warnings
+from m2p_eval.analysis.pseudonyms import anonymised, column_warnings, without_addresses
 from m2p_eval.errors import InputError
 from m2p_eval.provenance import strip_header
 from m2p_eval.study.ids import CONDITIONS
@@ -246,6 +246,6 @@ def _finished(
         "sha256": hashlib.sha256(raw).hexdigest(),
         "rows": int(len(frame) + dropped),
         "duplicates_dropped": dropped,
-        "provenance": [line.strip()[1:].strip() for line in header],
+        "provenance": [without_addresses(line.strip()[1:].strip()) for line in header],
     }
     return frame.reset_index(drop=True), facts

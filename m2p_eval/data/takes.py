@@ -10,6 +10,7 @@ is the pose normalised per take (mean x, mean y, one pooled standard deviation),
 from __future__ import annotations
 
 import hashlib
+import io
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -73,7 +74,7 @@ def read_takes(data_dir: str | Path) -> list[Take]:
         raise InputError(f"{path} does not exist; expected a data set folder with takes.csv.", path)
     root = path.parent
     try:
-        table = pd.read_csv(path, dtype=str, keep_default_na=False, comment="#")
+        _, table = takes_table(path)
     except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as error:
         raise InputError(f"{path} could not be read as CSV ({error}).", path) from None
     missing = [c for c in TAKE_COLUMNS if c not in table.columns]
@@ -225,31 +226,41 @@ def mean_normalization(data: Iterable[TakeData]) -> Normalization:
     )
 
 
+def takes_table(path: Path) -> tuple[str, pd.DataFrame]:
+    """A takes.csv's leading ``#`` lines (as written) and its table, every cell a string (a
+    ``#`` inside a cell, as in a take id ``etude #4``, is the cell's)."""
+    from m2p_eval.provenance import strip_header
+
+    text = Path(path).read_text(encoding="utf-8")
+    _, body = strip_header(text)
+    header = text[: len(text) - len(body)]
+    return header, pd.read_csv(io.StringIO(body), dtype=str, keep_default_na=False)
+
+
 def listed_takes(folder: Path) -> set[str]:
     """The take ids ``folder/takes.csv`` lists (none where it has no takes.csv)."""
     takes = Path(folder) / "takes.csv"
     if not takes.exists():
         return set()
-    table = pd.read_csv(takes, dtype=str, keep_default_na=False, comment="#")
-    return set(table.get("take_id", []))
+    return set(takes_table(takes)[1].get("take_id", []))
 
 
 def append_take(folder: Path, row: dict[str, str], header: str) -> Path:
     """Add ``row`` to ``folder/takes.csv`` (made with :data:`TAKES_CSV_COLUMNS` if absent; a
-    column only ``row`` has is added, empty for the other takes) and write it atomically under
-    ``header`` (its ``#`` lines); a take id already listed is refused."""
+    column only ``row`` has is added, empty for the other takes) and write it atomically; its
+    ``#`` lines are kept, and ``header``'s added where not there yet. A take id already listed
+    is refused."""
     from m2p_eval.files import write_atomically
 
     takes = Path(folder) / "takes.csv"
-    table = (
-        pd.read_csv(takes, dtype=str, keep_default_na=False, comment="#")
-        if takes.exists()
-        else pd.DataFrame(columns=TAKES_CSV_COLUMNS)
+    kept, table = (
+        takes_table(takes) if takes.exists() else ("", pd.DataFrame(columns=TAKES_CSV_COLUMNS))
     )
     if row["take_id"] in set(table.get("take_id", [])):
         raise InputError(
             f"{takes} already lists the take {row['take_id']}; expected a new take id.", takes
         )
     table = pd.concat([table, pd.DataFrame([row])], ignore_index=True).fillna("")
-    write_atomically(takes, header + table.to_csv(index=False))
+    added = "".join(line + "\n" for line in header.splitlines() if line not in kept.splitlines())
+    write_atomically(takes, kept + added + table.to_csv(index=False))
     return takes

@@ -12,6 +12,7 @@ and its confidence (empty when set by hand).
 
 from __future__ import annotations
 
+import re
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +27,9 @@ from m2p_eval.music.synthesis import render_excerpt
 from m2p_eval.pose.pose_file import PoseSequence, write_pose_csv
 from m2p_eval.pose.video import VideoInfo, estimate_poses, read_audio, video_info
 from m2p_eval.provenance import file_sha256, made_by
+
+#: A take id: it names the take's pose and MIDI files.
+TAKE_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
 
 
 @dataclass(frozen=True)
@@ -105,8 +109,12 @@ def import_video(
     video, midi, out = Path(video), Path(midi), Path(out)
     if not midi.is_file():
         raise InputError(f"--midi {midi} does not exist; expected the performance's MIDI file.")
+    if take_id is not None and not TAKE_ID.fullmatch(take_id):
+        raise InputError(
+            f"--take-id {take_id!r}: expected letters, digits, '_', '-' or '.' (it names files)."
+        )
     info = video_info(video)
-    take_id = take_id or video.stem
+    take_id = take_id or re.sub(r"[^A-Za-z0-9_.-]+", "_", video.stem).strip("._") or "take"
     if take_id in listed_takes(out):
         raise InputError(
             f"{out / 'takes.csv'} already lists the take {take_id}; choose another with --take-id."

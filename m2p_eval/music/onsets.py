@@ -31,8 +31,9 @@ PEAK_WIDTH_S = 0.25
 
 @dataclass(frozen=True)
 class Offset:
-    """``seconds``: video time = MIDI time + seconds; ``peak``: the normalised correlation at
-    it (-1 to 1); ``confidence``: 0 to 1 (the module's docstring)."""
+    """``seconds``: video time = MIDI time + seconds; ``peak``: the correlation at it (the
+    product of the standardised envelopes a shared frame: about -1 to 1, a little over 1 where
+    the overlap is short); ``confidence``: 0 to 1 (the module's docstring)."""
 
     seconds: float
     peak: float

@@ -131,8 +131,15 @@ def _frames(path: Path, info: VideoInfo, first: int, count: int) -> Iterator[np.
                 ready.put(None)
 
     threading.Thread(target=decode, daemon=True).start()
-    while (frame := ready.get()) is not None:
-        yield frame
+    try:
+        while (frame := ready.get()) is not None:
+            yield frame
+    finally:  # the caller stopped early (an error): stop ffmpeg, let the thread finish
+        ffmpeg.kill()
+        while not ready.empty() or ffmpeg.poll() is None:
+            with contextlib.suppress(queue.Empty):
+                if ready.get(timeout=0.1) is None:
+                    break
 
 
 def _mediapipe():

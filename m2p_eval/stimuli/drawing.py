@@ -148,6 +148,7 @@ def keyboard_polygons(corners: np.ndarray, lowest: int = 21, highest: int = 108)
     key, as :func:`keyboard_keys` (``pitch``, ``black``, its bounding ``x0, x1, y0, y1``) with
     ``points``, its four corners in pixels (white keys first, in pitch order)."""
     corners = np.asarray(corners, dtype=np.float32).reshape(4, 2)
+    _check_quadrilateral(corners)
     whites = [p for p in range(lowest, highest + 1) if not _is_black(p)]
     if _is_black(lowest) or _is_black(highest) or len(whites) < 2:
         raise InputError(
@@ -178,6 +179,30 @@ def keyboard_polygons(corners: np.ndarray, lowest: int = 21, highest: int = 108)
         }
         for pitch, black, points in keys
     ]
+
+
+def _check_quadrilateral(corners: np.ndarray) -> None:
+    """A key bed's outline: four corners in order round a convex shape of some size."""
+    edges = np.roll(corners, -1, axis=0) - corners
+    turns = (
+        edges[:, 0] * np.roll(edges, -1, axis=0)[:, 1]
+        - edges[:, 1] * np.roll(edges, -1, axis=0)[:, 0]
+    )
+    area = 0.5 * abs(
+        float(
+            np.sum(
+                corners[:, 0] * np.roll(corners[:, 1], -1)
+                - np.roll(corners[:, 0], -1) * corners[:, 1]
+            )
+        )
+    )
+    if area < 100 or not (np.all(turns > 0) or np.all(turns < 0)):
+        shown = " ".join(f"{x:g},{y:g}" for x, y in corners)
+        raise InputError(
+            f"--keyboard {shown}: expected the corners of the key bed in order round it "
+            "(front-left, front-right, back-right, back-left), a convex shape of at least "
+            "100 square pixels."
+        )
 
 
 def parse_corners(text: str) -> np.ndarray:

@@ -178,3 +178,14 @@ def test_an_unknown_text_answer_names_its_line(tmp_path, capsys):
     assert main(["analyze", str(results), "-o", str(tmp_path / "out")]) == 2
     error = capsys.readouterr().err
     assert "line(s) 3 ('Meh')" in error and "--labels FILE" in error
+
+
+def test_a_column_mapped_onto_one_of_ours_replaces_it(tmp_path):
+    """``--columns participant_id=subject`` where the file has a participant_id of its own:
+    the one named is used."""
+    frame = _ratings().rename(columns={"participant_id": "subject"})
+    frame.insert(0, "participant_id", "same-for-everyone")
+    path = tmp_path / "both.csv"
+    frame.to_csv(path, index=False)
+    table = _per_piece(path, tmp_path, "mapped", "--columns", "participant_id=subject")
+    assert (table["n_pairs"] == PEOPLE).all()

@@ -55,15 +55,16 @@ def test_a_dataframe_is_analysed_as_its_csv_is(tmp_path):
 def test_reading_options_reach_the_reader(tmp_path):
     frame = example_ratings().rename(columns={"participant_id": "subject"})
     frame["condition"] = frame["condition"].map({"human": "real", "generated": "model"})
+    key = tmp_path / "pseudonyms.key"  # another tool's ratings: their raters get pseudonyms
     reading = Reading(
         columns={"participant_id": "subject"},
         condition_map={"real": "human", "model": "generated"},
+        pseudonym_key=key,
     )
     assert analyze(frame, reading=reading).summary == analyze(example_ratings()).summary
     heard = []  # without the map: two systems, compared with each other, and the way to map
-    unmapped = analyze(
-        frame, reading=Reading(columns={"participant_id": "subject"}), progress=heard.append
-    )
+    only_columns = Reading(columns={"participant_id": "subject"}, pseudonym_key=key)
+    unmapped = analyze(frame, reading=only_columns, progress=heard.append)
     assert unmapped.design == "conditions"
     assert any("--condition-map model=human" in line for line in heard)
 

@@ -46,6 +46,17 @@ def _holm(p: np.ndarray) -> np.ndarray:
     return adjusted
 
 
+def test_which_way_a_piece_looked_is_the_tests_direction_not_the_median():
+    """30 answers of 4 and 29 of 1: the median is 4, but the ranks below the midpoint outweigh
+    those above (R- > R+), and the test is significant that way: the piece looked generated."""
+    ratings = [4] * 30 + [1] * 29
+    frame = pd.DataFrame({"participant_id": [f"p{k}" for k in range(59)], "piece": "piece1",
+                          "condition": "generated", "rating": ratings})  # fmt: skip
+    row = against_midpoint(frame, AnalysisSettings()).iloc[0]
+    assert np.median(ratings) == 4 and row.rank_biserial < 0 and row.significant
+    assert row.looked == "generated"
+
+
 def test_each_piece_against_the_midpoint_matches_scipy():
     frame = simulate(4)
     table = against_midpoint(frame, AnalysisSettings())
@@ -64,12 +75,9 @@ def test_each_piece_against_the_midpoint_matches_scipy():
         assert row.n_midpoint == int((differences == 0).sum())
         ranks = stats.rankdata(np.abs(kept))
         assert row.statistic == pytest.approx(ranks[kept > 0].sum())  # R's V
+        plus, minus = ranks[kept > 0].sum(), ranks[kept < 0].sum()
         assert row.looked == (
-            "human"
-            if np.median(ratings) > 3
-            else "generated"
-            if np.median(ratings) < 3
-            else "neither"
+            "human" if plus > minus else "generated" if plus < minus else "neither"
         )
     np.testing.assert_allclose(table["p_adjusted"], _holm(table["p_value"].to_numpy()))
     assert table["significant"].tolist() == (table["p_adjusted"] < 0.05).tolist()

@@ -146,3 +146,60 @@ def test_free_text_is_told_from_answers_from_a_list():
     ]
     assert not is_free_text(pd.Series(times))  # Google Forms' Timestamp: all different
     assert not is_free_text(pd.Series(["", ""])) and not is_free_text(pd.Series(["5f3a9c2e81"] * 4))
+
+
+@pytest.mark.slow  # two analyses with reports
+def test_ids_of_every_spelling_and_addresses_in_the_header_never_reach_an_output(tmp_path):
+    """A file in the survey's own layout whose ids are e-mail addresses in other spellings, or
+    Prolific ids, and whose ``#`` lines name the exporter's address: every id becomes a
+    pseudonym (each of these raters is flagged, so flags.csv and the reports list them all),
+    and the address in the header becomes [address]."""
+    people = [
+        "alice@example.рф",
+        "frank@例え.テスト",
+        "bob＠example.com",
+        "carol(at)example.com",
+        "dan%40example.com",
+        "erin@localhost",
+        "5f1d2c3b4a5e6f7a8b9c0d1e",  # a Prolific id
+    ]
+    rows = [
+        (person, f"piece{k}", condition, 3, 1, 2)  # the same answer everywhere, a check failed
+        for person in people
+        for k in range(1, 5)
+        for condition in ("human", "generated")
+    ]
+    frame = pd.DataFrame(
+        rows,
+        columns=["participant_id", "piece", "condition", "rating", "checks_failed", "checks_total"],
+    )
+    path = tmp_path / "results.csv"
+    path.write_text("# exported by bob.smith@example.org\n" + frame.to_csv(index=False))
+    out = tmp_path / "out"
+    assert main(["analyze", str(path), "-o", str(out)]) == 0
+    flags = pd.read_csv(out / "flags.csv", comment="#")
+    assert len(flags) == len(people) and flags["participant_id"].str.startswith("rater-").all()
+    for name, data in _outputs(out).items():
+        text = data.decode("utf-8", errors="replace")
+        assert "bob.smith" not in text, name
+        for person in people:
+            assert person not in text and person.split("@")[0] + "@" not in text, (name, person)
+    assert "input says: exported by [address]" in (out / "report.md").read_text()
+
+
+def test_a_dataframe_of_ratings_that_needs_pseudonyms_needs_its_key_named(tmp_path):
+    from m2p_eval.analysis import Reading, analyze
+    from m2p_eval.errors import InputError
+
+    frame = pd.DataFrame(
+        {
+            "participant_id": ["a@x.org", "a@x.org", "b@x.org", "b@x.org"],
+            "piece": "p1",
+            "condition": ["human", "generated"] * 2,
+            "rating": [4, 2, 5, 1],
+        }
+    )
+    with pytest.raises(InputError, match=r"Reading\(pseudonym_key=PATH\)"):
+        analyze(frame)
+    result = analyze(frame, reading=Reading(pseudonym_key=tmp_path / "key"))
+    assert (tmp_path / "key").is_file() and result.tables["per_piece.csv"]["n_pairs"][0] == 2

@@ -103,3 +103,19 @@ def test_a_take_at_another_rate_than_the_model(tmp_path):
     (tmp_path / "takes.csv").write_text(HEADER + make_take(tmp_path, "t1", fps=25.0))
     with pytest.raises(InputError, match="the model runs at 30 fps"):
         load_take(read_takes(tmp_path)[0], 30.0)
+
+
+def test_takes_are_appended_whatever_their_ids_hold_and_the_header_is_kept(tmp_path):
+    """A ``#`` in a take id is the id's, not a comment; the file's own ``#`` lines stay."""
+    from m2p_eval.data.takes import append_take, listed_takes, takes_table
+
+    row = {"performer": "me", "piece": "etude", "midi": "a.mid", "pose": "a.csv", "beats": "",
+           "fps": "30", "source": "test"}  # fmt: skip
+    append_take(tmp_path, {"take_id": "etude #4", **row}, "# made_by: first\n")
+    append_take(tmp_path, {"take_id": "second", **row, "offset_s": "1.5"}, "# made_by: second\n")
+    assert listed_takes(tmp_path) == {"etude #4", "second"}
+    header, table = takes_table(tmp_path / "takes.csv")
+    assert header == "# made_by: first\n# made_by: second\n"
+    assert list(table["piece"]) == ["etude", "etude"] and list(table["offset_s"]) == ["", "1.5"]
+    with pytest.raises(InputError, match="already lists the take second"):
+        append_take(tmp_path, {"take_id": "second", **row}, "")

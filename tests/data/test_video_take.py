@@ -128,6 +128,8 @@ def test_an_offset_by_hand_and_the_refusals(made, tmp_path, capsys):
     assert table["offset_s"][0] == 1.2345 and table["offset_confidence"][0] == ""
     assert main([*argv, "-o", str(out), "--offset", "1"]) == 2  # the same take id again
     assert "already lists the take silent; choose another with --take-id" in capsys.readouterr().err
+    assert main([*argv, "-o", str(out), "--offset", "1", "--take-id", "etude #4"]) == 2
+    assert "--take-id 'etude #4': expected letters, digits" in capsys.readouterr().err
     # sound that is not this MIDI's: noise only
     noisy = tmp_path / "noise.mp4"
     from m2p_eval.stimuli.encode import encode_mp4

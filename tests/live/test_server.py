@@ -78,6 +78,8 @@ def test_the_metronome_options():
         (["--background", "nowhere.png"], "--background nowhere.png does not exist"),
         (["--keyboard", "1,2 3,4 5,6 7,8"], "--keyboard says where a background's keys are"),
         (["--background", "STILL", "--keyboard", "1,2 3,4"], "expected four corners x,y"),
+        (["--background", "STILL", "--keyboard", "0,0 100,0 200,0 300,0"], "a convex shape"),
+        (["--background", "STILL", "--keyboard", "0,0 60,40 60,0 0,40"], "in order round it"),
         (
             ["--background", "STILL", "--keyboard", "0,40 60,40 60,20 0,20", "--keys", "22-60"],
             "--keys 22-60: expected a range from a white key to a white key",
