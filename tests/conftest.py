@@ -46,15 +46,6 @@ LONGEST_FIRST = (
     "tests/survey/test_load.py",
     "tests/survey/test_crowd.py",
     "tests/survey/test_replays.py",
-    # then the files of 20 to 40 s, so that the last files to start are short ones
-    "tests/test_midi_only_studies.py",
-    "tests/stimuli/test_browser_playback.py",
-    "tests/live/test_page.py",
-    "tests/stimuli/test_mp4_attacker.py",
-    "tests/analysis/test_one_condition.py",
-    "tests/data/test_video_take.py",
-    "tests/survey/test_blinding.py",
-    "tests/stimuli/test_clip.py",
 )
 
 
