@@ -62,15 +62,14 @@ def analyze(
     settings.check()
     inputs = _read(ratings, settings, reading or Reading(), progress or (lambda _: None))
     frame = inputs.frame
-    holds = holdings(frame)
     if "left_condition" in frame.columns:
         from m2p_eval.analysis.side_by_side import analyze_side_by_side
 
         if settings.mixed_model or settings.study:
             raise InputError(
-                f"{inputs.source} holds {holds}; --mixed-model and --study are for ratings of "
-                "one clip at a time: analyse it without them for its own models (Bradley-Terry "
-                "strengths, the mean appropriateness score)."
+                f"{inputs.source} holds {holdings(frame)}; --mixed-model and --study are for "
+                "ratings of one clip at a time: analyse it without them for its own models "
+                "(Bradley-Terry strengths, the mean appropriateness score)."
             )
         return analyze_side_by_side(inputs)
     paper = set(frame["condition"]) == {"human", "generated"} and is_paired(frame)
@@ -78,9 +77,9 @@ def analyze(
         option = "--power" if settings.power else "--equivalence-margin"
         instead = "the midpoint test" if frame["condition"].nunique() == 1 else "its tests"
         raise InputError(
-            f"{inputs.source} holds {holds}; {option} is for the paper's design (human and "
-            f"generated clips of each piece, both rated by each participant): analyse it "
-            f"without {option} for {instead}."
+            f"{inputs.source} holds {holdings(frame)}; {option} is for the paper's design "
+            "(human and generated clips of each piece, both rated by each participant): "
+            f"analyse it without {option} for {instead}."
         )
     if frame["condition"].nunique() == 1:
         from m2p_eval.analysis.one_condition import analyze_one_condition

@@ -255,7 +255,8 @@ def _take_pieces(
     ]
     pieces = []
     for entry in _named(offered, choice.pieces, data):
-        (performer, piece), group = entry["key"], sorted(groups[entry["key"]], key=_take_id)
+        (performer, piece) = entry["key"]
+        group = sorted(groups[entry["key"]], key=lambda take: take.take_id)
         take = _one_take(choice, performer, piece, group, trained)
         pieces.append(
             {
@@ -268,10 +269,6 @@ def _take_pieces(
             }
         )
     return pieces
-
-
-def _take_id(take) -> str:
-    return take.take_id
 
 
 def _one_take(choice: PieceChoice, performer: str, piece: str, group: list, trained: set[str]):
