@@ -160,4 +160,10 @@ def study_init_command(args: argparse.Namespace) -> int:
             f"wrote {output}: {len(study.pieces)} pieces x {len(study.conditions)} conditions "
             f"({', '.join(study.conditions)}), {frame}; edit it, then 'm2p-eval render {output}'"
         )
+    if study.survey.sound_check:
+        print(
+            f"  a participant the sound check screens out is shown the code "
+            f"{study.survey.screened_code}: set screened_code (or screened_url) to your "
+            'recruiter\'s (Prolific: the "screened out" code)'
+        )
     return 0

@@ -126,8 +126,10 @@ class SurveySettings:
     screened_code: str = setting(
         "",
         "the code shown to a participant screened out by the sound check (e.g. Prolific's "
-        '"screened out" code)',
-        note='the screened-out code (Prolific: a "screened out" code)',
+        '"screened out" code); with `sound_check`, `serve` refuses to start without it or '
+        "`screened_url`",
+        default_text='`""` (`study init` writes `SCREENED-` and 8 hex digits of the study\'s own)',
+        note='the screened-out code (Prolific: your "screened out" code)',
     )
     screened_url: str = setting(
         "",

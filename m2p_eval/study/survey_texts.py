@@ -49,15 +49,22 @@ class Question:
 
 
 def design_texts(texts: dict[str, dict[str, str]], design: str) -> dict[str, dict[str, str]]:
-    """A side-by-side design's texts: its ``<design>_question`` and ``_instructions_body`` as
-    ``question`` and ``instructions_body``, and ``side_1..5`` as the five ``rating_`` answers."""
+    """A side-by-side design's texts: its ``<design>_question``, ``_consent_body`` and
+    ``_instructions_body`` as ``question``, ``consent_body`` and ``instructions_body``, and
+    ``side_1..5`` as the five ``rating_`` answers; a text the study replaced is kept."""
+    defaults = default_texts()
     changed = {}
     for language, table in texts.items():
         table = dict(table)
-        table["question"] = table[f"{design}_question"]
-        table["instructions_body"] = table[f"{design}_instructions_body"]
-        for value in RATING_LABELS:
-            table[f"rating_{value}"] = table[f"side_{value}"]
+        replaced = {
+            "question": f"{design}_question",
+            "consent_body": f"{design}_consent_body",
+            "instructions_body": f"{design}_instructions_body",
+            **{f"rating_{value}": f"side_{value}" for value in RATING_LABELS},
+        }
+        for key, source in replaced.items():
+            if table[key] == defaults[language][key]:
+                table[key] = table[source]
         changed[language] = table
     return changed
 

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from m2p_eval.files import write_atomically
-from m2p_eval.study.ids import CONDITIONS
+from m2p_eval.study.ids import CONDITIONS, derived_id
 from m2p_eval.study.schema import DEFAULT_CLIP_S, Study, SurveySettings, read_study
 from m2p_eval.study.settings import COMMENT_COLUMN, template_lines
 
@@ -65,10 +65,18 @@ def study_text(
         lines += ["[study.models]                 # each generated system's checkpoint"]
         lines += [f"{name} = {_quote(path)}" for name, path in models.items()]
         lines += [""]
-    lines += _survey_lines(survey or {}, texts or {})
+    survey = {"screened_code": screened_code(name, seed), **(survey or {})}
+    lines += _survey_lines(survey, texts or {})
     for piece in pieces:
         lines += _piece_lines(piece)
     return "\n".join(lines)
+
+
+def screened_code(name: str, seed: int) -> str:
+    """The screened-out code ``study init`` writes (``SCREENED-`` and 8 hex digits of the
+    study's name and seed), so that the sound check never ends a study without a code; replace
+    it with your recruiter's (Prolific: the "screened out" code)."""
+    return "SCREENED-" + derived_id(name, seed, "screened code")[:8].upper()
 
 
 def _study_lines(

@@ -29,7 +29,7 @@ from flask_wtf.csrf import CSRFProtect
 from m2p_eval.errors import InputError
 from m2p_eval.study import Workspace
 from m2p_eval.survey import admin, media, participant, web
-from m2p_eval.survey.config import read_survey_config
+from m2p_eval.survey.config import check_servable, read_survey_config
 from m2p_eval.survey.state import EXTENSION, SurveyState
 from m2p_eval.survey.storage import Clock, Store, make_engine, system_clock
 
@@ -54,6 +54,7 @@ def create_app(
     if not study:
         raise InputError("no study given; pass study.toml or set M2P_STUDY.")
     config = read_survey_config(study, stimuli or os.environ.get("M2P_STIMULI") or None)
+    check_servable(config)
     url = db or os.environ.get("M2P_DB") or Workspace.of(config.study.path).database_url
     store = Store(make_engine(url), clock)
     store.create(config)

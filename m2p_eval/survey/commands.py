@@ -159,6 +159,10 @@ def serve_command(args: argparse.Namespace) -> int:
         f"{', after a sound check' if config.survey.sound_check else ''}); database {survey.database}"
     )
     print(
+        f"  the consent page says it takes about {config.expected_minutes} minutes "
+        f"({config.n_trials} clips of about {config.clip_s:.0f} s, answers and the first pages)"
+    )
+    print(
         f"  participants:  {base}/   (Prolific: {base}/?PROLIFIC_PID={{{{%PROLIFIC_PID%}}}}&STUDY_ID={{{{%STUDY_ID%}}}}&SESSION_ID={{{{%SESSION_ID%}}}})"
     )
     print(f"  experimenter:  {base}/admin   admin token: {survey.admin_token}")

@@ -35,6 +35,7 @@ __all__ = [
     "Clip",
     "Question",
     "SurveyConfig",
+    "check_servable",
     "default_texts",
     "read_survey_config",
 ]
@@ -138,6 +139,21 @@ class SurveyConfig:
         return SETUP_S + self.seconds_left(0, self.n_trials)
 
     @property
+    def expected_minutes(self) -> int:
+        """The expected length in whole minutes, rounded up: what the consent page says."""
+        return math.ceil(self.expected_s / 60)
+
+    @cached_property
+    def texts(self) -> dict[str, dict[str, str]]:
+        """The participants' texts by language, the study's length filled in (``{minutes}`` of
+        the consent page: :attr:`expected_minutes`)."""
+        minutes = str(self.expected_minutes)
+        return {
+            language: {**table, "consent_body": table["consent_body"].replace("{minutes}", minutes)}
+            for language, table in self.survey.texts.items()
+        }
+
+    @property
     def dropped_after_s(self) -> float:
         """Seconds of silence after which the admin view counts a participant as dropped."""
         return (
@@ -236,6 +252,20 @@ def _existing_file(path: Path, where: str) -> Path:
             f"{where}: {str(path)!r} is not a file (paths are relative to the study file)."
         )
     return path.resolve()
+
+
+def check_servable(config: SurveyConfig) -> None:
+    """What the survey refuses to start with, though the study reads (export and the admin
+    view still read it): a sound check that would screen participants out with no code and no
+    next step."""
+    survey = config.survey
+    if survey.sound_check and not (survey.screened_code or survey.screened_url):
+        raise InputError(
+            f"{config.study.path} [survey] sound_check = true, but screened_code and "
+            "screened_url are empty: a participant it screens out would get no code and no next "
+            'step; set screened_code (Prolific: your "screened out" code) or screened_url, or '
+            "set sound_check = false."
+        )
 
 
 def read_survey_config(

@@ -55,6 +55,8 @@ class Person:
     status: str  # active, dropped, completed, screened
     clip: int  # the clip they are on, or on a pause the clips done (1-based; 0: not yet)
     n_trials: int
+    #: the clip as their page names it: "practice", "k / N" (practice not counted), or ""
+    shown: str
     started_at: str
     last_seen_at: str
     elapsed_min: float  # started to last seen (or completed), pauses left out
@@ -64,6 +66,22 @@ class Person:
     completion_code: str
     #: (key of the admin texts' ``flag_*``, its values), e.g. ("early", {"n": 2})
     flags: list[tuple[str, dict]] = field(default_factory=list)
+
+
+def _clip_number(row) -> int:
+    """The clip a participant in the trials is on (1-based, practice included), or on a pause
+    the clips done."""
+    return row.position if row.step == "break" else min(row.position + 1, row.n_trials)
+
+
+def _as_shown(clip: int, n_trials: int, n_practice: int) -> str:
+    """Clip ``clip`` (1-based, practice included) as the participant's page names it: the
+    practice, or "k / N" of the clips after it (the trial page's "Video k of N")."""
+    if not clip:
+        return ""
+    if clip <= n_practice:
+        return "practice"
+    return f"{clip - n_practice} / {n_trials - n_practice}"
 
 
 def _minutes(seconds: float) -> float:
@@ -99,10 +117,9 @@ def overview(store: Store, config: SurveyConfig, show_means: bool = False) -> di
                 prolific_pid=row.prolific_pid or "",
                 step=row.step,
                 status=status,
-                clip=(row.position if row.step == "break" else min(row.position + 1, row.n_trials))
-                if in_trials
-                else 0,
+                clip=(clip := _clip_number(row) if in_trials else 0),
                 n_trials=row.n_trials,
+                shown=_as_shown(clip, row.n_trials, config.n_practice),
                 started_at=row.started_at,
                 last_seen_at=row.last_seen_at,
                 elapsed_min=_minutes(
@@ -137,7 +154,7 @@ def overview(store: Store, config: SurveyConfig, show_means: bool = False) -> di
         if not (config.survey.clips_per_participant or config.side_by_side)
         else [],
         "votes": votes(tables["trials"], config),
-        "clips": _clips(tables["trials"], tables["reports"], show_means),
+        "clips": _clips(tables["trials"], tables["reports"], config, show_means),
         "show_means": show_means,
         "condition_means": _condition_means(tables["trials"]) if show_means else {},
     }
@@ -269,21 +286,25 @@ def _condition_order(condition: str) -> tuple[bool, str]:
     return (condition != RECORDED, condition)
 
 
-def _clips(rows: list, reports: list, show_means: bool) -> list[dict]:
-    """Per stimulus and attention check: ratings, play errors, stalls, reports and refusals;
-    the mean rating only when the experimenter asked for it."""
+def _clips(rows: list, reports: list, config: SurveyConfig, show_means: bool) -> list[dict]:
+    """Per stimulus and attention check (not the practice, which the screening leaves out too):
+    ratings, play errors, stalls, reports and refusals; for a side-by-side clip both of its
+    halves' conditions; the mean rating only when the experimenter asked for it."""
     reported = Counter(r.clip_id for r in reports)
+    kinds = {"trial": "stimulus", "check": "check"}
     per: dict[str, dict] = {}
     for row in rows:
-        if row.kind not in ("trial", "check"):
+        if row.kind not in kinds:
             continue
+        known = config.clips.get(row.clip_id)
         clip = per.setdefault(
             row.clip_id,
             {
                 "stimulus_id": row.clip_id,
-                "kind": "stimulus" if row.kind == "trial" else "check",
+                "kind": kinds[row.kind],
                 "piece": row.piece,
                 "condition": row.condition,
+                "right_condition": known.right_condition if known is not None else "",
                 "ratings": 0,
                 "play_errors": 0,
                 "stalls": 0,

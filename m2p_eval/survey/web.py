@@ -18,6 +18,7 @@ from flask import (
     jsonify,
     render_template,
     request,
+    send_from_directory,
     session,
     url_for,
 )
@@ -99,7 +100,7 @@ def refusal(error: SurveyRefusal) -> tuple[Response, int]:
 def text(key: str) -> str:
     """A participant's text in their language (the first language before it is known)."""
     config = survey_state().config
-    texts = g.get("t") or config.survey.texts[config.survey.languages[0]]
+    texts = g.get("t") or config.texts[config.survey.languages[0]]
     return texts[key]
 
 
@@ -120,7 +121,7 @@ def _language() -> None:
             or config.survey.languages[0]
         )
     g.lang = language
-    g.t = config.survey.texts[language]
+    g.t = config.texts[language]
     g.other_languages = [lang for lang in config.survey.languages if lang != language]
 
 
@@ -165,7 +166,7 @@ def _context() -> dict[str, Any]:
         "lang": g.get("lang", "en"),
         "paragraphs": paragraphs,
         "other_languages": g.get("other_languages", []),
-        "texts": survey_state().config.survey.texts,
+        "texts": survey_state().config.texts,
         "a": ADMIN_TEXTS[g.get("lang", "en")],
     }
 
@@ -213,6 +214,13 @@ def _health():
     return jsonify(ok=True, version=__version__)
 
 
+def _favicon():
+    """/favicon.ico, which browsers ask for on any page (the pages name the SVG themselves)."""
+    return send_from_directory(
+        current_app.static_folder, "favicon.svg", mimetype="image/svg+xml", max_age=86400
+    )
+
+
 def init_app(app: Flask) -> None:
     """Add the hooks, error pages and health check every blueprint shares. Call it before
     CSRFProtect, so that the language hook runs first and a CSRF error speaks it too."""
@@ -225,3 +233,4 @@ def init_app(app: Flask) -> None:
     app.register_error_handler(500, _server_error)
     app.register_error_handler(413, _too_large)
     app.add_url_rule("/healthz", "health", _health, methods=["GET"])
+    app.add_url_rule("/favicon.ico", "favicon", _favicon, methods=["GET"])

@@ -28,6 +28,7 @@ from m2p_eval.study.settings import (
     setting,
     settings_of,
 )
+from m2p_eval.study.writer import screened_code
 
 DOCS = Path(__file__).parents[2] / "docs" / "formats.md"
 TABLES = {"[study]": Study, "[[pieces]]": StudyPiece, "[survey]": SurveySettings}
@@ -100,17 +101,21 @@ def test_study_init_lacking_a_key_is_caught():
     assert set(SURVEY_KEYS) - _written_keys(without, "survey") == {"ids_from_prolific"}
 
 
-def test_study_init_writes_the_defaults_but_two(tmp_path):
+def test_study_init_writes_the_defaults_but_three(tmp_path):
     (tmp_path / "a.mid").write_bytes(b"")
     path = tmp_path / "study.toml"
     path.write_text(study_text("s", 0, "m.pt", [PIECE]), encoding="utf-8")
     written = read_study(path).survey
-    # the two values study init chooses for a new study (docs/formats.md says so)
+    # the three values study init chooses for a new study (docs/formats.md says so): the
+    # screened-out code is the study's own, from its name and seed
     expected = dataclasses.replace(
         read_study(_write(tmp_path / "empty.toml", "")).survey,
         generated_checks=2,
         sound_check=True,
+        screened_code=screened_code("s", 0),
     )
+    assert re.fullmatch(r"SCREENED-[0-9A-F]{8}", written.screened_code)
+    assert screened_code("s", 1) != written.screened_code
     assert written == expected
 
 

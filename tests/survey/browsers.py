@@ -122,6 +122,10 @@ class Page:
         """Press and release one key (e.g. "3") on the page, as a person at a keyboard."""
         raise NotImplementedError
 
+    def hover(self, css: str) -> None:
+        """Rest the mouse pointer on the element ``css``."""
+        raise NotImplementedError
+
     def screenshot(self, path: Path) -> None:
         raise NotImplementedError
 
@@ -230,6 +234,9 @@ class PlaywrightPage(Page):
     def press(self, key: str) -> None:
         self.page.keyboard.press(key)
 
+    def hover(self, css: str) -> None:
+        self.page.hover(css)
+
     def screenshot(self, path: Path) -> None:
         self.page.screenshot(path=str(path), full_page=True)
 
@@ -269,6 +276,13 @@ class SeleniumPage(Page):
         from selenium.webdriver.common.action_chains import ActionChains
 
         ActionChains(self.driver).send_keys(key).perform()
+
+    def hover(self, css: str) -> None:
+        from selenium.webdriver.common.action_chains import ActionChains
+        from selenium.webdriver.common.by import By
+
+        element = self.driver.find_element(By.CSS_SELECTOR, css)
+        ActionChains(self.driver).move_to_element(element).perform()
 
     def screenshot(self, path: Path) -> None:
         if hasattr(self.driver, "get_full_page_screenshot_as_file"):  # Firefox
@@ -424,7 +438,9 @@ return {
   viewport: [window.innerWidth, window.innerHeight],
   scroll: [document.documentElement.scrollWidth, document.documentElement.scrollHeight],
   video: box(q('#frame')), play: box(q('#play')), question: box(q('#rating legend')),
-  answers: Array.from(document.querySelectorAll('#rating .answer')).map(box)
+  answers: Array.from(document.querySelectorAll('#rating .answer')).map(box),
+  taps: Array.from(document.querySelectorAll('header .language, #report'))
+    .filter(e => e.getClientRects().length).map(e => ({id: e.id || e.className, ...box(e)}))
 };
 """
 
@@ -448,4 +464,7 @@ def check_fits(page: Page, size: str) -> dict:
         assert b["height"] >= 30, (where, f"answer {number} too small to tap", b)
     video = layout["video"]
     assert video["height"] >= 0.3 * height or video["height"] >= 180, (where, video)
+    if size.startswith("phone"):  # a finger's tap targets: 44 x 44 CSS px at least
+        for target in layout["taps"]:
+            assert target["width"] >= 44 and target["height"] >= 44, (where, target)
     return layout

@@ -204,14 +204,17 @@ def test_the_table_shows_everyone_where_they_are_with_the_servers_flags(running)
     for key, (person, status, step) in people.items():
         row = rows[_pid(person)]
         assert (row["status"], row["step"]) == (status, step), key
-    n = config.n_trials
-    assert rows[_pid(people["clips"][0])]["cells"][5] == f"3 / {n}"  # on its third clip
-    assert rows[_pid(people["break"][0])]["cells"][5] == f"3 / {n}"  # 3 done, a pause
+    # the clip as the participant's page names it ("Video 1 of n": the practice not counted)
+    practice, n = config.n_practice, config.n_trials - config.n_practice
+    assert practice == 1
+    assert rows[_pid(people["clips"][0])]["cells"][5] == f"2 / {n}"  # its third clip
+    assert rows[_pid(people["break"][0])]["cells"][5] == f"2 / {n}"  # 3 done, a pause
+    assert rows[_pid(people["dropped"][0])]["cells"][5] == f"1 / {n}"  # on its second
     assert rows[_pid(people["about"][0])]["cells"][5] == "–"
     assert rows[_pid(people["about"][0])]["cells"][1] == "pp-about"
-    assert "phone, Mobile Safari 17" in rows[_pid(people["done"][0])]["cells"][9]
-    assert "desktop, Firefox 140" in rows[_pid(people["clips"][0])]["cells"][9]
-    code = rows[_pid(people["done"][0])]["cells"][11]
+    assert "phone, Mobile Safari 17; en" in rows[_pid(people["done"][0])]["cells"][8]
+    assert "desktop, Firefox 140" in rows[_pid(people["clips"][0])]["cells"][8]
+    code = rows[_pid(people["done"][0])]["cells"][9]
     assert re.fullmatch(r"M2P-[0-9A-F]{8}", code)
     flags = rows[_pid(people["careless"][0])]["cells"][3]
     assert "1 answer(s) refused as sooner than the clip" in flags
@@ -231,6 +234,10 @@ def test_the_table_shows_everyone_where_they_are_with_the_servers_flags(running)
     }
     minutes = round(2 * config.expected_s / 60, 1)
     assert f"silent for over {minutes} min counts as dropped" in page
+    started = _person(app)  # a new participant, on the practice clip
+    started.enrol()
+    page = admin.get("/admin").get_data(as_text=True)
+    assert _rows(page)[_pid(started)]["cells"][5] == "practice"
 
 
 def test_the_funnel_and_completion_times(running):
@@ -382,6 +389,67 @@ def test_a_participant_is_dropped_once_silent_for_longer_than_allowed(tmp_path):
     assert person.trial() is not None  # seen again: back among the active
     assert status() == "active"
     survey_state(app).store.engine.dispose()
+
+
+def _clip_rows(page: str) -> dict[str, list[str]]:
+    """The clips table's rows by clip id: their cells' text."""
+    rows = {}
+    for clip, body in re.findall(r'<tr data-stimulus="(\w+)"[^>]*>(.*?)</tr>', page, re.S):
+        rows[clip] = [
+            re.sub(r"<[^>]+>", "", c).strip()
+            for c in re.findall(r"<td[^>]*>(.*?)</td>", body, re.S)
+        ]
+    return rows
+
+
+def test_the_clips_table_and_the_flags_count_the_same_refusals(running):
+    """An answer refused on a stimulus is in the clips table and the flags alike; one refused
+    on a practice clip in neither (the practice is not analysed), and the page says so."""
+    app, admin, _token, people, config = running
+    clock = survey_state(app).store.clock
+    early = _person(app)
+    early.enrol(clock=clock)
+    position, clip = early.trial()
+    assert config.media(clip).kind == "practice"
+    assert early.rate(position, clip, 3).status_code == 425  # sooner than the clip: refused
+    page = admin.get("/admin").get_data(as_text=True)
+    clips = _clip_rows(page)
+    assert clip not in clips and "an answer refused on a practice clip is not counted" in page
+    refused = sum(int(cells[8]) for cells in clips.values())
+    flagged = re.findall(r"(\d+) answer\(s\) refused as sooner than the clip", page)
+    assert refused == sum(int(n) for n in flagged) == 1  # the careless one's, on a stimulus
+    assert _rows(page)[_pid(early)]["cells"][3] == ""  # not flagged for the practice's
+
+
+def test_a_side_by_side_clip_is_listed_with_both_halves(tmp_path):
+    study = tiny_survey_study(
+        tmp_path, pieces=2, conditions=("human", "beats", "nobeats"), design="preference"
+    )
+    app = create_app(study, "sqlite://", admin_token="t", announce=False)
+    config = survey_state(app).config
+    person = Participant(app)
+    person.enrol()
+    person.finish()
+    admin = app.test_client()
+    token = Participant.csrf(admin.get("/admin").get_data(as_text=True))
+    admin.post("/admin/login", data={"token": "t", "csrf_token": token})
+    page = admin.get("/admin").get_data(as_text=True)
+    rows = _clip_rows(page)
+    stimuli = [clip for clip in rows if clip in config.clips and config.clips[clip].kind == "trial"]
+    assert len(stimuli) == 6  # one participant: each of 2 pieces x 3 pairs once
+    for clip in stimuli:
+        shown = config.clips[clip]
+        assert rows[clip][3] == f"{shown.condition} | {shown.right_condition}"
+        assert shown.condition != shown.right_condition
+    assert "Condition (left | right)" in page
+    survey_state(app).store.engine.dispose()
+
+
+def test_the_histograms_tallest_count_is_inside_the_picture(running):
+    _app, admin, _token, _people, _config = running
+    page = admin.get("/admin").get_data(as_text=True)
+    top = min(float(y) for y in re.findall(r'<text x="[\d.]+" y="([\d.]+)" class="count">', page))
+    assert top >= 11  # the count's 11 px text ends at its baseline: all of it shown
 
 
 def test_serve_help_explains_the_admin_page(capsys):

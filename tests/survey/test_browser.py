@@ -44,6 +44,20 @@ TEXTS = {
         "watch_whole": "動画を最後までご覧になってからお答えください（まだ終わっていません）。",
     },
 }
+#: The sound check after a wrong count, and before the notes have played.
+WRONG = {
+    "en": "That was not right. Please check your sound and listen to these notes. If this "
+    "answer is wrong too, the study ends here, and you are given a code to return to the "
+    "recruiting site.",
+    "ja": "正しくありませんでした。音量を確認して、こちらの音を聞いてください。"
+    "この回答も違っていた場合、調査はここで終わります。募集サイトに戻るためのコードが表示されます。",
+}
+SOUND_LOCKED = {
+    "en": "The answers open when the notes have played.",
+    "ja": "音が鳴り終わると回答を選べるようになります。",
+}
+#: The background of a locked answer (survey.css's --locked).
+LOCKED_GREY = "rgb(236, 238, 242)"
 #: Each run shoots every page in its language, and again in the other (the page's own switch).
 RUNS = [("laptop", "en"), ("phone", "ja")]
 #: The clips' length (seconds): every clip is played to its end in real time.
@@ -56,7 +70,11 @@ def served_study(tmp_path_factory, small_study_template):
 
     require("chromium")
     study = small_study_copy(small_study_template, tmp_path_factory.mktemp("browser"))
-    text = study.read_text().replace('screened_code = ""', 'screened_code = "SCREENED-TEST"')
+    text = re.sub(
+        r'screened_code = "SCREENED-[0-9A-F]{8}"',
+        'screened_code = "SCREENED-TEST"',
+        study.read_text(),
+    )
     text = text.replace("clip_s = 3.0 ", f"clip_s = {CLIP_S} ")  # played at 1x: short clips
     text = text.replace("# break_every = 14 ", "break_every = 4   ")
     text = text.replace("target_participants = 0 ", "target_participants = 6 ")
@@ -111,8 +129,13 @@ def _sound_check(page, study: Path, wrong: bool = False) -> None:
     }
     count = int(answers[clip]) + (1 if wrong else 0)
     assert page.disabled(f".answer[value='{count}']")  # locked until the notes have played
+    look = "return getComputedStyle(document.querySelector('#sound .answer')).backgroundColor"
+    assert page.js(look) == LOCKED_GREY  # and looks it, as on the trial page
     page.click("#play-notes")
+    assert page.js("return document.getElementById('sound').classList.contains('playing')")
     page.wait(f"return !document.querySelector(\".answer[value='{count}']\").disabled")
+    assert page.js(look) != LOCKED_GREY
+    assert page.js("return document.activeElement.id") == "sound-answers"  # focus: the answers
     with page.page.expect_navigation():
         page.click(f".answer[value='{count}']")
 
@@ -131,7 +154,11 @@ def _enter(page, study: Path, pid: str, language: str, base: str, shots: Shots |
     page.wait_path("/about")
     if shots:
         shots("about", both=True)
+    page.click("#about-continue")  # unanswered: each question says so, until it is answered
+    page.wait_for(".question.invalid .error")
     page.page.select_option("#q-age_group", "30s")
+    assert not page.visible("#q-age_group ~ .error")
+    assert page.visible("#q-piano_experience ~ .error")
     page.page.select_option("#q-instrument_experience", "over_10y")
     page.page.select_option("#q-piano_experience", "5_10y")
     page.click("#about-continue")
@@ -143,7 +170,9 @@ def _enter(page, study: Path, pid: str, language: str, base: str, shots: Shots |
     if shots:
         _sound_check(page, study, wrong=True)  # a wrong count first: another version, said so
         page.wait_path("/sound")
-        assert page.visible(".error")
+        # said, with what one more wrong answer does; the answers locked again, said so
+        assert page.visible("#sound-wrong") and page.text("#sound-wrong") == WRONG[language]
+        assert page.text("#sound-status") == SOUND_LOCKED[language]
         shots("sound-check", both=True)
     _sound_check(page, study)
     page.wait_path("/trial")

@@ -162,7 +162,8 @@ def test_a_crowd_of_bots_is_refused_or_flagged_and_no_honest_participant_is(tmp_
         sounds=2,
         # every participant here shares the loopback address; the crowd simulated comes from
         # many (one address alone is stopped after 5 enrolments a minute)
-        survey="min_watch_fraction = 1.0\nsound_check = true\nenrolments_per_minute = 0",
+        survey='min_watch_fraction = 1.0\nsound_check = true\nscreened_code = "SC-CROWD"\n'
+        "enrolments_per_minute = 0",
     )
     study.write_text(study.read_text() + TEXTS)
     key = _key(study)

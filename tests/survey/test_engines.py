@@ -53,6 +53,21 @@ def _play_to_the_end(page) -> None:
     assert page.js("return document.getElementById('rating').classList.contains('ready')")
 
 
+#: The selected answer's solid blue (survey.css's --accent).
+ACCENT = "rgb(31, 95, 191)"
+STYLE = "const s = getComputedStyle(document.querySelector(arguments[0])); return [s.backgroundColor, s.boxShadow]"
+
+
+def _hover_is_not_a_choice(page) -> None:
+    """The answer under a resting pointer gets a light ring, not the chosen answer's blue."""
+    page.hover(".answer[data-rating='2']")
+    page.wait("return document.querySelector(\".answer[data-rating='2']\").matches(':hover')", 5)
+    background, ring = page.js(STYLE, ".answer[data-rating='2']")
+    resting = page.js(STYLE, ".answer[data-rating='1']")  # one not under the pointer
+    assert background != ACCENT and background == resting[0], (page.engine, background)
+    assert ring != resting[1] and "3px" in ring, (page.engine, ring, resting)
+
+
 @pytest.mark.parametrize("engine", ENGINES)
 def test_a_participant_takes_the_survey(served, engine, tmp_path):
     study, base = served
@@ -84,6 +99,7 @@ def test_a_participant_takes_the_survey(served, engine, tmp_path):
         assert page.text("#time-left").startswith(("About", "Less than"))
         trial = page.trial()
         _play_to_the_end(page)
+        _hover_is_not_a_choice(page)
         page.press("3")  # keys 1-5 answer
         page.wait_next(trial["position"])
         answered[trial["clip"]] = 3

@@ -64,7 +64,9 @@
     }
   });
   video.addEventListener("playing", function () {
+    var pressed = document.activeElement === play || document.activeElement === document.body;
     playing = true; play.hidden = true; say(text.textWatch); alarm("");
+    if (pressed) group.focus();  // the hidden button's focus goes to the answers, not the page
   });
   video.addEventListener("seeked", function () { ownSeek = false; });
   video.addEventListener("waiting", function () {  // a stall: the network, not a seek of ours
@@ -125,7 +127,13 @@
       if (data.kind === "too_early" || data.kind === "clip_not_served") {  // sooner than the clip could be watched, or not all of it sent
         say("");
         alarm(text.textWatchWhole, false);
-        window.setTimeout(function () { sending = false; unlock(true); }, 1000 * (data.wait_s || 1));
+        window.setTimeout(function () {  // the cause has gone: so has the message and the choice
+          sending = false;
+          answers.forEach(function (b) { b.classList.remove("chosen"); });
+          alarm("");
+          unlock(true);
+          say(text.textChoose);
+        }, 1000 * (data.wait_s || 1));
         return;
       }
       if (data.kind && data.kind !== "server_error") {  // refused for good: to where the server says

@@ -89,7 +89,7 @@ def reading_words(config: SurveyConfig) -> dict[str, int]:
             reading_units(texts.get(key, ""), language)
             for key in ("consent_body", "instructions_body")
         )
-        for language, texts in config.survey.texts.items()
+        for language, texts in config.texts.items()
     }
 
 
