@@ -32,32 +32,10 @@ def pytest_configure(config) -> None:
         torch.set_num_threads(max(1, (os.cpu_count() or 1) // int(workers)))
 
 
-#: The longest test files (seconds of a whole run, measured), longest first: pytest-xdist hands
-#: out files in collection order, so these start first and the workers finish together
-#: instead of one starting the demo's tests when the others are done.
-LONGEST_FIRST = (
-    "tests/demo/test_demo.py",
-    "tests/survey/test_browser.py",
-    "tests/analysis/test_mixed.py",
-    "tests/stimuli/test_render.py",
-    "tests/survey/test_engines.py",
-    "tests/test_study_designs.py",
-    "tests/evaluation/test_runner.py",
-    "tests/survey/test_load.py",
-    "tests/survey/test_crowd.py",
-    "tests/survey/test_replays.py",
-)
-
-
-def pytest_collection_modifyitems(config, items) -> None:
-    """The longest files first (:data:`LONGEST_FIRST`), then the rest in their own order."""
-    rank = {name: index for index, name in enumerate(LONGEST_FIRST)}
-
-    def order(item) -> int:
-        path = Path(str(item.fspath)).relative_to(PROJECT_ROOT).as_posix()
-        return rank.get(path, len(rank))
-
-    items.sort(key=order)  # stable: a file's tests keep their order
+# The order of the files: pytest-xdist's own (--dist loadfile hands out the files with the most
+# tests first). Starting the longest files first instead (--no-loadscope-reorder and a list of
+# them) was measured slower: 470 s against 445 s for the same tree, the CPU-bound files then
+# running together and the browser files' waits together.
 
 
 def _require(path: Path) -> Path:

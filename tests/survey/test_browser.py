@@ -433,6 +433,12 @@ def test_the_experimenters_page_in_a_browser(served_study, size, tmp_path):
             page.wait_for("#participants")  # the table itself needs the earlier tests' participants
             width = SIZES[size][0]
             assert page.js("return document.documentElement.scrollWidth") <= width
+            # every column of the participants' table readable without scrolling its box
+            # (on a phone: a card a participant)
+            table = "const t = document.getElementById('people'); return "
+            if page.js(table + "!!t"):
+                inner = page.js(table + "[t.scrollWidth, t.parentElement.clientWidth]")
+                assert inner[0] <= inner[1] + 1, (size, language, inner)
             assert not page.js(
                 "return !!document.querySelector('.language + .title, header .title')"
                 " && document.querySelector('header .title').textContent.includes('Piano motion')"
