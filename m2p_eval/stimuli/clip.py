@@ -13,9 +13,10 @@ import numpy as np
 from m2p_eval.stimuli.banner import Banner, draw_banner
 from m2p_eval.stimuli.drawing import SkeletonStyle, draw_frames
 from m2p_eval.stimuli.encode import encode_mp4
+from m2p_eval.study.schema import (
+    DIVIDER_PX,
+)  # the contract's: render draws it, the survey sizes by it
 
-#: Side-by-side clips: the two halves are this many pixels apart (a dark bar; even, for H.264).
-DIVIDER_PX = 8
 DIVIDER_RGB = (40, 40, 40)
 
 

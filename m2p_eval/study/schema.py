@@ -93,6 +93,11 @@ MAX_SEED = 2**63 - 1
 DESIGNS = ("rating", "preference", "appropriateness")
 
 
+#: Side-by-side clips: the two halves are this many pixels apart (a dark bar; even, for H.264).
+#: Part of the contract: render draws it, the survey sizes the video's box with it.
+DIVIDER_PX = 8
+
+
 @dataclass(frozen=True)
 class StudyPiece:
     """One performance of the study: both of its clips show the same excerpt of it."""
@@ -222,6 +227,14 @@ class Study:
     @property
     def clip_frames(self) -> int:
         return round(self.clip_s * self.fps)
+
+    @property
+    def clip_size_px(self) -> tuple[int, int]:
+        """A stimulus clip's (width, height) in pixels: the frame's, or side by side two frames
+        and the divider between them (:data:`DIVIDER_PX`)."""
+        if self.side_by_side:
+            return 2 * self.width + DIVIDER_PX, self.height
+        return self.width, self.height
 
     @property
     def systems(self) -> tuple[str, ...]:

@@ -248,6 +248,7 @@ def trial():
     )
     minutes = round(config.seconds_left(current.position, person.n_trials) / 60)
     shown = url_for("media.clip", clip_id=config.shown_as(current.clip_id, g.lang))
+    width, height = config.study.clip_size_px
     return page(
         "trial.html",
         label=label,
@@ -264,6 +265,7 @@ def trial():
         replays=config.survey.replays,
         progress=round(100 * current.position / max(person.n_trials, 1)),
         side_by_side=config.side_by_side,
+        ratio=f"{width / height:.5f}",  # the clip's shape: its box sized before its first frame
     )
 
 

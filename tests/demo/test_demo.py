@@ -15,7 +15,7 @@ from m2p_eval.demo.raters import EnergyCache, MotionRater, motion_energy
 from m2p_eval.demo.run import QUICK, run_demo
 from m2p_eval.model.checkpoint import Checkpoint
 from m2p_eval.stimuli.encode import probe
-from m2p_eval.study import read_manifest
+from m2p_eval.study import read_manifest, read_study
 
 pytestmark = pytest.mark.slow  # the whole module: make test-quick leaves it out
 
@@ -180,7 +180,11 @@ def test_the_appropriateness_demo_recovers_what_its_raters_hear(tmp_path):
     assert len(rows) == 2 * 3 * 2  # pieces x conditions x both arrangements
     assert {r.condition for r in rows} == {"human", "beats", "no-beats"}
     assert all(r.right_condition == r.condition and r.matched_side for r in rows)
-    assert probe(out / "stimuli" / rows[0].file)["width"] == 2 * 720 + 8
+    info = probe(out / "stimuli" / rows[0].file)
+    assert info["width"] == 2 * 720 + 8
+    # the survey sizes the video's box by the study's clip size: the rendered clip's
+    study = read_study(out / "study.toml")
+    assert study.clip_size_px == (info["width"], info["height"])
     results = pd.read_csv(out / "results.csv", comment="#", keep_default_na=False)
     assert len(results) == 6 * 6 and set(results["matched_side"]) == {"left", "right"}
     table = pd.read_csv(out / "analysis" / "appropriateness.csv", comment="#")

@@ -179,7 +179,8 @@ class Page:
     def visible(self, css: str) -> bool:
         return self.js(
             "const e = document.querySelector(arguments[0]);"
-            "return !!e && !e.closest('[hidden]') && e.getClientRects().length > 0",
+            "return !!e && !e.closest('[hidden]') && e.getClientRects().length > 0"
+            " && getComputedStyle(e).visibility !== 'hidden'",
             css,
         )
 

@@ -41,11 +41,33 @@ def served(tmp_path_factory):
         yield study, base
 
 
-def _play_to_the_end(page) -> None:
-    """Press play; the answers unlock when the clip has ended, which is said and focused."""
+#: The boxes that must not move while a participant watches and answers (CSS px, rounded).
+BOXES = """
+const round = r => [r.left, r.top, r.width, r.height].map(v => Math.round(v * 2) / 2);
+const q = s => Array.from(document.querySelectorAll(s));
+return Object.fromEntries([['video', q('#frame')], ['question', q('#rating legend')],
+  ['answers', q('#rating .answer')]]
+  .map(([k, es]) => [k, es.map(e => round(e.getBoundingClientRect()))]));
+"""
+
+
+def _play_to_the_end(page, size: str = "") -> None:
+    """Press play; the answers unlock when the clip has ended, which is said and focused; at
+    ``size`` (a window size of SIZES), nothing moves: the video, the question and every answer
+    keep their boxes from before Play, through the playing, to the unlocked answers."""
     assert page.disabled(".answer[data-rating='1']")  # locked before the clip has played
+    before = page.js(BOXES)
     page.click("#play")
+    if size:
+        page.wait("return document.getElementById('clip').currentTime > 0.2", 10)
+        during = page.js(BOXES)
     page.wait("return !document.querySelector(\".answer[data-rating='1']\").disabled", 20)
+    if size:
+        after = page.js(BOXES)
+        where = f"{page.engine} at {size}"
+        for moment, boxes in (("Play", during), ("the unlocking", after)):
+            moved = {k: (before[k], boxes[k]) for k in before if boxes[k] != before[k]}
+            assert not moved, (where, f"{moment} moved", moved)
     assert page.js("return document.getElementById('clip').ended")
     assert page.text("#status") == "Now choose an answer."
     assert page.js("return document.getElementById('status').getAttribute('aria-live')") == "polite"
@@ -110,6 +132,7 @@ def test_a_participant_takes_the_survey(served, engine, tmp_path):
         assert page.disabled(".answer[data-rating='1']")
         assert page.text("#label") == "Video 1 of 5"
         pauses = 0
+        sizes = iter(SIZES)  # each clip after the practice at another window size
         while True:
             path = page.js("return location.pathname")
             if path == "/break":
@@ -120,7 +143,13 @@ def test_a_participant_takes_the_survey(served, engine, tmp_path):
             if path != "/trial":
                 break
             trial = page.trial()
-            _play_to_the_end(page)
+            size = next(sizes, "")
+            if size:
+                page.resize(*SIZES[size])
+                page.wait(
+                    "return document.getElementById('frame').getBoundingClientRect().width > 0"
+                )
+            _play_to_the_end(page, size)
             page.click(".answer[data-rating='4']")
             page.wait_next(trial["position"])
             answered[trial["clip"]] = 4

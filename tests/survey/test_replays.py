@@ -64,8 +64,12 @@ def _play(page, times: int = 1) -> None:
 
 
 def _report_gone(page) -> None:
-    """The report button: not displayed, not focusable, not in the accessibility tree."""
-    assert page.js("return getComputedStyle(document.getElementById('report')).display") == "none"
+    """The report button: not shown (its place kept, so that nothing moves), not focusable, not
+    in the accessibility tree."""
+    assert page.js("return getComputedStyle(document.getElementById('report')).visibility") == (
+        "hidden"
+    )
+    assert not page.visible("#report")
     assert not page.js(
         "const r = document.getElementById('report'); r.focus();return document.activeElement === r"
     )

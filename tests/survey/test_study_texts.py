@@ -49,13 +49,11 @@ def _expected_minutes(study, per_participant: int) -> int:
 @pytest.mark.parametrize("design", ["rating", "preference", "appropriateness"])
 def test_consent_says_the_designs_task_and_the_studys_length(tmp_path, design):
     conditions = ("human", "beats", "nobeats")
-    study = tiny_survey_study(
-        tmp_path, pieces=3, clip_s=4.0, conditions=conditions, design=design, practices=1
-    )
+    study = tiny_survey_study(tmp_path, pieces=3, conditions=conditions, design=design, practices=1)
     app = create_app(study, "sqlite://", admin_token="t", announce=False)
     cells = 9  # 3 pieces x 3 conditions (or 3 pairs of them)
     minutes = _expected_minutes(study, cells)
-    assert minutes == math.ceil((120 + 10 * 10.0) / 60) == 4  # not the 15 it used to say
+    assert minutes == math.ceil((120 + 10 * 7.0) / 60) == 4  # not the 15 it used to say
     for language in ("en", "ja"):
         page = html.unescape(Participant(app, f"?lang={language}").first.get_data(as_text=True))
         assert LENGTH[language].format(minutes) in page
@@ -133,3 +131,14 @@ def test_every_page_names_its_icon_and_the_browsers_guess_is_answered(tmp_path):
         assert icon.get_data(as_text=True).startswith("<svg")
     with client.get("/static/favicon.svg") as named:
         assert named.status_code == 200
+
+
+@pytest.mark.parametrize(("design", "ratio"), [("rating", 720 / 480), ("preference", 1448 / 480)])
+def test_the_trial_page_gives_the_videos_box_the_clips_shape(tmp_path, design, ratio):
+    """Before its first frame: the study's frame size (side by side, two and the divider)."""
+    study = tiny_survey_study(tmp_path, design=design, conditions=("human", "generated"))
+    app = create_app(study, "sqlite://", admin_token="t", announce=False)
+    person = Participant(app)
+    person.enrol()
+    page = person.client.get("/trial").get_data(as_text=True)
+    assert float(re.search(r'id="frame" data-ratio="([\d.]+)"', page)[1]) == pytest.approx(ratio, abs=1e-5)

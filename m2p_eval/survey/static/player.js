@@ -39,9 +39,26 @@
     group.classList.toggle("ready", on && !sending);
   }
 
-  video.addEventListener("loadedmetadata", function () {  // the frame takes the clip's shape
-    if (video.videoWidth && video.videoHeight) {
-      frame.style.setProperty("--ratio", String(video.videoWidth / video.videoHeight));
+  // The box takes the clip's shape before its first frame (the study's frame size), so that
+  // nothing moves when it loads or plays; a clip of another shape (an experimenter's own
+  // practice video) corrects it once its size is known, before Play.
+  var ratio = parseFloat(frame.dataset.ratio);
+  if (ratio > 0) frame.style.setProperty("--ratio", String(ratio));
+  // WebKit and Firefox lay the answers' column out taller than it is until something in it
+  // changes (it did at Play: the answers moved 10-20 px): the status's text set again makes it
+  // right, at the start, when the video's size or first frame arrives, and after a resize
+  function settle() { if (!playing && endedAt === null) say(status.textContent); }
+  settle();
+  ["loadedmetadata", "loadeddata", "canplay"].forEach(function (name) {
+    video.addEventListener(name, settle);
+  });
+  window.addEventListener("resize", settle);  // a phone turned, a window resized
+  video.addEventListener("loadedmetadata", function () {
+    if (!video.videoWidth || !video.videoHeight) return;
+    var actual = video.videoWidth / video.videoHeight;
+    if (!(ratio > 0) || Math.abs(actual / ratio - 1) > 0.01) {
+      ratio = actual;
+      frame.style.setProperty("--ratio", String(actual));
     }
   });
   play.addEventListener("click", function () {
@@ -87,7 +104,7 @@
     unlock(true);
     say(text.textChoose);  // the live region announces it
     group.focus();
-    if (report) report.hidden = true;  // it played: nothing to report
+    if (report) { report.classList.add("spent"); report.disabled = true; }  // it played: nothing to report (its place kept: nothing moves)
     if (ask) ask.hidden = true;
     if (plays <= replays) { play.textContent = text.textReplay; play.disabled = false; play.hidden = false; }
   });
