@@ -51,15 +51,29 @@ return Object.fromEntries([['video', q('#frame')], ['question', q('#rating legen
 """
 
 
+#: The contrast (WCAG 2) of an element's text against its own background, from computed style.
+CONTRAST = """
+const s = getComputedStyle(document.querySelector(arguments[0]));
+const lum = c => { const [r, g, b] = c.match(/[\\d.]+/g).slice(0, 3).map(v => {
+  v = v / 255; return v <= 0.03928 ? v / 12.92 : Math.pow((v + 0.055) / 1.055, 2.4); });
+  return 0.2126 * r + 0.7152 * g + 0.0722 * b; };
+const [a, b] = [lum(s.color), lum(s.backgroundColor)].sort((x, y) => y - x);
+return (a + 0.05) / (b + 0.05);
+"""
+
+
 def _play_to_the_end(page, size: str = "") -> None:
     """Press play; the answers unlock when the clip has ended, which is said and focused; at
     ``size`` (a window size of SIZES), nothing moves: the video, the question and every answer
     keep their boxes from before Play, through the playing, to the unlocked answers."""
     assert page.disabled(".answer[data-rating='1']")  # locked before the clip has played
+    assert page.js(CONTRAST, ".answer[data-rating='1']") >= 4.5  # locked, still readable
     before = page.js(BOXES)
     page.click("#play")
+    page.wait("return document.getElementById('clip').currentTime > 0.2", 10)
+    # the pressed button hides: its focus goes to the answers, not to the page
+    assert page.js("return document.activeElement.id") == "rating", page.engine
     if size:
-        page.wait("return document.getElementById('clip').currentTime > 0.2", 10)
         during = page.js(BOXES)
     page.wait("return !document.querySelector(\".answer[data-rating='1']\").disabled", 20)
     if size:

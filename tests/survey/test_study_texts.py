@@ -141,4 +141,6 @@ def test_the_trial_page_gives_the_videos_box_the_clips_shape(tmp_path, design, r
     person = Participant(app)
     person.enrol()
     page = person.client.get("/trial").get_data(as_text=True)
-    assert float(re.search(r'id="frame" data-ratio="([\d.]+)"', page)[1]) == pytest.approx(ratio, abs=1e-5)
+    assert float(re.search(r'id="frame" data-ratio="([\d.]+)"', page)[1]) == pytest.approx(
+        ratio, abs=1e-5
+    )
