@@ -382,6 +382,10 @@ def test_a_faked_player_is_refused_by_the_server(served_study, tmp_path):
             assert page.trial()["position"] == position
             names.append(f"laptop-{language}-too-early.png")
             page.screenshot(tmp_path / names[-1])
+            # once an answer may come, the message goes, and so does the refused choice
+            page.wait("return document.getElementById('problem').hidden", 10)
+            assert not page.js("return !!document.querySelector('#rating .answer.chosen')")
+            assert page.text("#status") == TEXTS[language]["choose"]
     update_docs(tmp_path, names)
     out = tmp_path / "results.csv"
     assert main(["export", str(study), "-o", str(out)]) == 0
