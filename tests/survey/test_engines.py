@@ -76,6 +76,13 @@ def _play_to_the_end(page, size: str = "") -> None:
     if size:
         during = page.js(BOXES)
     page.wait("return !document.querySelector(\".answer[data-rating='1']\").disabled", 20)
+    # the question inside the answers' box, below its (now coloured) border, on one line or two
+    assert page.js(
+        "const f = document.getElementById('rating'), a = f.getBoundingClientRect();"
+        "const b = f.querySelector('legend').getBoundingClientRect();"
+        "return b.top >= a.top + parseFloat(getComputedStyle(f).borderTopWidth) - 0.5"
+        " && b.bottom <= a.bottom"
+    ), (page.engine, size)
     if size:
         after = page.js(BOXES)
         where = f"{page.engine} at {size}"
