@@ -13,9 +13,9 @@ import numpy as np
 from m2p_eval.stimuli.banner import Banner, draw_banner
 from m2p_eval.stimuli.drawing import SkeletonStyle, draw_frames
 from m2p_eval.stimuli.encode import encode_mp4
-from m2p_eval.study.schema import (
-    DIVIDER_PX,
-)  # the contract's: render draws it, the survey sizes by it
+
+# the divider's width is the study contract's: render draws it, the survey sizes the box by it
+from m2p_eval.study.schema import DIVIDER_PX
 
 DIVIDER_RGB = (40, 40, 40)
 

@@ -16,9 +16,9 @@ import numpy as np
 
 from m2p_eval import __version__
 from m2p_eval.files import write_atomically
-from m2p_eval.stimuli.clip import DIVIDER_PX
 from m2p_eval.stimuli.encode import ffmpeg_exe
 from m2p_eval.study.manifest import ManifestRow
+from m2p_eval.study.schema import DIVIDER_PX
 
 
 def frame_at(path: str | Path, time_s: float, width: int, height: int) -> np.ndarray:

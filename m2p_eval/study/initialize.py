@@ -255,7 +255,7 @@ def _take_pieces(
     ]
     pieces = []
     for entry in _named(offered, choice.pieces, data):
-        (performer, piece) = entry["key"]
+        performer, piece = entry["key"]
         group = sorted(groups[entry["key"]], key=lambda take: take.take_id)
         take = _one_take(choice, performer, piece, group, trained)
         pieces.append(
