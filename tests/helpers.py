@@ -187,6 +187,7 @@ def _make_tiny_survey_study(
         for language in ("en", "ja")
     ]
     clips += [("", "", "sound", k) for k in range(sounds)]
+    rendered = {}  # clip id: (frames, audio)
     for piece, condition, kind, index in clips:
         language = kind.partition("-")[2]
         kind = kind.partition("-")[0]
@@ -197,20 +198,16 @@ def _make_tiny_survey_study(
             clip_id = item
         else:
             clip_id = derived_id(name, seed, kind, str(index), language)
-        frames = np.zeros((n, 48, 64, 3), np.uint8)
-        for k in range(n):
-            x = (k * 2 + index * 9) % 56
-            frames[k, 20:28, x : x + 8] = (255, 200, 0) if condition == "human" else (0, 200, 255)
-            if kind == "practice":
-                frames[k, 4:8, 4:60] = (255, 255, 255)
-            if kind == "check":
-                frames[k, 36:44, 4:60] = (255, 0, 0) if language == "en" else (0, 255, 0)
+        frames = _tiny_frames(n, index, condition, kind, language, design)
+        if design != "rating" and kind in ("practice", "check"):  # side by side, as render's
+            frames = _side_by_side_frames(frames, frames)
         path = stimuli / f"{clip_id}.mp4"
         sound = tone
         if kind == "sound":  # index + 2 short tones, each half of its share of the clip
             share = tone.size // (index + 2)
             sound = tone * ((np.arange(tone.size) % share) < share // 2)
         encode_mp4(path, list(frames), fps, np.stack([sound, sound], axis=1), preset="ultrafast")
+        rendered[clip_id] = (frames, sound)
         rows.append(
             ManifestRow(
                 clip_id,
@@ -234,26 +231,59 @@ def _make_tiny_survey_study(
             )
         )
     if design != "rating":
-        rows = _side_by_side_rows(rows, stimuli, name, seed, design, conditions)
+        rows = _side_by_side_rows(rows, rendered, stimuli, name, seed, design, conditions)
     write_manifest(stimuli / "manifest.csv", rows, {"made_by": "tests.helpers.tiny_survey_study"})
     study = root / "study.toml"
     if "min_watch_fraction" not in survey:  # tests answer at once unless they ask otherwise
         survey = f"min_watch_fraction = 0.0\n{survey}"
+    width, height = TINY_FRAME["rating" if design == "rating" else "side by side"]
     study.write_text(
         f'[study]\nname = "{name}"\nseed = {seed}\nclip_s = {clip_s}\n'
-        f'conditions = {json.dumps(list(conditions))}\ndesign = "{design}"\n\n'
+        f'conditions = {json.dumps(list(conditions))}\ndesign = "{design}"\n'
+        f"width = {width}\nheight = {height}\n\n"
         f"[survey]\n{survey}\n",
         encoding="utf-8",
     )
     return study
 
 
-def _side_by_side_rows(rows, stimuli: Path, name, seed, design, conditions) -> list:
-    """``rows`` with the stimuli replaced by side-by-side ones (a copy of the left half's clip)."""
+#: A tiny study's frame (pixels): 64 x 48; side by side, two 360 x 240 halves, the shape of
+#: render's 720 x 480 (the page's layout is measured on it) at half the size.
+TINY_FRAME = {"rating": (64, 48), "side by side": (360, 240)}
+
+
+def _tiny_frames(
+    n: int, index: int, condition: str, kind: str, language: str, design: str
+) -> np.ndarray:
+    """n frames of a moving square (its colour the condition's), a white bar on a practice clip
+    and a red (en) or green (ja) one on a check; side by side (72 x 48 drawn 5 times larger)."""
+    side = design != "rating"
+    frames = np.zeros((n, 48, 72 if side else 64, 3), np.uint8)
+    for k in range(n):
+        x = (k * 2 + index * 9) % 56
+        frames[k, 20:28, x : x + 8] = (255, 200, 0) if condition == "human" else (0, 200, 255)
+        if kind == "practice":
+            frames[k, 4:8, 4:60] = (255, 255, 255)
+        if kind == "check":
+            frames[k, 36:44, 4:60] = (255, 0, 0) if language == "en" else (0, 255, 0)
+    return frames.repeat(5, axis=1).repeat(5, axis=2) if side else frames
+
+
+def _side_by_side_frames(left: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """(frames, height, 2 x width + divider, 3): as render lays two clips out."""
+    from m2p_eval.stimuli.clip import side_by_side
+
+    return np.stack([side_by_side(a, b) for a, b in zip(left, right, strict=True)])
+
+
+def _side_by_side_rows(rows, rendered, stimuli: Path, name, seed, design, conditions) -> list:
+    """``rows`` with the stimuli replaced by side-by-side ones: each pair's two clips (their
+    frames and the left one's sound, from ``rendered``) in one clip, as render makes them."""
     from dataclasses import replace
     from itertools import combinations
 
     from m2p_eval.provenance import file_sha256
+    from m2p_eval.stimuli.encode import encode_mp4
     from m2p_eval.study import derived_id
 
     singles = {(r.piece, r.condition): r for r in rows if r.kind == "stimulus"}
@@ -272,7 +302,11 @@ def _side_by_side_rows(rows, stimuli: Path, name, seed, design, conditions) -> l
         sources = (left[0], right[0]) if design == "appropriateness" else ("", "")
         sid = derived_id(name, seed, piece, design, left[1], sources[0], right[1], sources[1])
         file = stimuli / f"{sid}.mp4"
-        shutil.copyfile(stimuli / singles[left].file, file)
+        (left_frames, sound), (right_frames, _) = (
+            rendered[singles[side].stimulus_id] for side in (left, right)
+        )
+        frames = _side_by_side_frames(left_frames, right_frames)
+        encode_mp4(file, list(frames), 30.0, np.stack([sound, sound], axis=1), preset="ultrafast")
         base = singles[(piece, left[1])]
         made.append(
             replace(

@@ -34,12 +34,14 @@ PACKAGES = {"en": "fonts-dejavu-core", "ja": "fonts-ipafont-gothic"}
 
 @dataclass(frozen=True)
 class Banner:
-    """``text`` shown from frame ``first_frame`` for ``n_frames`` frames, in ``language``."""
+    """``text`` shown from frame ``first_frame`` for ``n_frames`` frames, in ``language``, its
+    letters about 1/``height_share`` of the frame's height."""
 
     text: str
     language: str
     first_frame: int
     n_frames: int
+    height_share: int = 16
 
 
 @cache
@@ -88,8 +90,9 @@ def draw_banner(frames: Iterable[np.ndarray], banner: Banner) -> Iterator[np.nda
 
 
 def _layout(draw: ImageDraw.ImageDraw, banner: Banner, width: int, height: int):
-    """The font (about 1/16 of the height, smaller for long text) and where the box and text go."""
-    size = max(12, round(height / 16))
+    """The font (about 1/height_share of the height, smaller for long text) and where the box
+    and text go."""
+    size = max(12, round(height / banner.height_share))
     while True:
         font = ImageFont.truetype(font_path(banner.language), size)
         left, top, right, bottom = draw.textbbox((0, 0), banner.text, font=font)

@@ -6,6 +6,8 @@ same audio, so that only the motion differs.
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +20,9 @@ from m2p_eval.stimuli.encode import encode_mp4
 from m2p_eval.study.schema import DIVIDER_PX
 
 DIVIDER_RGB = (40, 40, 40)
+#: A side-by-side check's letters: 1/13 of a half's height (a single clip's 1/16), 14 CSS px and
+#: more on a phone held upright, where a half is shown about 316 px wide.
+HALF_BANNER_SHARE = 13
 
 
 def side_by_side(left: np.ndarray, right: np.ndarray) -> np.ndarray:
@@ -25,6 +30,10 @@ def side_by_side(left: np.ndarray, right: np.ndarray) -> np.ndarray:
     bar = np.empty((left.shape[0], DIVIDER_PX, 3), np.uint8)
     bar[:] = DIVIDER_RGB
     return np.concatenate([left, bar, right], axis=1)
+
+
+def _with_banner(frames: Iterable[np.ndarray], banner: Banner | None) -> Iterable[np.ndarray]:
+    return frames if banner is None else draw_banner(frames, banner)
 
 
 def render_clip(
@@ -41,23 +50,24 @@ def render_clip(
     """Draw ``poses_px`` (frames, 8, 2; None: no skeleton) over ``background`` and encode with
     ``audio`` (n, 2); with ``right_poses_px`` two skeletons side by side, each over its own copy
     of the background (the clip 2 x width + DIVIDER_PX wide); an attention check's ``banner`` is
-    drawn over the frames it names."""
+    drawn over the frames it names (over each half of a side-by-side clip)."""
     style = style or SkeletonStyle()
     if poses_px is None:  # sound only: the still background for as long as the audio
         n_frames = round(len(audio) / sample_rate * fps)
         frames = (background for _ in range(n_frames))
     elif right_poses_px is not None:
-        frames = (
-            side_by_side(left, right)
-            for left, right in zip(
-                draw_frames(background, poses_px, style),
-                draw_frames(background, right_poses_px, style),
-                strict=True,
-            )
+        # a check's banner over each half, larger: a phone held upright shows the halves
+        # stacked, each alone and the screen's width, and each must carry the instruction legibly
+        if banner is not None:
+            banner = dataclasses.replace(banner, height_share=HALF_BANNER_SHARE)
+        left, right = (
+            _with_banner(draw_frames(background, poses, style), banner)
+            for poses in (poses_px, right_poses_px)
         )
+        frames = (side_by_side(a, b) for a, b in zip(left, right, strict=True))
+        banner = None
     else:
         frames = draw_frames(background, poses_px, style)
-    if banner is not None:
-        frames = draw_banner(frames, banner)
+    frames = _with_banner(frames, banner)
     encode_mp4(path, frames, fps, audio, sample_rate=sample_rate)
     return Path(path)

@@ -24,6 +24,7 @@ from flask import (
 )
 from sqlalchemy import Row
 
+from m2p_eval.study.schema import DIVIDER_PX
 from m2p_eval.survey.order import draw_sequence, participant_id_for
 from m2p_eval.survey.state import survey_state
 from m2p_eval.survey.storage import (
@@ -266,6 +267,10 @@ def trial():
         progress=round(100 * current.position / max(person.n_trials, 1)),
         side_by_side=config.side_by_side,
         ratio=f"{width / height:.5f}",  # the clip's shape: its box sized before its first frame
+        # a side-by-side clip's halves, shown stacked on a phone held upright
+        divider=DIVIDER_PX,
+        half_width=(width - DIVIDER_PX) // 2,
+        half_height=height,
     )
 
 

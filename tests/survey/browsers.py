@@ -34,6 +34,7 @@ SIZES = {
     "desktop": (1920, 1080),
     "phone": (390, 664),
     "phone-landscape": (844, 390),
+    "phone-tall": (390, 844),
 }
 FIREFOX = shutil.which("firefox-esr") or "/usr/bin/firefox-esr"
 WEBKIT_DRIVER = shutil.which("WebKitWebDriver") or "/usr/bin/WebKitWebDriver"

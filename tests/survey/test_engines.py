@@ -46,7 +46,7 @@ BOXES = """
 const round = r => [r.left, r.top, r.width, r.height].map(v => Math.round(v * 2) / 2);
 const q = s => Array.from(document.querySelectorAll(s));
 return Object.fromEntries([['video', q('#frame')], ['question', q('#rating legend')],
-  ['answers', q('#rating .answer')]]
+  ['answers', q('#rating .answer')], ['halves', q('.halves canvas')]]
   .map(([k, es]) => [k, es.map(e => round(e.getBoundingClientRect()))]));
 """
 
@@ -217,3 +217,118 @@ def test_a_participant_takes_the_survey(served, engine, tmp_path):
         )
     ) == {True}
     shutil.rmtree(tmp_path, ignore_errors=True)
+
+
+@pytest.fixture(scope="module")
+def side_by_side(tmp_path_factory):
+    """A preference study (two pieces, each pair in both arrangements, a practice clip)."""
+    root = tmp_path_factory.mktemp("side-by-side")
+    study = tiny_survey_study(
+        root,
+        pieces=2,
+        clip_s=CLIP_S,
+        practices=1,
+        design="preference",
+        survey="min_watch_fraction = 1.0\nbreak_every = 0",
+    )
+    with serve(study) as base:
+        yield study, base
+
+
+def _check_letters_px() -> int:
+    """The height (pixels, first to last row of letters) of a side-by-side check's instruction
+    over one 720 x 480 half, as render draws it (tests/stimuli/test_banner.py: render does)."""
+    import numpy as np
+
+    from m2p_eval.stimuli.banner import Banner, draw_banner
+    from m2p_eval.stimuli.clip import HALF_BANNER_SHARE
+
+    half = np.zeros((480, 720, 3), np.uint8)
+    banner = Banner("Please answer: Right, probably", "en", 0, 1, HALF_BANNER_SHARE)
+    rows = np.flatnonzero((next(draw_banner(iter([half]), banner)) > 200).all(axis=2).any(axis=1))
+    return int(rows[-1] - rows[0] + 1)
+
+
+#: The stacked halves' boxes, whether they show, the video's opacity, each answer's overflow,
+#: and each canvas's pixels of either condition's square (tests/helpers.py: human's yellow,
+#: generated's cyan): what it drew.
+HALVES = """
+const box = e => { const r = e.getBoundingClientRect(); return [r.left, r.top, r.width, r.height]; };
+const lit = c => { const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+  const n = {human: 0, generated: 0};
+  for (let i = 0; i < d.length; i += 4) {
+    if (d[i] > 200 && d[i + 1] > 140 && d[i + 2] < 100) n.human++;
+    if (d[i] < 100 && d[i + 1] > 140 && d[i + 2] > 200) n.generated++; }
+  return n; };
+const canvases = Array.from(document.querySelectorAll('.halves canvas'));
+return {
+  shown: getComputedStyle(document.getElementById('halves')).display !== 'none',
+  halves: canvases.map(box), lit: canvases.map(lit),
+  captions: Array.from(document.querySelectorAll('.halves .caption')).map(e => e.textContent),
+  opacity: getComputedStyle(document.getElementById('clip')).opacity,
+  frame: box(document.getElementById('frame')),
+  answers: Array.from(document.querySelectorAll('#rating .answer')).map(
+    e => [...box(e), e.scrollWidth - e.clientWidth])
+};
+"""
+
+
+def _assert_fills_the_phone(page, size: str, left: str, right: str) -> None:
+    """Upright: the halves stacked, each the screen's width (300 CSS px or more, or 40 % of
+    its area), captioned, the check's letters 14 CSS px high; sideways: the pair 80 % of the
+    width or more over one row of five answers 44 px tall; the labels inside their answers."""
+    width, height = SIZES[size]
+    where = f"{page.engine} at {size}"
+    seen = page.js(HALVES)
+    upright = height > width
+    assert seen["shown"] == upright, (where, seen)
+    for answer in seen["answers"]:
+        assert answer[4] <= 0, (where, "a label overflows its answer", answer)
+    if upright:
+        top, bottom = seen["halves"]
+        assert top[1] + top[3] <= bottom[1] and seen["opacity"] == "0", (where, seen)
+        for half in (top, bottom):
+            assert half[2] >= 300 or half[2] * half[3] >= 0.4 * width * height, (where, half)
+            assert _check_letters_px() * half[2] / 720 >= 14, (where, "the check's text", half)
+        assert seen["captions"] == ["Left", "Right"]
+        # each canvas drew its own half: the left condition's square above, the right's below
+        for counts, condition in zip(seen["lit"], (left, right), strict=True):
+            other = next(c for c in counts if c != condition)
+            assert counts[condition] > 500 and counts[other] < 50, (where, seen["lit"])
+    else:
+        assert seen["frame"][2] >= 0.8 * width, (where, seen["frame"])
+        rows = {round(a[1]) for a in seen["answers"]}
+        assert len(rows) == 1 and min(a[3] for a in seen["answers"]) >= 44, (where, seen)
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_side_by_side_clips_fill_a_phone_upright_and_sideways(side_by_side, engine, tmp_path):
+    """On a phone held upright (390 x 844 and 390 x 664) and sideways (844 x 390): the two
+    figures as large as the screen allows, and nothing moves while a clip plays and unlocks."""
+    study, base = side_by_side
+    rows = {r.stimulus_id: r for r in read_manifest(study.parent / "stimuli" / "manifest.csv")}
+    with open_page(engine, "phone") as page:
+        page.goto(f"{base}/?lang=en&PROLIFIC_PID=sides-{engine}")
+        page.click("#agree")
+        page.submit("#consent-continue", "/about")
+        for index, question in enumerate(
+            ("age_group", "instrument_experience", "piano_experience")
+        ):
+            page.select(f"#q-{question}", index + 1)
+        page.submit("#about-continue", "/instructions")
+        page.submit("#start", "/trial")
+        names = []
+        for size in ("phone-tall", "phone", "phone-landscape"):  # a clip at each size
+            page.resize(*SIZES[size])
+            page.wait("return document.getElementById('clip').readyState >= 2")
+            check_fits(page, size)
+            trial = page.trial()
+            row = rows[trial["clip"]]
+            left, right = (row.condition, row.right_condition or row.condition)
+            _play_to_the_end(page, size)
+            _assert_fills_the_phone(page, size, left, right)
+            names.append(f"{engine}-side-by-side-{size}.png")
+            page.screenshot(tmp_path / names[-1])
+            page.click(".answer[data-rating='2']")
+            page.wait_next(trial["position"])
+        update_docs(tmp_path, names, DOCS / "designs")

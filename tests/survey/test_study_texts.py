@@ -133,9 +133,12 @@ def test_every_page_names_its_icon_and_the_browsers_guess_is_answered(tmp_path):
         assert named.status_code == 200
 
 
-@pytest.mark.parametrize(("design", "ratio"), [("rating", 720 / 480), ("preference", 1448 / 480)])
+@pytest.mark.parametrize(
+    ("design", "ratio"), [("rating", 64 / 48), ("preference", (2 * 360 + 8) / 240)]
+)
 def test_the_trial_page_gives_the_videos_box_the_clips_shape(tmp_path, design, ratio):
-    """Before its first frame: the study's frame size (side by side, two and the divider)."""
+    """Before its first frame: the study's frame size (the tiny study's 64 x 48; side by side,
+    two 360 x 240 and the divider), and a side-by-side clip's stacked halves theirs."""
     study = tiny_survey_study(tmp_path, design=design, conditions=("human", "generated"))
     app = create_app(study, "sqlite://", admin_token="t", announce=False)
     person = Participant(app)
@@ -144,3 +147,9 @@ def test_the_trial_page_gives_the_videos_box_the_clips_shape(tmp_path, design, r
     assert float(re.search(r'id="frame" data-ratio="([\d.]+)"', page)[1]) == pytest.approx(
         ratio, abs=1e-5
     )
+    halves = re.findall(r'<canvas id="half-(\w+)" width="(\d+)" height="(\d+)">', page)
+    if design == "rating":
+        assert not halves and 'id="halves"' not in page
+    else:
+        assert halves == [("left", "360", "240"), ("right", "360", "240")]
+        assert 'data-divider="8"' in page and ">Left</span>" in page and ">Right</span>" in page

@@ -61,6 +61,38 @@
       frame.style.setProperty("--ratio", String(actual));
     }
   });
+  stackHalves();
+
+  // Side by side on a phone held upright (survey.css shows the canvases there): the clip's two
+  // halves drawn into two canvases one above the other, each the screen's width, from the first
+  // frame on and at every frame while it plays; the video itself plays unseen behind them.
+  function stackHalves() {
+    var halves = document.getElementById("halves");
+    if (!halves) return;
+    var divider = parseInt(halves.dataset.divider, 10) || 0;
+    var canvases = halves.querySelectorAll("canvas");
+    function setShape(width, height) {  // the stacked pair's box: one half's width, two heights
+      frame.style.setProperty("--stacked-ratio", String(width / (2 * height)));
+    }
+    setShape(canvases[0].width, canvases[0].height);
+    function draw() {
+      if (getComputedStyle(halves).display === "none" || video.readyState < 2) return;
+      var width = (video.videoWidth - divider) / 2, height = video.videoHeight;
+      if (!(width > 0 && height > 0)) return;
+      for (var i = 0; i < canvases.length; i++) {
+        var canvas = canvases[i];
+        if (canvas.width !== width || canvas.height !== height) {
+          canvas.width = width; canvas.height = height; setShape(width, height);
+        }
+        canvas.getContext("2d").drawImage(video, i * (width + divider), 0, width, height, 0, 0, width, height);
+      }
+    }
+    function everyFrame() { draw(); if (!video.paused && !video.ended) window.requestAnimationFrame(everyFrame); }
+    video.addEventListener("playing", function () { window.requestAnimationFrame(everyFrame); });
+    ["loadeddata", "seeked", "pause", "ended"].forEach(function (name) { video.addEventListener(name, draw); });
+    window.addEventListener("resize", draw);  // turned upright mid-clip: the current frame at once
+    draw();
+  }
   play.addEventListener("click", function () {
     if (plays > replays) return;
     play.disabled = true;
