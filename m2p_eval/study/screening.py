@@ -15,7 +15,8 @@ flagged, with one :class:`Flag` a reason, for:
 - ``fast``: a median answer less than ``fast_answer_s`` after the clip's end, by the server's
   clock (``server_watch_s - clip_s``) over at least ``min_timed_answers`` answers; without the
   server's columns, by the browser's ``response_ms``;
-- ``reloads``: more than ``reloads_flagged`` trial pages served again (``page_loads - 1``);
+- ``reloads``: more than ``reloads_flagged`` trial pages served again (``page_loads - 1``: a
+  reload, Back, another tab; the text says how many were reloads, ``reloads``);
 - ``plays``: clips played more often than the study allows (``plays``, ``replays_allowed``);
 - ``watched``: clips the browser says were played less than ``watched_fraction`` through, less
   the watch tolerance (``watched_s`` against ``clip_s``, or else the clip's median
@@ -270,10 +271,17 @@ def _fast(frame: pd.DataFrame, limits: Limits) -> Iterator[tuple[str, Flag]]:
 
 
 def _reloads(frame: pd.DataFrame, limits: Limits) -> Iterator[tuple[str, Flag]]:
+    """Trial pages served again (the server's count, which a script cannot hide), with how many
+    of them were reloads (the browser's word: the rest were Back, another tab or a hand-off)."""
     again = _by_participant(frame, (_number(frame, "page_loads") - 1).clip(lower=0)).sum()
+    reloads = _by_participant(frame, _number(frame, "reloads").fillna(0)).sum()
     for participant, n in again[again > limits.reloads_flagged].items():
-        text = f"reloaded {int(n)} trial page(s), seeing clips again (server count)"
-        yield participant, Flag("reloads", {"n": int(n)}, text)
+        r = int(min(reloads.get(participant, 0), n))
+        text = (
+            f"shown {int(n)} trial page(s) again, seeing clips again (server count; {r} of them "
+            "reloads, the rest Back, another tab or a hand-off between tabs)"
+        )
+        yield participant, Flag("reloads", {"n": int(n), "reloads": r}, text)
 
 
 def _plays(frame: pd.DataFrame, limits: Limits) -> Iterator[tuple[str, Flag]]:

@@ -439,4 +439,5 @@ def _parse_rating(data: dict) -> Rating:
         watched_s=None if watched is None else float(watched),
         stalls=_whole(data, "stalls", 0, 100_000) or 0,
         play_error="".join(ch for ch in play_error if ch.isprintable())[:100],
+        reloads=_whole(data, "reloads", 0, 100_000) or 0,
     )

@@ -15,9 +15,12 @@ from tests.helpers import tiny_survey_study
 from tests.survey_client import Participant
 
 
-def _take(app, clock: ManualClock, rating_of, fast: bool = False, reloads: int = 0) -> str:
+def _take(
+    app, clock: ManualClock, rating_of, fast: bool = False, reloads: int = 0, said: int = 0
+) -> str:
     """One participant through every trial (the clip watched to its end, unless ``fast``:
-    then answered as it starts); returns their participant id."""
+    then answered as it starts), the first trial's page served ``reloads`` times more, of
+    which the page says ``said`` were reloads; returns their participant id."""
     person = Participant(app)
     person.enrol(clock=clock)
     while (current := person.trial()) is not None:
@@ -25,7 +28,8 @@ def _take(app, clock: ManualClock, rating_of, fast: bool = False, reloads: int =
         for _ in range(reloads if position == 0 else 0):
             assert person.client.get("/trial").status_code == 200  # the page served again
         clock.advance(0.0 if fast else 60.0)
-        response = person.rate(position, clip, rating_of(position), watched_s=1.0)
+        told = {"reloads": said} if position == 0 and said else {}
+        response = person.rate(position, clip, rating_of(position), watched_s=1.0, **told)
         assert response.status_code == 200, response.get_data(as_text=True)
     with person.client.session_transaction() as session:
         return session["pid"]
@@ -33,8 +37,9 @@ def _take(app, clock: ManualClock, rating_of, fast: bool = False, reloads: int =
 
 @pytest.fixture(scope="module")
 def study(tmp_path_factory):
-    """Five participants: two honest, one careless (3 to everything), one fast (answers as
-    the clip starts), one who reloads a trial page five times."""
+    """Six participants: two honest, one careless (3 to everything), one fast (answers as
+    the clip starts), one who reloads a trial page five times, one whose trial page is shown
+    five more times by Back and other tabs (none a reload)."""
     from m2p_eval.survey.app import create_app
 
     root = tmp_path_factory.mktemp("screening")
@@ -46,12 +51,14 @@ def study(tmp_path_factory):
         "honest too": _take(app, clock, lambda k: 5 - k % 4),
         "careless": _take(app, clock, lambda k: 3),
         "fast": _take(app, clock, lambda k: 2 + k % 3, fast=True),
-        "reloading": _take(app, clock, lambda k: 1 + (k * 2) % 5, reloads=5),
+        "reloading": _take(app, clock, lambda k: 1 + (k * 2) % 5, reloads=5, said=5),
+        "tabs": _take(app, clock, lambda k: 1 + (k * 3) % 5, reloads=5),
     }
     admin = app.test_client()
     admin_view = admin.get("/admin/progress.json", headers={"Authorization": "Bearer t"})
+    page = admin.get("/admin", headers={"Authorization": "Bearer t"}).get_data(as_text=True)
     survey_state(app).store.engine.dispose()
-    return path, people, admin_view.get_json()
+    return path, people, admin_view.get_json(), page
 
 
 def _monitor_flags(view: dict) -> dict[str, list[str]]:
@@ -59,14 +66,21 @@ def _monitor_flags(view: dict) -> dict[str, list[str]]:
 
 
 def test_admin_export_and_analyze_flag_the_same_participants(study, tmp_path, capsys):
-    path, people, view = study
+    path, people, view, page = study
     expected = {
         people["careless"]: ["same"],
         people["fast"]: ["before_end", "fast"],  # answers as the 1 s clip starts
         people["reloading"]: ["reloads"],
+        people["tabs"]: ["reloads"],
     }
     assert _monitor_flags(view) == expected
-    assert view["counts"]["flagged"] == 3
+    assert view["counts"]["flagged"] == 4
+    # shown again counted by the server, reloads by the browser's word: each as it was
+    told = {p["participant_id"]: dict(p["flags"]) for p in view["people"]}
+    assert told[people["reloading"]]["reloads"] == {"n": 5, "reloads": 5}
+    assert told[people["tabs"]]["reloads"] == {"n": 5, "reloads": 0}
+    assert "5 trial pages shown again (5 reloaded)" in page
+    assert "5 trial pages shown again (0 reloaded)" in page
     careless = next(p for p in view["people"] if p["participant_id"] == people["careless"])
     assert careless["flags"][0][1]["answer"] == 3  # a number in /admin's JSON, as before
     results = tmp_path / "results.csv"
@@ -74,10 +88,10 @@ def test_admin_export_and_analyze_flag_the_same_participants(study, tmp_path, ca
     printed = capsys.readouterr().out
     for who, keys in expected.items():
         line = next(line for line in printed.splitlines() if line.strip().startswith(who))
-        assert {"same": "same answer", "before_end": "before the clip", "reloads": "reloaded"}[
+        assert {"same": "same answer", "before_end": "before the clip", "reloads": "again"}[
             keys[0]
         ] in line
-    assert "3 participant(s) flagged" in printed
+    assert "4 participant(s) flagged" in printed
     for honest in (people["honest"], people["honest too"]):
         assert honest not in printed
     assert main(["analyze", str(results), "-o", str(tmp_path / "analysis")]) == 0
@@ -85,7 +99,9 @@ def test_admin_export_and_analyze_flag_the_same_participants(study, tmp_path, ca
     assert sorted(flags["participant_id"]) == sorted(expected)
     by_id = dict(zip(flags["participant_id"], flags["reasons"], strict=True))
     assert "the same answer (3)" in by_id[people["careless"]]
-    assert "reloaded 5 trial page(s)" in by_id[people["reloading"]]
+    assert "shown 5 trial page(s) again" in by_id[people["reloading"]]
+    assert "5 of them reloads" in by_id[people["reloading"]]
+    assert "0 of them reloads, the rest Back" in by_id[people["tabs"]]
 
 
 def test_the_admin_page_shows_each_reason_in_its_words(study):
@@ -94,7 +110,7 @@ def test_the_admin_page_shows_each_reason_in_its_words(study):
     for texts in ADMIN_TEXTS.values():
         for key in FLAG_KEYS:  # every reason the screening gives has its words in each language
             assert f"flag_{key}" in texts, key
-            texts[f"flag_{key}"].format(n=2, s="+0.1", answer=3, fraction="100%")
+            texts[f"flag_{key}"].format(n=2, s="+0.1", answer=3, fraction="100%", reloads=1)
 
 
 def _rows(**columns) -> pd.DataFrame:

@@ -352,6 +352,11 @@ def test_a_participant_takes_the_whole_survey(served_study, size, language, tmp_
         assert row.clip_downloads >= 1 and row.page_loads >= 1
         assert row.completed == "yes" and row.age_group == "30s"
     played = rows.set_index("stimulus_id")
+    # the trial reloaded, then its tab closed and the study opened again in a new one: served
+    # three times, one of them a reload (a new tab is none); no other page was reloaded
+    again = played[played.sequence_position == int(before) + 1].iloc[0]
+    assert (again.page_loads, again.reloads) == (3, 1), (again.page_loads, again.reloads)
+    assert (played.drop(again.name).reloads == 0).all()
     if blocked["clip"] in played.index:
         assert played.loc[blocked["clip"], "play_error"] == "NotAllowedError"
 

@@ -128,6 +128,9 @@ def test_replay_and_reload_are_recorded_as_what_happened(served, engine, tmp_pat
     rows = frame[frame.prolific_pid == pid].set_index("stimulus_id")
     assert rows.loc[first["clip"], "rating"] == 2 and rows.loc[first["clip"], "plays"] == 2
     assert rows.loc[second["clip"], "rating"] == 5  # accepted after the reload
+    # the server served it twice, and the browser said the second was a reload
+    assert rows.loc[second["clip"], ["page_loads", "reloads"]].tolist() == [2, 1], engine
+    assert rows.loc[first["clip"], ["page_loads", "reloads"]].tolist() == [1, 0], engine
     assert (rows.stalls == 0).all(), rows.stalls.tolist()  # the player's seek is no stall
     assert (rows.early_ratings == 0).all()
 

@@ -23,6 +23,28 @@
   var ownSeek = false;  // the player's seek to the start is under way
   var chosen = null;
 
+  // This trial page's reloads (the browser's navigation type), counted across the browser's
+  // tabs until the answer is saved: the Back button, another tab and a hand-off between tabs
+  // are not reloads (the server counts every serving itself).
+  var reloadsKey = "m2p-reloads-" + text.position + "-" + text.clip;
+  function countReloads() {
+    var entry = window.performance && performance.getEntriesByType
+      ? performance.getEntriesByType("navigation")[0] : null;
+    var reloaded = !!entry && entry.type === "reload";
+    try {
+      var n = (parseInt(window.localStorage.getItem(reloadsKey), 10) || 0) + (reloaded ? 1 : 0);
+      window.localStorage.setItem(reloadsKey, String(n));
+      return n;
+    } catch (error) {  // no storage (a private window in an old Safari): this load alone
+      return reloaded ? 1 : 0;
+    }
+  }
+  function reloadsNow() {  // another tab may have reloaded its copy since this one loaded
+    try { return Math.max(reloads, parseInt(window.localStorage.getItem(reloadsKey), 10) || 0); } catch (error) { return reloads; }
+  }
+  function forgetReloads() { try { window.localStorage.removeItem(reloadsKey); } catch (error) { /* none kept */ } }
+  var reloads = countReloads();
+
   function say(message) { status.textContent = message; }
   function alarm(message, canRetry) {  // a problem: in the alert box, not the status line
     problemText.textContent = message;
@@ -165,10 +187,11 @@
     post(text.rateUrl, {
       position: parseInt(text.position, 10), clip: text.clip, rating: rating,
       response_ms: Math.round(performance.now() - endedAt), plays: plays,
-      watched_s: watchedSeconds(), stalls: stalls, play_error: playError
+      watched_s: watchedSeconds(), stalls: stalls, play_error: playError, reloads: reloadsNow()
     }).then(function (data) {
-      if (data.ok) { window.location.replace(data.next); return; }
+      if (data.ok) { forgetReloads(); window.location.replace(data.next); return; }
       if (MOVED_ON.indexOf(data.kind) >= 0) {  // answered already (another tab): say so, then go on
+        forgetReloads();
         say(text.textAlreadyAnswered);
         window.setTimeout(function () { window.location.replace(data.next); }, 2500);
         return;

@@ -41,6 +41,7 @@ class Rating:
     watched_s: float | None = None
     stalls: int = 0
     play_error: str = ""
+    reloads: int = 0  # the page's reloads in the answering tab, as the browser reported them
 
 
 def break_due(position: int, n_trials: int, every: int) -> bool:
@@ -306,6 +307,7 @@ class Progress(StoreBase):
                     watched_s=rating.watched_s,
                     stalls=rating.stalls,
                     play_error=rating.play_error[:100],
+                    reloads=rating.reloads,
                 )
             )
             return _advance(conn, person, stamp, break_every)

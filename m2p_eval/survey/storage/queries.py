@@ -54,6 +54,7 @@ class Queries(StoreBase):
                 ratings.c.rated_at,
                 ratings.c.stalls,
                 ratings.c.play_error,
+                ratings.c.reloads,
             )
             .select_from(
                 trials.join(clips, clips.c.clip_id == trials.c.clip_id).outerjoin(

@@ -29,7 +29,7 @@ class StudyRecords(StoreBase):
         # several workers may start at once: creating the tables or recording the same clips
         retried(lambda: metadata.create_all(self.engine), sa.exc.SQLAlchemyError)
         inspector = sa.inspect(self.engine)
-        for table in (clips, participants, trials):
+        for table in (clips, participants, trials, ratings):
             columns = {c["name"] for c in inspector.get_columns(table.name)}
             missing = sorted({c.name for c in table.columns} - columns)
             if missing:

@@ -95,6 +95,9 @@ ratings = sa.Table(
     sa.Column("plays", sa.Integer, nullable=False, default=0),
     sa.Column("watched_s", sa.Float, nullable=True),
     sa.Column("stalls", sa.Integer, nullable=False, default=0),
+    # the trial page's reloads in the tab that answered (the browser's navigation type): Back,
+    # another tab and a hand-off between tabs are servings (trials.page_loads), not reloads
+    sa.Column("reloads", sa.Integer, nullable=False, default=0),
     sa.Column("play_error", sa.String(100), nullable=False, default=""),
     sa.ForeignKeyConstraint(
         ["participant_id", "position"], ["trials.participant_id", "trials.position"]
