@@ -354,11 +354,38 @@ def test_a_participant_takes_the_whole_survey(served_study, size, language, tmp_
     played = rows.set_index("stimulus_id")
     # the trial reloaded, then its tab closed and the study opened again in a new one: served
     # three times, one of them a reload (a new tab is none); no other page was reloaded
-    again = played[played.sequence_position == int(before) + 1].iloc[0]
-    assert (again.page_loads, again.reloads) == (3, 1), (again.page_loads, again.reloads)
-    assert (played.drop(again.name).reloads == 0).all()
+    counts = _served_and_reloaded(study, pid)
+    assert counts[int(before)] == (3, 1), counts
+    assert all(reloads == 0 for at, (_, reloads) in counts.items() if at != int(before)), counts
     if blocked["clip"] in played.index:
         assert played.loc[blocked["clip"], "play_error"] == "NotAllowedError"
+
+
+def _served_and_reloaded(study: Path, pid: str) -> dict[int, tuple[int, int]]:
+    """Each answered trial's (pages served, reloads the page said) for ``pid``, from the
+    survey's database (practice and checks too, which results.csv leaves out)."""
+    import sqlalchemy as sa
+
+    from m2p_eval.survey.storage import participants, ratings, trials
+
+    engine = sa.create_engine(f"sqlite:///{study.parent / 'survey' / 'survey.sqlite'}")
+    try:
+        with engine.connect() as conn:
+            rows = conn.execute(
+                sa.select(trials.c.position, trials.c.page_loads, ratings.c.reloads)
+                .join(participants, participants.c.participant_id == trials.c.participant_id)
+                .join(
+                    ratings,
+                    sa.and_(
+                        ratings.c.participant_id == trials.c.participant_id,
+                        ratings.c.position == trials.c.position,
+                    ),
+                )
+                .where(participants.c.prolific_pid == pid)
+            ).all()
+    finally:
+        engine.dispose()
+    return {row.position: (row.page_loads, row.reloads) for row in rows}
 
 
 def test_a_faked_player_is_refused_by_the_server(served_study, tmp_path):

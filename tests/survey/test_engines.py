@@ -249,9 +249,9 @@ def _check_letters_px() -> int:
     return int(rows[-1] - rows[0] + 1)
 
 
-#: The stacked halves' boxes, whether they show, the video's opacity, each answer's overflow,
-#: and each canvas's pixels of either condition's square (tests/helpers.py: human's yellow,
-#: generated's cyan): what it drew.
+#: The stacked halves' boxes, whether they show, the video's opacity, each answer's overflow
+#: and the words of its label broken across lines, and each canvas's pixels of either
+#: condition's square (tests/helpers.py: human's yellow, generated's cyan): what it drew.
 HALVES = """
 const box = e => { const r = e.getBoundingClientRect(); return [r.left, r.top, r.width, r.height]; };
 const lit = c => { const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
@@ -260,6 +260,12 @@ const lit = c => { const d = c.getContext('2d').getImageData(0, 0, c.width, c.he
     if (d[i] > 200 && d[i + 1] > 140 && d[i + 2] < 100) n.human++;
     if (d[i] < 100 && d[i + 1] > 140 && d[i + 2] > 200) n.generated++; }
   return n; };
+const broken = e => { const text = e.querySelector('.text').firstChild, range = document.createRange();
+  const words = []; let at = 0;
+  for (const word of text.data.split(' ')) {
+    range.setStart(text, at); range.setEnd(text, at + word.length); at += word.length + 1;
+    if (new Set(Array.from(range.getClientRects()).map(r => Math.round(r.top))).size > 1) words.push(word); }
+  return words; };
 const canvases = Array.from(document.querySelectorAll('.halves canvas'));
 return {
   shown: getComputedStyle(document.getElementById('halves')).display !== 'none',
@@ -268,7 +274,7 @@ return {
   opacity: getComputedStyle(document.getElementById('clip')).opacity,
   frame: box(document.getElementById('frame')),
   answers: Array.from(document.querySelectorAll('#rating .answer')).map(
-    e => [...box(e), e.scrollWidth - e.clientWidth])
+    e => [...box(e), e.scrollWidth - e.clientWidth, broken(e)])
 };
 """
 
@@ -276,7 +282,8 @@ return {
 def _assert_fills_the_phone(page, size: str, left: str, right: str) -> None:
     """Upright: the halves stacked, each the screen's width (300 CSS px or more, or 40 % of
     its area), captioned, the check's letters 14 CSS px high; sideways: the pair 80 % of the
-    width or more over one row of five answers 44 px tall; the labels inside their answers."""
+    width or more over one row of five answers 44 px tall; the labels inside their answers, no
+    word broken across two lines."""
     width, height = SIZES[size]
     where = f"{page.engine} at {size}"
     seen = page.js(HALVES)
@@ -284,6 +291,7 @@ def _assert_fills_the_phone(page, size: str, left: str, right: str) -> None:
     assert seen["shown"] == upright, (where, seen)
     for answer in seen["answers"]:
         assert answer[4] <= 0, (where, "a label overflows its answer", answer)
+        assert not answer[5], (where, "a word broken across lines", answer)
     if upright:
         top, bottom = seen["halves"]
         assert top[1] + top[3] <= bottom[1] and seen["opacity"] == "0", (where, seen)
