@@ -118,8 +118,8 @@ def add_analyze(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--labels",
-        help="a CSV of text,value mapping text answers to ratings 1-5 (default: the five "
-        "answers in English and Japanese)",
+        help="a CSV of text,value mapping more text answers to ratings 1-5 (added to the "
+        "five answers in English and Japanese, which are always read)",
     )
     p.add_argument(
         "--wide",

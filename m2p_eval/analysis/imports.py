@@ -13,8 +13,9 @@ keeping ``line``, its line in the file, for the error messages):
   (case ignored), else each row is a participant of its own (``row-<line>``). Empty answers are
   clips not rated;
 - text answers: the five answers in English and Japanese (:data:`RATING_LABELS`, the survey's
-  Japanese texts; case, spacing and curly apostrophes ignored), or those of ``--labels FILE``
-  (a CSV of ``text, value``, value 1 to 5), are mapped to their rating.
+  Japanese texts; case, spacing and curly apostrophes ignored) and those of ``--labels FILE``
+  (a CSV of ``text, value``, value 1 to 5, added to them; a text in both takes the file's
+  value) are mapped to their rating.
 """
 
 from __future__ import annotations
@@ -108,6 +109,14 @@ def read_labels(path: str | Path) -> dict[str, int]:
     return labels
 
 
+def shown_columns(frame: pd.DataFrame, most: int = 12) -> str:
+    """The file's own columns for a message (not ``line``, which the reader adds), at most
+    ``most`` of them and how many more."""
+    names = [str(c) for c in frame.columns if c != "line"]
+    more = f" and {len(names) - most} more" if len(names) > most else ""
+    return ", ".join(names[:most]) + more
+
+
 def _drop_qualtrics_rows(frame: pd.DataFrame) -> pd.DataFrame:
     """Qualtrics puts the question texts and an ``{"ImportId": ...}`` row under the header."""
     for index in range(min(2, len(frame))):
@@ -121,7 +130,7 @@ def _rename(frame: pd.DataFrame, columns: dict[str, str], path: Path) -> pd.Data
     if missing:
         raise InputError(
             f"--columns names {', '.join(repr(m) for m in missing)}, which {path} does not "
-            f"have (it has: {', '.join(list(frame.columns)[:12])}).",
+            f"have (it has: {shown_columns(frame)}).",
             path,
         )
     # a column of ours that the mapping replaces (participant_id=subject where the file also
@@ -152,7 +161,8 @@ def used_columns(frame: pd.DataFrame, options: ImportOptions) -> set[str]:
 
 
 def _wide(frame: pd.DataFrame, key_path: Path, path: Path) -> pd.DataFrame:
-    """One row a participant, one column a clip -> one row a rating."""
+    """One row a participant, one column a clip -> one row a rating (``answer_column`` naming
+    the file's column it came from, for the messages)."""
     if not key_path.is_file():
         raise InputError(
             f"--wide {key_path} does not exist; expected a CSV of column,piece,condition."
@@ -182,7 +192,9 @@ def _wide(frame: pd.DataFrame, key_path: Path, path: Path) -> pd.DataFrame:
             columns={entry.column: "rating"}
         )
         answers = answers[answers["rating"].str.strip() != ""]  # not answered: not rated
-        rows.append(answers.assign(piece=entry.piece, condition=entry.condition))
+        rows.append(
+            answers.assign(piece=entry.piece, condition=entry.condition, answer_column=entry.column)
+        )
     return pd.concat(rows, ignore_index=True).sort_values(["line"], kind="stable")
 
 
@@ -194,10 +206,10 @@ def to_long(frame: pd.DataFrame, path: Path, options: ImportOptions) -> pd.DataF
     if options.key is not None:
         frame = _wide(frame, Path(options.key), path)
     if "rating" in frame.columns:
-        labels = options.labels or default_labels()
+        labels = {**default_labels(), **options.labels}  # the file's added, its values first
         text = frame["rating"].map(normalised)
         numeric = frame["rating"].str.strip().isin(["1", "2", "3", "4", "5"])
         mapped = text.map(labels)
-        use = mapped.notna() & (~numeric | bool(options.labels))
+        use = mapped.notna() & (~numeric | text.isin(list(options.labels)))
         frame = frame.assign(rating=frame["rating"].where(~use, mapped.astype("Int64").astype(str)))
     return frame.reset_index(drop=True)

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from m2p_eval.analysis.imports import ImportOptions, to_long, used_columns
+from m2p_eval.analysis.imports import ImportOptions, shown_columns, to_long, used_columns
 from m2p_eval.analysis.pseudonyms import anonymised, column_warnings, without_addresses
 from m2p_eval.errors import InputError
 from m2p_eval.provenance import strip_header
@@ -122,7 +122,7 @@ def _checked(
     if missing:
         raise InputError(
             f"{path} lacks the column(s) {', '.join(missing)}; required are "
-            f"{', '.join(REQUIRED)} (found: {', '.join(frame.columns[:12])}).",
+            f"{', '.join(REQUIRED)} (found: {shown_columns(frame)}).",
             path,
         )
     if frame.empty:
@@ -142,22 +142,32 @@ def _checked_ratings(
         if blank:
             raise InputError(f"{path}: {column} is empty on line(s) {_rows(blank)}.", path)
     ratings = pd.to_numeric(frame["rating"].str.strip(), errors="coerce")
-    bad = frame.loc[~ratings.isin([1, 2, 3, 4, 5]), "line"].tolist()
-    if bad:
-        shown = ", ".join(
-            f"{line} ({frame.loc[frame.line == line, 'rating'].iloc[0]!r})" for line in bad[:8]
-        )
+    bad = frame.loc[~ratings.isin([1, 2, 3, 4, 5])]
+    if len(bad):
         raise InputError(
             f"{path}: rating must be a whole number from 1 to 5 or one of the five answers' "
-            f"texts; line(s) {shown}"
-            + (f" and {len(bad) - 8} more" if len(bad) > 8 else "")
-            + " (map other texts with --labels FILE).",
+            f"texts; {_bad_cells(bad)} (map other texts with --labels FILE).",
             path,
         )
+    frame = frame.drop(columns=["answer_column"], errors="ignore")
     frame["rating"] = ratings.astype(int)
     mapping = dict(condition_map or {})
     frame["condition"] = frame["condition"].str.strip().map(lambda c: mapping.get(c, c))
     return frame
+
+
+def _bad_cells(bad: pd.DataFrame, most: int = 8) -> str:
+    """The first ``most`` refused answers as the file has them: line and value, and the column
+    in a wide file (whose line holds many answers)."""
+    wide = "answer_column" in bad.columns
+    cells = [
+        f"{row.line} (column {row.answer_column!r}: {row.rating!r})"
+        if wide
+        else f"{row.line} ({row.rating!r})"
+        for row in bad.head(most).itertuples()
+    ]
+    more = f" and {len(bad) - most} more" if len(bad) > most else ""
+    return "line(s) " + ", ".join(cells) + more
 
 
 def _one_clip_results(

@@ -161,7 +161,16 @@ def live_command(args: argparse.Namespace) -> int:
         print("note: no --keyboard: the picture's keys do not light; play the computer's keys")
     if not session.checkpoint.config.use_beats and session.metronome is None:
         print("no metronome: the checkpoint runs without beat features")
-    server = LiveServer(app, session, args.host, args.http_port)
+    try:
+        server = LiveServer(app, session, args.host, args.http_port)
+    except OSError as error:
+        if port is not None:
+            port.close()
+        raise InputError(
+            f"--http-port {args.http_port}: cannot listen on {args.host}:{args.http_port} "
+            f"({error.strerror or error}); another program may be using that port: choose "
+            "another with --http-port (0 picks a free one)."
+        ) from None
     stop = threading.Event()
     with server as url:
         if port is not None:

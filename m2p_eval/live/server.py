@@ -21,6 +21,7 @@ the WebSocket that of :mod:`~m2p_eval.live.stream`, and the views share one
 
 from __future__ import annotations
 
+import socket
 import threading
 import time
 from pathlib import Path
@@ -86,7 +87,9 @@ def _png(image: np.ndarray) -> bytes:
 
 class LiveServer:
     """The app under Werkzeug's threaded server in a thread (one process: the session lives in
-    memory), with the session's ticker; ``with LiveServer(...) as url:``."""
+    memory), with the session's ticker; ``with LiveServer(...) as url:``. A port that cannot be
+    listened on (another program's) raises OSError, as a socket does; Werkzeug's own binding
+    would print its advice and exit instead."""
 
     def __init__(self, app: Flask, session: LiveSession, host: str = "127.0.0.1", port: int = 0):
         import logging
@@ -95,12 +98,19 @@ class LiveServer:
 
         logging.getLogger("werkzeug").setLevel(logging.WARNING)  # no line a request
         self.session = session
-        self.server = make_server(
-            host, port, app, threaded=True, request_handler=guard.RequestHandler
-        )
+        family = socket.AF_INET6 if ":" in host else socket.AF_INET
+        with socket.create_server((host, port), family=family) as listening:
+            self.server = make_server(
+                host,
+                port,
+                app,
+                threaded=True,
+                request_handler=guard.RequestHandler,
+                fd=listening.fileno(),
+            )  # Werkzeug listens on a duplicate of the socket
         state = app.extensions[EXTENSION]
-        state.allowed_hosts = guard.allowed_hosts(host, self.server.server_port)
-        self.url = f"http://{host}:{self.server.server_port}"
+        state.allowed_hosts = guard.allowed_hosts(host, self.server.port)
+        self.url = f"http://{host}:{self.server.port}"
         self._thread = threading.Thread(target=self.server.serve_forever, daemon=True)
 
     def __enter__(self) -> str:

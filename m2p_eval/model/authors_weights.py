@@ -13,6 +13,7 @@ conventions need translating:
 from __future__ import annotations
 
 import hashlib
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -65,13 +66,18 @@ def _gates_to_torch(weight: np.ndarray) -> np.ndarray:
 def load_chainer_weights(path: str | Path) -> dict[str, np.ndarray]:
     """Read the authors' ``.npz``; one clear error if it is not their network."""
     path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such file.", path)
+    not_npz = f"{path} is not a NumPy .npz weight file (a zip archive of arrays)"
+    if not zipfile.is_zipfile(path):
+        raise InputError(
+            f"{not_npz}; expected the authors' network, such as its weights.npz.", path
+        )
     try:
-        with np.load(path) as npz:
+        with np.load(path, allow_pickle=False) as npz:
             arrays = {key: npz[key] for key in npz.files}
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such file.", path) from None
-    except Exception as error:  # noqa: BLE001 - numpy raises many kinds for a non-npz file
-        raise InputError(f"{path} is not a NumPy .npz weight file ({error}).", path) from None
+    except Exception as error:  # noqa: BLE001 - numpy raises many kinds for a broken archive
+        raise InputError(f"{not_npz}: {type(error).__name__}.", path) from None
     missing = [key for key in _REQUIRED_KEYS if key not in arrays]
     if missing:
         raise InputError(

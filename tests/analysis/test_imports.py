@@ -180,6 +180,52 @@ def test_an_unknown_text_answer_names_its_line(tmp_path, capsys):
     assert "line(s) 3 ('Meh')" in error and "--labels FILE" in error
 
 
+def test_an_unknown_answer_in_a_wide_file_names_its_cell(tmp_path, capsys):
+    """In the wide layout a line holds many answers: the message names the cell's column and
+    its own text, not the line's first answer."""
+    key = tmp_path / "key.csv"
+    key.write_text("column,piece,condition\nVideo 1,a,human\nVideo 2,a,generated\n")
+    results = tmp_path / "r.csv"
+    results.write_text(
+        "participant,Video 1,Video 2\nP1,Probably human,4\nP2,4,Not sure\nP3,Meh,Meh\n"
+    )
+    argv = ["analyze", str(results), "--wide", str(key), "-o", str(tmp_path / "out")]
+    assert main(argv) == 2
+    error = capsys.readouterr().err
+    assert (
+        "line(s) 3 (column 'Video 2': 'Not sure'), 4 (column 'Video 1': 'Meh'), "
+        "4 (column 'Video 2': 'Meh')"
+    ) in error
+    assert "'4'" not in error and not (tmp_path / "out").exists()
+
+
+def test_a_labels_file_adds_to_the_default_answers(tmp_path):
+    """--labels maps the texts it names and leaves the five default answers read: a file of
+    default texts and one other gives the same table as the same ratings in numbers."""
+    texts = {1: "Clearly generated", 2: "Probably generated", 3: "Meh", 4: "Probably human"}
+    texts[5] = "Clearly human"
+    frame = _ratings()
+    numbers = tmp_path / "numbers.csv"
+    frame.to_csv(numbers, index=False)
+    worded = tmp_path / "worded.csv"
+    frame.assign(rating=frame["rating"].map(texts)).to_csv(worded, index=False)
+    labels = tmp_path / "labels.csv"
+    labels.write_text("text,value\nMeh,3\n")
+    expected = _per_piece(numbers, tmp_path, "numbers")
+    pd.testing.assert_frame_equal(
+        _per_piece(worded, tmp_path, "worded", "--labels", str(labels)), expected
+    )
+
+
+def test_a_missing_column_lists_only_the_files_columns(tmp_path, capsys):
+    results = tmp_path / "r.csv"
+    results.write_text("participant_id,piece,answer\nP1,a,3\n")
+    assert main(["analyze", str(results), "-o", str(tmp_path / "out")]) == 2
+    error = capsys.readouterr().err
+    assert "(found: participant_id, piece, answer)" in error
+    assert "line" not in error.replace(str(results), "")
+
+
 def test_a_column_mapped_onto_one_of_ours_replaces_it(tmp_path):
     """``--columns participant_id=subject`` where the file has a participant_id of its own:
     the one named is used."""

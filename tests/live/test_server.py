@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import json
+import socket
 import time
 import wave
 
@@ -133,3 +134,15 @@ def test_the_websocket_greets_acknowledges_a_note_and_answers_a_bad_message(tmp_
     (error,) = [m for m in received if m["type"] == "error"]
     assert "pitch" in error["text"]
     assert any(m["type"] == "poses" for m in received)
+
+
+def test_a_busy_page_port_names_the_option(tmp_path, capsys):
+    """Another program on the page's port: one sentence naming --http-port, exit code 2."""
+    small_checkpoint().save(tmp_path / "small.pt")
+    with socket.create_server(("127.0.0.1", 0)) as busy:
+        port = busy.getsockname()[1]
+        code = main(["live", str(tmp_path / "small.pt"), "--http-port", str(port)])
+    error = capsys.readouterr().err
+    assert code == 2, error
+    assert f"--http-port {port}: cannot listen on 127.0.0.1:{port}" in error
+    assert "choose another with --http-port" in error and "Traceback" not in error

@@ -85,6 +85,24 @@ def test_a_text_file_is_not_a_weight_file(tmp_path):
         load_chainer_weights(path)
 
 
+def test_a_picture_given_as_weights_is_one_sentence(tmp_path, capsys):
+    """A PNG (a real one) to import-weights: exit code 2 and a sentence saying what a weight
+    file is, not NumPy's advice about pickles; no checkpoint written."""
+    import cv2
+
+    from m2p_eval.cli import main
+
+    picture = tmp_path / "weights.png"
+    cv2.imwrite(str(picture), np.zeros((8, 8, 3), np.uint8))
+    (tmp_path / "scale.txt").write_text("350 267 85\n")
+    out = tmp_path / "authors.pt"
+    argv = ["import-weights", str(picture), "--scale", str(tmp_path / "scale.txt"), "-o", str(out)]
+    assert main(argv) == 2
+    error = capsys.readouterr().err
+    assert f"{picture} is not a NumPy .npz weight file (a zip archive of arrays)" in error
+    assert "pickle" not in error and "Traceback" not in error and not out.exists()
+
+
 def test_an_npz_of_another_network_is_refused(tmp_path):
     path = tmp_path / "other.npz"
     np.savez(path, **{"conv_1/W": np.zeros(3)})

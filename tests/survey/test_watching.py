@@ -136,7 +136,7 @@ def test_analyze_flags_from_the_servers_clock(app, tmp_path, capsys):
     hasty_id = table.loc[table.early_ratings > 0, "participant_id"].iloc[0]
     assert set(reasons) == {hasty_id}
     assert "tried 4 time(s) to answer before a clip ended" in reasons[hasty_id]
-    assert "reloaded 4 trial page(s)" in reasons[hasty_id]
+    assert "shown 4 trial page(s) again" in reasons[hasty_id]
     assert "server clock" in reasons[hasty_id] and "the browser said 2500 ms" in reasons[hasty_id]
     assert set(table.replays_allowed) == {0}  # the study's, recorded with every rating
     assert "played 4 clip(s) more often than the study allows" in reasons[hasty_id]
