@@ -11,6 +11,7 @@ import json
 import time
 
 from simple_websocket import Client, ConnectionClosed, ConnectionError
+from wsproto.utilities import LocalProtocolError
 
 
 def flood_one(url: str, origin: str, messages: int, size: int | None) -> dict:
@@ -34,7 +35,9 @@ def flood_one(url: str, origin: str, messages: int, size: int | None) -> dict:
         deadline = time.monotonic() + 5
         while ws.connected and time.monotonic() < deadline:
             ws.receive(timeout=0.2)
-    except (ConnectionClosed, OSError):  # closed by the server while sending
+    # closed by the server while sending: seen as closed, as a socket error, or (its close frame
+    # read between two sends) as a send refused in the closing state
+    except (ConnectionClosed, OSError, LocalProtocolError):
         pass
     finally:
         if ws.connected:

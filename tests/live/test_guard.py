@@ -165,8 +165,8 @@ def flood(url: str, *options: str) -> list[dict]:
         text=True,
         timeout=120,
         cwd=ROOT,
-        check=True,
     )
+    assert done.returncode == 0, done.stderr[-2000:]
     return json.loads(done.stdout)
 
 
