@@ -12,6 +12,7 @@ as PNG (200 dpi) and PDF (vector), each with what made it in its metadata.
 from __future__ import annotations
 
 import io
+import itertools
 from collections.abc import Mapping
 
 import matplotlib
@@ -116,9 +117,8 @@ def figure3(
         for i, row in enumerate(table.itertuples()):
             if row.significant:
                 ax.text(i, min(tops[i] + 0.08, 5.25), "*", **STAR)
-        ax.set_xticks(
-            x, table["piece"], rotation=45 if n > 8 else 0, ha="right" if n > 8 else "center"
-        )
+        ax.set_xlim(-0.6, n - 0.4)
+        slanted = piece_ticks(ax, x, list(table["piece"]))
         ax.set_ylim(1, 5.5)
         ax.set_yticks(
             [1, 2, 3, 4, 5],
@@ -126,7 +126,6 @@ def figure3(
             fontsize=8.5,
         )
         ax.set_ylabel("rating (mean ± SD)" if bars != "ci" else "rating (MOS, 95% CI)")
-        ax.set_xlim(-0.6, n - 0.4)
         ax.spines[["top", "right"]].set_visible(False)
         ax.grid(axis="y", color="#dddddd", linewidth=0.6)
         ax.set_axisbelow(True)
@@ -144,7 +143,7 @@ def figure3(
         if note:
             ax.text(
                 0,
-                -0.32 if n > 8 else -0.18,
+                -0.32 if slanted else -0.18,
                 note,
                 transform=ax.transAxes,
                 fontsize=8.5,
@@ -152,6 +151,20 @@ def figure3(
                 va="top",
             )
         return FigureFiles(figure, description)
+
+
+def piece_ticks(ax, x: np.ndarray, names: list[str], gap_px: float = 4.0) -> bool:
+    """The pieces' names under ``x`` (one unit apart, the axes' limits set): level where each
+    fits beside the next, ``gap_px`` pixels between them at the figure's dpi, else slanted at 45
+    degrees; whether slanted."""
+    ticks = ax.set_xticks(x, names)
+    renderer, font = ax.figure.canvas.get_renderer(), ticks[0].label1.get_fontproperties()
+    widths = [renderer.get_text_width_height_descent(n, font, ismath=False)[0] for n in names]
+    spacing = abs(ax.transData.transform((1, 0))[0] - ax.transData.transform((0, 0))[0])
+    fits = all((a + b) / 2 + gap_px <= spacing for a, b in itertools.pairwise(widths))
+    if not fits:
+        ax.set_xticks(x, names, rotation=45, ha="right")
+    return not fits
 
 
 def _bar_values(table: pd.DataFrame, condition: str, bars: str) -> tuple[np.ndarray, np.ndarray]:
