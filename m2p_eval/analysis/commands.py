@@ -95,8 +95,17 @@ def add_analyze(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--mixed-model",
         action="store_true",
-        help="also fit an ordinal (cumulative link) mixed model of every piece together: "
-        "rating ~ condition + (1 | participant) + (1 | piece) (+ clip), by NUTS (NumPyro)",
+        help="also fit an ordinal (cumulative link) mixed model of every piece together, by NUTS "
+        "(NumPyro): rating ~ condition + (1 | participant) + (1 | piece) + (1 | "
+        "piece:condition), in ordinal::clmm's terms, the last (the clip) as --clip-term says",
+    )
+    p.add_argument(
+        "--clip-term",
+        choices=("auto", "on", "off"),
+        default=DEFAULTS.clip_term,
+        help="the mixed model's clip term (1 | piece:condition): auto fits it where the design "
+        "tells it from the rating noise (some piece in several conditions, a clip rated twice "
+        "or more), on and off always and never (default %(default)s)",
     )
     p.add_argument(
         "--mixed-draws",
@@ -173,6 +182,7 @@ def analyze_command(args: argparse.Namespace) -> int:
         seed=args.seed,
         mixed_model=args.mixed_model,
         mixed_draws=args.mixed_draws,
+        clip_term=args.clip_term,
         study=args.study,
         bars=args.bars,
         note=args.note,

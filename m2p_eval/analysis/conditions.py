@@ -14,8 +14,9 @@ When no participant rated a piece in more than one condition (balanced subsets: 
 clips_per_participant``), nothing is paired: :func:`compare_unpaired` compares the conditions of
 each piece between participants, with a Kruskal-Wallis test (SciPy's, tie-corrected; effect size
 epsilon squared = H / (n - 1)) and, for every pair of conditions, a two-sided Wilcoxon rank-sum
-(Mann-Whitney U) test (SciPy's: exact without ties when both samples are under 8, else the
-normal approximation with the tie and continuity corrections), Holm-corrected over the pairs of the piece. Its
+(Mann-Whitney U) test (as R's ``wilcox.test``: exact without ties when both samples are under
+50, else the normal approximation with the tie correction and, with ``--continuity``, the
+continuity correction), Holm-corrected over the pairs of the piece. Its
 statistic is U of the first condition; the effect size the rank-biserial correlation
 2 U / (n1 n2) - 1 (positive: the first condition rated more human).
 """
@@ -214,7 +215,8 @@ def compare_unpaired(
     R's ``kruskal.test``), ``p_adjusted`` (over the pieces), ``epsilon_squared`` (0-1),
     ``significant``. The second: ``piece, first, second, n_first, n_second, mean_first,
     mean_second, mean_difference`` (rating points), ``statistic`` (R's W), ``p_value``
-    (Wilcoxon's rank-sum test, as R's ``wilcox.test`` with its continuity correction),
+    (Wilcoxon's rank-sum test, as R's ``wilcox.test``; the continuity correction as
+    ``settings.continuity`` says),
     ``p_holm`` (Holm 1979, over the pairs of a piece), ``significant, rank_biserial, method``.
 
     >>> import pandas as pd
@@ -228,9 +230,9 @@ def compare_unpaired(
     0  piece1          9  7.057471  0.029342
     >>> pairs[["first", "second", "statistic", "p_value"]]
        first   second  statistic   p_value
-    0  human    beats        9.0  0.072198
-    1  human  nobeats        9.0  0.072198
-    2  beats  nobeats        8.5  0.110149
+    0  human    beats        9.0  0.043114
+    1  human  nobeats        9.0  0.043114
+    2  beats  nobeats        8.5  0.067889
     """
     order = condition_order(set(frame["condition"]))
     tests, pairs = [], []
@@ -259,20 +261,26 @@ def compare_unpaired(
             }
         )
         piece_pairs = [
-            _rank_sum_row(piece, groups, first, second) for first, second in combinations(order, 2)
+            _rank_sum_row(piece, groups, first, second, settings.continuity)
+            for first, second in combinations(order, 2)
         ]
         pairs += _holm_within(piece_pairs, settings.alpha)
     omnibus = _corrected(pd.DataFrame(tests), settings)
     return omnibus[list(KRUSKAL_COLUMNS)], pd.DataFrame(pairs)[list(RANK_SUM_COLUMNS)]
 
 
-def _rank_sum_row(piece: str, groups: dict[str, np.ndarray], first: str, second: str) -> dict:
+def _rank_sum_row(
+    piece: str, groups: dict[str, np.ndarray], first: str, second: str, continuity: bool
+) -> dict:
     """One pair of conditions of a piece: the ratings of each (``groups``) and their rank-sum
-    test (exact where SciPy's rule allows, else asymptotic)."""
+    test (exact where R's rule allows, else asymptotic, with the continuity correction if
+    ``continuity``)."""
     a, b = groups.get(first, np.array([])), groups.get(second, np.array([]))
     if len(a) and len(b) and np.unique(np.concatenate([a, b])).size > 1:
         method = "exact" if _exact(a, b) else "asymptotic"
-        result = mannwhitneyu(a, b, alternative="two-sided", method=method)
+        result = mannwhitneyu(
+            a, b, alternative="two-sided", method=method, use_continuity=continuity
+        )
         u, p_pair = float(result.statistic), float(result.pvalue)
         effect = 2 * u / (len(a) * len(b)) - 1
     elif len(a) and len(b):  # every rating the same: no difference to find
@@ -295,8 +303,9 @@ def _rank_sum_row(piece: str, groups: dict[str, np.ndarray], first: str, second:
     }
 
 
-#: SciPy's own rule for an exact rank-sum p-value: both samples under 8 (and no ties).
-EXACT_BELOW = 8
+#: R's rule for an exact rank-sum p-value (``wilcox.test``'s ``exact = NULL``): both samples
+#: under 50, and no ties.
+EXACT_BELOW = 50
 
 
 def _exact(a: np.ndarray, b: np.ndarray) -> bool:

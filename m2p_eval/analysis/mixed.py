@@ -10,13 +10,17 @@ the parameterisation of R's ``ordinal::clmm(rating ~ condition + (1 | participan
 (1 | piece))``: an effect is a log odds ratio of answering higher (more "human") than the
 reference condition (``human``, else the first), for the same participant and piece. The
 participant, piece and clip effects are normal with their own standard deviations; the clip
-term (one clip a piece and condition) is fitted when the design identifies it: some piece has
-clips in several conditions and a clip has two or more ratings (median).
+term (one clip a piece and condition, R's ``(1 | piece:condition)``) is fitted as
+``MixedSettings.clip_term`` says: ``auto`` when the design identifies it (some piece has clips in
+several conditions and a clip has two or more ratings, median), ``on`` or ``off``. The formula
+fitted, in clmm's terms, is :func:`formula`'s.
 
 The model is fitted by NUTS (NumPyro, on JAX; target acceptance 0.95) with weakly informative
 priors: effects N(0, 2.5) log odds; standard deviations half-normal(2); the first threshold
 N(0, 3) and the logarithms of the gaps between thresholds N(0, 1). Intervals are equal-tailed
-95 % posterior quantiles; NumPyro's split R-hat and effective sample size are reported for every
+95 % posterior quantiles. An effect's or a threshold's estimate is its posterior mean; a standard
+deviation's is its median (its posterior is skewed, and the half-normal prior holds it off 0: a
+spread whose interval reaches near 0 is no evidence of one), with the mean beside. NumPyro's split R-hat and effective sample size are reported for every
 parameter, with the divergent transitions.
 """
 
@@ -49,6 +53,7 @@ class MixedSettings:
     draws: int = 1000
     seed: int = 0
     progress: bool = True  # (without its bar, NumPyro 0.22 compiles the sampler at every run)
+    clip_term: str = "auto"  # "auto": where the design identifies it; "on"; "off"
 
 
 @dataclass
@@ -66,6 +71,11 @@ class MixedFit:
     #: and piece: ``condition, estimate, ci_low, ci_high`` (the one-condition design's measure)
     above_midpoint: pd.DataFrame = field(default_factory=pd.DataFrame)
     diagnostics: dict = field(default_factory=dict)
+
+    @property
+    def formula(self) -> str:
+        """The model fitted, in R's clmm terms."""
+        return formula(self.clip_term)
 
     def effects(self) -> pd.DataFrame:
         return self.parameters[self.parameters["kind"] == "effect"]
@@ -120,6 +130,17 @@ def _code(frame: pd.DataFrame, conditions: list[str], clip_term: bool) -> _Coded
             len(clip.categories) if clip_term else 0,
             len(conditions),
         ),
+    )
+
+
+#: ``--clip-term``'s choices.
+CLIP_TERMS = ("auto", "on", "off")
+
+
+def formula(clip_term: bool) -> str:
+    """The model fitted, as R's ``ordinal::clmm`` writes it (the clip is piece:condition)."""
+    return "rating ~ condition + (1 | participant) + (1 | piece)" + (
+        " + (1 | piece:condition)" if clip_term else ""
     )
 
 
@@ -190,13 +211,15 @@ def _sampler(sizes: tuple[int, int, int, int], settings: MixedSettings):
 
 
 def _summary(name: str, kind: str, values: np.ndarray, r_hat: float, ess: float) -> dict:
-    """values: (chains, draws)."""
+    """values: (chains, draws); the estimate a spread's median, else the mean."""
     flat = values.reshape(-1)
-    low, high = np.quantile(flat, [0.025, 0.975])
+    low, median, high = np.quantile(flat, [0.025, 0.5, 0.975])
     return {
         "parameter": name,
         "kind": kind,
-        "estimate": float(flat.mean()),
+        "estimate": float(median if kind == "spread" else flat.mean()),
+        "mean": float(flat.mean()),
+        "median": float(median),
         "sd": float(flat.std(ddof=1)),
         "ci_low": float(low),
         "ci_high": float(high),
@@ -228,7 +251,9 @@ def fit_mixed_model(
     frame = frame.sort_values(
         ["participant_id", "piece", "condition", "rating"], kind="mergesort"
     ).reset_index(drop=True)
-    clip_term = identifies_clip_term(frame)
+    clip_term = settings.clip_term == "on" or (
+        settings.clip_term == "auto" and identifies_clip_term(frame)
+    )
     coded = _code(frame, conditions, clip_term)
     import jax
     from numpyro.diagnostics import summary
@@ -248,7 +273,7 @@ def fit_mixed_model(
     diverging = int(np.asarray(mcmc.get_extra_fields()["diverging"]).sum())
     stats = summary({k: v for k, v in samples.items()}, group_by_chain=True)
 
-    parameters = _parameter_table(samples, stats, conditions)
+    parameters = _parameter_table(samples, stats, conditions).assign(formula=formula(clip_term))
     # the sampled parameters' diagnostics (thresholds and effects are among them or made of them)
     sampled = [k for k in stats if not k.startswith("thresholds")]
     r_hats = np.concatenate([np.atleast_1d(stats[k]["r_hat"]) for k in sampled])

@@ -20,6 +20,7 @@ import pandas as pd
 
 from m2p_eval import __version__
 from m2p_eval.analysis import figures as plots
+from m2p_eval.analysis import r_calls
 from m2p_eval.analysis.corrections import adjust
 from m2p_eval.analysis.human_vs_generated import mean_opinion
 from m2p_eval.analysis.outputs import Analysis, make_provenance, note_blocks, versions
@@ -254,7 +255,12 @@ def _methods(inputs: Inputs, condition: str, pieces: int) -> str:
         "and a two-sided one-sample Wilcoxon signed-rank test compared the ratings with the "
         f"scale's midpoint ({MIDPOINT}, can't tell; zero differences: {settings.zero_method}), "
         f"corrected over the pieces ({correction_of(settings)}); the effect size is the "
-        "rank-biserial correlation."
+        "rank-biserial correlation. "
+        + r_calls.in_r(
+            "ratings: a piece's ratings",
+            f"{r_calls.signed_rank(settings, 'ratings', None, mu=MIDPOINT)} per piece",
+            f"{r_calls.p_adjust(correction_of(settings))} over the pieces",
+        )
     )
 
 

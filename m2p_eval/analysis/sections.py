@@ -18,6 +18,9 @@ from m2p_eval.errors import InputError
 from m2p_eval.study.survey_texts import RATING_LABELS
 
 Progress = Callable[[str], None]
+#: A standard deviation (log odds) whose interval reaches below this may be zero (the prior's
+#: floor): a spread of 0.1 log odds moves an answer's probability by about 2 points at most.
+NEAR_ZERO_SD = 0.1
 
 
 @dataclass
@@ -50,7 +53,10 @@ def fit_mixed(
         f"as many warm-up steps, seed {settings.seed}) ..."
     )
     mixed = MixedSettings(
-        warmup=settings.mixed_draws, draws=settings.mixed_draws, seed=settings.seed
+        warmup=settings.mixed_draws,
+        draws=settings.mixed_draws,
+        seed=settings.seed,
+        clip_term=settings.clip_term,
     )
     return fit_mixed_model(frame, order, mixed)
 
@@ -107,7 +113,10 @@ def mixed_setting(settings: AnalysisSettings) -> str:
     from m2p_eval.analysis.mixed import MixedSettings
 
     chains = MixedSettings().chains
-    return f" mixed_model=numpyro-nuts chains={chains} draws={settings.mixed_draws} seed={settings.seed}"
+    return (
+        f" mixed_model=numpyro-nuts chains={chains} draws={settings.mixed_draws} "
+        f"seed={settings.seed} clip_term={settings.clip_term}"
+    )
 
 
 def mixed_sentence(fit) -> str:
@@ -119,9 +128,7 @@ def mixed_sentence(fit) -> str:
         for row in fit.effects().itertuples()
     )
     return (
-        " An ordinal (cumulative logit) mixed model of all ratings together, rating ~ condition "
-        "+ (1 | participant) + (1 | piece)"
-        + (" + (1 | clip)" if fit.clip_term else "")
+        f" An ordinal (cumulative logit) mixed model of all ratings together, {fit.formula}"
         + f", fitted by NUTS ({d['chains']} chains x {d['draws']} draws; max R-hat "
         f"{d['max_r_hat']:.3f}, min effective samples {d['min_ess']:.0f}, {d['divergences']} "
         f"divergent transitions), gives {terms}; positive: answers nearer '{RATING_LABELS[5]}'."
@@ -144,21 +151,23 @@ def mixed_section(fit, frame: pd.DataFrame, description: str) -> Section:
         (
             "p",
             "The five answers are ordered categories, not numbers: a cumulative link (logit) "
-            "mixed model, rating ~ condition + (1 | participant) + (1 | piece)"
-            + (" + (1 | clip)" if fit.clip_term else "")
-            + f", over {d['ratings']} ratings of {d['participants']} participants and "
+            f"mixed model, {fit.formula} (as R's ordinal::clmm writes it; piece:condition is "
+            "the clip)" + f", over {d['ratings']} ratings of {d['participants']} participants and "
             f"{d['pieces']} pieces"
             + (f" ({d['clips']} clips)" if fit.clip_term else "")
             + f". An effect is the log odds ratio of a higher answer (nearer '{RATING_LABELS[5]}') "
             f"than for {fit.reference}, for the same participant and piece; 95% intervals are "
-            "equal-tailed posterior quantiles. Priors: effects N(0, 2.5), standard deviations "
+            "equal-tailed posterior quantiles. An effect's estimate is its posterior mean; a "
+            "standard deviation's is its posterior median (mean beside: these posteriors are "
+            "skewed). Priors: effects N(0, 2.5), standard deviations "
             "half-normal(2), the first threshold N(0, 3), the log gaps between thresholds "
             f"N(0, 1). Fitted by NUTS ({d['software']}; {d['chains']} chains, {d['warmup']} "
             f"warm-up steps and {d['draws']} draws each, target acceptance "
             f"{d['target_accept']:g}, seed {d['seed']}) in "
             f"{d['seconds']:.1f} s.",
         ),
-        ("table", fit.parameters),
+        ("table", fit.parameters.drop(columns="formula")),
+        ("p", _spread_caveat(fit)),
         (
             "p",
             f"Convergence: max R-hat {d['max_r_hat']:.3f} (want <= 1.01), min effective "
@@ -188,6 +197,24 @@ def mixed_section(fit, frame: pd.DataFrame, description: str) -> Section:
 
     tables = {"mixed_model.csv": fit.parameters, "mixed_answers.csv": fit.answers}
     return Section(blocks, tables, {"mixed_answers": _shares_figure(fit, frame, description)})
+
+
+def _spread_caveat(fit) -> str:
+    """What a standard deviation above zero does and does not say."""
+    spreads = fit.parameters[fit.parameters["kind"] == "spread"]
+    near_zero = [
+        f"{row.parameter} (interval {row.ci_low:.2f} to {row.ci_high:.2f})"
+        for row in spreads.itertuples()
+        if row.ci_low < NEAR_ZERO_SD
+    ]
+    text = (
+        "The half-normal(2) prior holds every standard deviation's posterior off zero, so a "
+        "standard deviation above zero is the prior's floor, not evidence of a spread, unless "
+        f"its interval excludes small values (here: below {NEAR_ZERO_SD:g} log odds)"
+    )
+    if near_zero:
+        return text + "; these reach that low, and may be zero: " + ", ".join(near_zero) + "."
+    return text + "; none of these reaches that low."
 
 
 def _shares_figure(fit, frame: pd.DataFrame, description: str) -> FigureFiles:
@@ -238,6 +265,7 @@ def mixed_data(fit) -> dict | None:
     return {
         "reference": fit.reference,
         "clip_term": fit.clip_term,
+        "formula": fit.formula,
         "parameters": fit.parameters,
         "answers": fit.answers,
         "diagnostics": fit.diagnostics,

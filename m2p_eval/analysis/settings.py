@@ -47,6 +47,7 @@ class AnalysisSettings:
     seed: int = 0
     mixed_model: bool = False
     mixed_draws: int = 1000  # NUTS draws a chain, after as many warm-up steps
+    clip_term: str = "auto"  # the mixed model's (1 | piece:condition): auto, on or off
     study: str | Path | None = None
     bars: str = "sd"
     note: str | None = None
@@ -66,6 +67,8 @@ class AnalysisSettings:
             )
         if self.simulations < 100:
             raise InputError(f"--simulations {self.simulations}: expected at least 100.")
+        if self.clip_term not in ("auto", "on", "off"):
+            raise InputError(f"--clip-term {self.clip_term!r}: expected auto, on or off.")
         if self.mixed_draws < 100:
             raise InputError(f"--mixed-draws {self.mixed_draws}: expected at least 100.")
         for name, value, choices in (

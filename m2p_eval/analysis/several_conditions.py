@@ -15,6 +15,7 @@ import pandas as pd
 
 from m2p_eval import __version__
 from m2p_eval.analysis import figures as plots
+from m2p_eval.analysis import r_calls
 from m2p_eval.analysis.conditions import (
     compare_conditions,
     compare_unpaired,
@@ -235,7 +236,7 @@ def _methods(inputs: Inputs, order: list[str], pieces: int, paired: bool, severa
             f"conditions ({', '.join(order)}) on five points ({RATING_ENDS}). Per piece, a "
             "two-sided Wilcoxon signed-rank test compared the conditions over the participants "
             f"who rated both{correction}; the effect size is the matched-pairs rank-biserial "
-            "correlation."
+            "correlation. " + _paired_in_r(settings, several)
         )
     if paired:
         return (
@@ -246,7 +247,8 @@ def _methods(inputs: Inputs, order: list[str], pieces: int, paired: bool, severa
             + correction
             + "; every pair of conditions was compared with a Wilcoxon signed-rank test on the "
             "participants who rated both, Holm-corrected over the pairs of the piece; the effect "
-            "size is the matched-pairs rank-biserial correlation."
+            "size is the matched-pairs rank-biserial correlation. "
+            + _paired_in_r(settings, several)
         )
     return (
         f"{participants} participants each rated a balanced subset of the clips of "
@@ -261,10 +263,42 @@ def _methods(inputs: Inputs, order: list[str], pieces: int, paired: bool, severa
             else ""
         )
         + "a two-sided Wilcoxon rank-sum (Mann-Whitney U) test for every pair of conditions "
-        "(exact without ties when both groups are under 8, else the normal approximation "
-        "with tie and continuity corrections)"
+        "(exact without ties when both groups are under 50, else the normal approximation "
+        "with the tie correction"
+        + (" and the continuity correction)" if settings.continuity else ")")
         + (", Holm-corrected over the pairs of the piece" if several else correction)
-        + "; the effect size is the rank-biserial correlation 2U / (n1 n2) - 1."
+        + "; the effect size is the rank-biserial correlation 2U / (n1 n2) - 1. "
+        + _unpaired_in_r(settings, several)
+    )
+
+
+def _paired_in_r(settings: AnalysisSettings, several: bool) -> str:
+    """The R calls of the paired tests."""
+    pieces = f"{r_calls.p_adjust(settings.correction)} over the pieces"
+    pair = "first, second: a pair of conditions' ratings of a piece, paired by participant"
+    if not several:
+        return r_calls.in_r(pair, f"{r_calls.signed_rank(settings)} per piece", pieces)
+    return r_calls.in_r(
+        f"piece: a piece's ratings, one row a rating; {pair}",
+        f"{r_calls.FRIEDMAN} per piece",
+        pieces,
+        f"{r_calls.signed_rank(settings)} per pair of conditions",
+        f"{r_calls.p_adjust('holm')} over the pairs of a piece",
+    )
+
+
+def _unpaired_in_r(settings: AnalysisSettings, several: bool) -> str:
+    """The R calls of the tests between participants."""
+    pair = f"{r_calls.rank_sum(settings)} per pair of conditions"
+    names = "first, second: two conditions' ratings of a piece"
+    if not several:
+        return r_calls.in_r(names, pair, f"{r_calls.p_adjust(settings.correction)} over the pieces")
+    return r_calls.in_r(
+        f"piece: a piece's ratings, one row a rating; {names}",
+        f"{r_calls.KRUSKAL} per piece",
+        f"{r_calls.p_adjust(settings.correction)} over the pieces",
+        pair,
+        f"{r_calls.p_adjust('holm')} over the pairs of a piece",
     )
 
 

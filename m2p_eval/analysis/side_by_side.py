@@ -10,6 +10,7 @@ import pandas as pd
 
 from m2p_eval import __version__
 from m2p_eval.analysis import figures as plots
+from m2p_eval.analysis import r_calls
 from m2p_eval.analysis.comparisons import BOOTSTRAP, mas_table, pair_table, strengths
 from m2p_eval.analysis.conditions import condition_order
 from m2p_eval.analysis.outputs import Analysis, make_provenance, note_blocks, versions
@@ -134,9 +135,14 @@ def _appropriateness(inputs: Inputs, order: list[str], description: str) -> tupl
         "a two-sided sign test compared the answers preferring the matched motion with "
         "those preferring the mismatched one (no preference left out)"
         + (
-            f", corrected over conditions ({settings.correction})."
+            f", corrected over conditions ({settings.correction}). "
             if settings.correction != "none"
-            else "."
+            else ". "
+        )
+        + r_calls.in_r(
+            "wins, losses: a condition's answers preferring the matched, the mismatched motion",
+            f"{r_calls.SIGN_TEST} per condition",
+            f"{r_calls.p_adjust(settings.correction)} over the conditions",
         )
     )
     section = Section(
@@ -171,7 +177,12 @@ def _preference(inputs: Inputs, order: list[str], description: str) -> tuple:
         "(log-odds, centred on 0) are a logistic regression fitted by maximum likelihood to "
         "every answer, with a weak Gaussian prior (0.01 times the sum of squared strengths), "
         f"with 95% percentile intervals from {BOOTSTRAP} bootstrap resamples of the "
-        f"participants (seed {settings.seed})."
+        f"participants (seed {settings.seed}). "
+        + r_calls.in_r(
+            "wins, losses: a pair's answers preferring its first, its second condition",
+            f"{r_calls.SIGN_TEST} per pair of conditions",
+            f"{r_calls.p_adjust('holm')} over the pairs",
+        )
     )
     section = Section(
         [

@@ -14,6 +14,7 @@ import pandas as pd
 
 from m2p_eval import __version__
 from m2p_eval.analysis import figures as plots
+from m2p_eval.analysis import r_calls
 from m2p_eval.analysis.human_vs_generated import POWER_GRID, overall, per_piece, power_analysis
 from m2p_eval.analysis.outputs import Analysis, CommandLine, make_provenance, note_blocks, versions
 from m2p_eval.analysis.report import Block, format_value
@@ -217,7 +218,12 @@ def methods_text(settings: AnalysisSettings, table: pd.DataFrame, participants: 
         f"the tie-corrected variance{continuity} (here: {how}); alpha = {settings.alpha:g}, "
         f"{correction}. The statistic is R+ (R's V), the sum of the ranks of positive "
         "differences; the effect size is the matched-pairs rank-biserial correlation "
-        "(R+ - R-) / (R+ + R-)."
+        "(R+ - R-) / (R+ + R-). "
+        + r_calls.in_r(
+            "human, generated: a piece's ratings, paired by participant",
+            f"{r_calls.signed_rank(settings, 'human', 'generated')} per piece",
+            f"{r_calls.p_adjust(settings.correction)} over the pieces",
+        )
     )
 
 
@@ -504,6 +510,11 @@ def _settings_blocks(inputs: Inputs) -> list[Block]:
         + (" --exclude-failed-checks" if settings.exclude_flagged else "")
         + (" --power" if settings.power else "")
         + (f" --mixed-model --mixed-draws {settings.mixed_draws}" if settings.mixed_model else "")
+        + (
+            f" --clip-term {settings.clip_term}"
+            if settings.mixed_model and settings.clip_term != "auto"
+            else ""
+        )
     )
     tests = (
         f"alpha {settings.alpha:g}; correction {settings.correction} (raw p-values "

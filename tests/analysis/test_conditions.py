@@ -148,7 +148,10 @@ def test_unpaired_ratings_get_kruskal_wallis_and_rank_sum_tests_as_scipy_compute
         expected = []
         for first, second in combinations(CONDITIONS, 2):
             a, b = (group(row.piece, c) for c in (first, second))
-            test = mannwhitneyu(a, b, alternative="two-sided", method="asymptotic")
+            # as R's wilcox.test(a, b, correct = FALSE): --continuity is off by default
+            test = mannwhitneyu(
+                a, b, alternative="two-sided", method="asymptotic", use_continuity=False
+            )
             got = piece[(piece["first"] == first) & (piece["second"] == second)].iloc[0]
             assert got["statistic"] == test.statistic and got["p_value"] == pytest.approx(
                 test.pvalue

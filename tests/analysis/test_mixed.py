@@ -143,7 +143,15 @@ def test_analyze_fits_the_mixed_model_of_a_paper_sized_study(tmp_path, capsys):
     report = (tmp_path / "a" / "report.md").read_text()
     assert "## All pieces together: ordinal mixed model" in report
     assert "cumulative logit) mixed model of all ratings together" in report  # for a paper
-    assert "(1 | clip)" in report and "max R-hat" in report
+    formula = "rating ~ condition + (1 | participant) + (1 | piece) + (1 | piece:condition)"
+    assert formula in report and "max R-hat" in report
+    assert (table["formula"] == formula).all()  # mixed_model.csv names the model fitted
+    # a spread's estimate is its posterior median, the mean beside; an effect's the mean
+    spreads = table[table["kind"] == "spread"]
+    assert (spreads["estimate"] == spreads["median"]).all()
+    assert (spreads["mean"] > spreads["median"]).all()  # right-skewed, as a spread's posterior
+    assert effect["estimate"] == effect["mean"]
+    assert "is the prior's floor, not evidence of a spread, unless its interval" in report
     data = json.loads((tmp_path / "a" / "results.json").read_text())
     assert data["mixed_model"]["diagnostics"]["ratings"] == len(frame)
     assert (tmp_path / "a" / "mixed_answers.png").read_bytes()[:4] == b"\x89PNG"
@@ -172,6 +180,24 @@ def test_analyze_fits_it_to_several_systems_rated_in_balanced_subsets(tmp_path):
     assert table.loc["no-beats vs human", "estimate"] < table.loc["beats vs human", "estimate"]
     report = (out / "report.md").read_text()
     assert "ordinal mixed model" in report and "Kruskal-Wallis" in report
+
+
+def test_the_clip_term_is_left_out_or_forced_as_asked(capsys):
+    """--clip-term off fits no clip spread where auto would; the help names the formula with
+    its clip term and the option."""
+    frame = simulate(3, {"human": 0.0, "generated": -0.5}, participants=8, pieces=4)
+    assert identifies_clip_term(frame)
+    fit = fit_mixed_model(
+        frame,
+        ["human", "generated"],
+        MixedSettings(chains=1, warmup=150, draws=150, clip_term="off"),
+    )
+    assert not fit.clip_term and "sd clip" not in set(fit.parameters["parameter"])
+    assert fit.formula == "rating ~ condition + (1 | participant) + (1 | piece)"
+    with pytest.raises(SystemExit):
+        main(["analyze", "--help"])
+    help_text = " ".join(capsys.readouterr().out.split())
+    assert "(1 | piece:condition)" in help_text and "--clip-term {auto,on,off}" in help_text
 
 
 def test_refusals_name_the_option(tmp_path, capsys, monkeypatch):
