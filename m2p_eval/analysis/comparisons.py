@@ -44,6 +44,15 @@ PAIR_COLUMNS = (
     "significant",
 )
 STRENGTH_COLUMNS = ("condition", "strength", "strength_low", "strength_high", "answers")
+DIFFERENCE_COLUMNS = (
+    "first",
+    "second",
+    "difference",
+    "difference_low",
+    "difference_high",
+    "prob_above_zero",
+    "significant",
+)
 MAS_COLUMNS = (
     "condition",
     "n",
@@ -174,8 +183,50 @@ def strengths(frame: pd.DataFrame, order: list[str], seed: int) -> pd.DataFrame:
     0     human  0.799935       12
     1     beats -0.799935       12
     """
+    return fit_strengths(frame, order, seed)[0]
+
+
+def fit_strengths(
+    frame: pd.DataFrame, order: list[str], seed: int
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(:func:`strengths`' table, the differences between them): one bootstrap of the
+    participants (``seed``) gives both.
+
+    The differences: one row a pair of conditions in ``order`` (as :func:`pair_table`'s),
+    ``difference`` = strength of ``first`` - strength of ``second`` (log-odds: the log odds that
+    ``first`` is preferred), ``difference_low, difference_high`` (its participant-bootstrap 95 %
+    percentile interval), ``prob_above_zero`` (the share of resamples in which it is above 0),
+    ``significant`` (the interval excludes 0).
+
+    >>> import pandas as pd
+    >>> answers = pd.DataFrame({"participant_id": [f"p{k}" for k in range(6) for _ in range(2)],
+    ...     "piece": "piece1", "left_condition": ["human", "beats"] * 6,
+    ...     "right_condition": ["beats", "human"] * 6,
+    ...     "rating": [1, 5, 2, 4, 1, 4, 4, 2, 1, 5, 2, 5]})
+    >>> fit_strengths(answers, ["human", "beats"], seed=0)[1][["first", "second", "difference"]]
+       first second  difference
+    0  human  beats    1.599869
+    """
     done = outcomes(frame)
     estimate = bradley_terry(win_matrix(done, order))
+    draws = _bootstrap(done, order, seed)
+    low, high = np.percentile(draws, [2.5, 97.5], axis=0)
+    answers = [int(((done["winner"] == c) | (done["loser"] == c)).sum()) for c in order]
+    fitted = pd.DataFrame(
+        {
+            "condition": order,
+            "strength": estimate,
+            "strength_low": low,
+            "strength_high": high,
+            "answers": answers,
+        }
+    )[list(STRENGTH_COLUMNS)]
+    return fitted, _differences(order, estimate, draws)
+
+
+def _bootstrap(done: pd.DataFrame, order: list[str], seed: int) -> np.ndarray:
+    """Strengths refitted to :data:`BOOTSTRAP` resamples of the participants (resamples that
+    leave a condition unlinked to the others dropped): (resamples, conditions)."""
     per_person = np.array(
         [win_matrix(group, order) for _, group in done.groupby("participant_id", sort=True)]
     )
@@ -185,17 +236,27 @@ def strengths(frame: pd.DataFrame, order: list[str], seed: int) -> pd.DataFrame:
         wins = per_person[rng.integers(0, len(per_person), len(per_person))].sum(axis=0)
         if _connected(wins + wins.T > 0):  # a resample may leave a condition out
             draws.append(bradley_terry(wins))
-    low, high = np.percentile(np.array(draws), [2.5, 97.5], axis=0)
-    answers = [int(((done["winner"] == c) | (done["loser"] == c)).sum()) for c in order]
-    return pd.DataFrame(
-        {
-            "condition": order,
-            "strength": estimate,
-            "strength_low": low,
-            "strength_high": high,
-            "answers": answers,
-        }
-    )[list(STRENGTH_COLUMNS)]
+    return np.array(draws)
+
+
+def _differences(order: list[str], estimate: np.ndarray, draws: np.ndarray) -> pd.DataFrame:
+    """Every pair's strength difference with its bootstrap interval (see fit_strengths)."""
+    rows = []
+    for (i, first), (j, second) in combinations(enumerate(order), 2):
+        resampled = draws[:, i] - draws[:, j]
+        low, high = np.percentile(resampled, [2.5, 97.5])
+        rows.append(
+            {
+                "first": first,
+                "second": second,
+                "difference": float(estimate[i] - estimate[j]),
+                "difference_low": float(low),
+                "difference_high": float(high),
+                "prob_above_zero": float((resampled > 0).mean()),
+                "significant": bool(low > 0 or high < 0),
+            }
+        )
+    return pd.DataFrame(rows, columns=list(DIFFERENCE_COLUMNS))
 
 
 def _connected(compared: np.ndarray) -> bool:

@@ -276,23 +276,32 @@ def conditions_figure(
     return FigureFiles(figure, description)
 
 
+def matrix_verdicts(differences: pd.DataFrame, order: list[str]) -> np.ndarray:
+    """The significance matrix's colours: +1 in row ``a``, column ``b`` where ``a``'s strength
+    is above ``b``'s with a 95 % interval of the difference excluding 0, -1 where below, else 0."""
+    verdict = np.zeros((len(order), len(order)))
+    for row in differences.itertuples():
+        i, j = order.index(row.first), order.index(row.second)
+        if row.significant:
+            sign = 1 if row.difference > 0 else -1
+            verdict[i, j], verdict[j, i] = sign, -sign
+    return verdict
+
+
 def preference_matrix(
-    pairs: pd.DataFrame, strengths: pd.DataFrame, description: str
+    pairs: pd.DataFrame, strengths: pd.DataFrame, differences: pd.DataFrame, description: str
 ) -> FigureFiles:
     """A GENEA-style significance matrix: the cell in row ``a``, column ``b`` gives how often
-    ``a`` was preferred to ``b`` (ties split), green where ``a`` is significantly preferred, red
-    where ``b`` is, grey where neither; rows and columns ordered by Bradley-Terry strength; beside
-    it the strengths with their bootstrap 95 % intervals."""
+    ``a`` was preferred to ``b`` (ties split), green where ``a``'s strength is above ``b``'s
+    (:func:`matrix_verdicts`), red where below, grey where neither; rows and columns ordered by
+    Bradley-Terry strength; beside it the strengths with their bootstrap 95 % intervals."""
     order = list(strengths.sort_values("strength", ascending=False)["condition"])
     k = len(order)
     share = np.full((k, k), np.nan)
-    verdict = np.zeros((k, k))
     for row in pairs.itertuples():
         i, j = order.index(row.first), order.index(row.second)
         share[i, j], share[j, i] = row.first_share, 1 - row.first_share
-        if row.significant:
-            sign = 1 if row.first_share > 0.5 else -1
-            verdict[i, j], verdict[j, i] = sign, -sign
+    verdict = matrix_verdicts(differences, order)
     colours = {1: "#5aa469", -1: "#d35d6e", 0: "#d9d9d9"}
     figure, (grid, bars) = plt.subplots(
         1, 2, figsize=(4.2 + 0.6 * k, 0.6 * k + 1.6), gridspec_kw={"width_ratios": [k, 3]}

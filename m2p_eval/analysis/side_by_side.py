@@ -11,7 +11,7 @@ import pandas as pd
 from m2p_eval import __version__
 from m2p_eval.analysis import figures as plots
 from m2p_eval.analysis import r_calls
-from m2p_eval.analysis.comparisons import BOOTSTRAP, mas_table, pair_table, strengths
+from m2p_eval.analysis.comparisons import BOOTSTRAP, fit_strengths, mas_table, pair_table
 from m2p_eval.analysis.conditions import condition_order
 from m2p_eval.analysis.outputs import Analysis, make_provenance, note_blocks, versions
 from m2p_eval.analysis.report import Block
@@ -161,7 +161,7 @@ def _preference(inputs: Inputs, order: list[str], description: str) -> tuple:
     """The summary, methods, figure caption, section and results.json part of preference."""
     settings = inputs.settings
     pairs = pair_table(inputs.frame, order, settings.alpha)
-    fitted = strengths(inputs.frame, order, settings.seed)
+    fitted, differences = fit_strengths(inputs.frame, order, settings.seed)
     best = fitted.sort_values("strength", ascending=False)["condition"].tolist()
     differ = int(pairs["significant"].sum())
     sentence = (
@@ -177,7 +177,9 @@ def _preference(inputs: Inputs, order: list[str], description: str) -> tuple:
         "(log-odds, centred on 0) are a logistic regression fitted by maximum likelihood to "
         "every answer, with a weak Gaussian prior (0.01 times the sum of squared strengths), "
         f"with 95% percentile intervals from {BOOTSTRAP} bootstrap resamples of the "
-        f"participants (seed {settings.seed}). "
+        f"participants (seed {settings.seed}); the difference between two strengths (the log "
+        "odds that the first is preferred) has its interval from the same resamples, and the "
+        "share of them in which it is above 0. "
         + r_calls.in_r(
             "wins, losses: a pair's answers preferring its first, its second condition",
             f"{r_calls.SIGN_TEST} per pair of conditions",
@@ -189,18 +191,32 @@ def _preference(inputs: Inputs, order: list[str], description: str) -> tuple:
             ("h2", "Bradley-Terry strengths"),
             ("table", fitted),
             *_prior_caveat(pairs, order),
+            ("h2", "Differences between strengths"),
+            (
+                "p",
+                "Each pair's difference of strengths (log odds that the first is preferred) "
+                "with its participant-bootstrap 95% interval: the quantity to compare two "
+                "systems by; the matrix's colours read from it.",
+            ),
+            ("table", differences),
             ("h2", "Each pair of conditions"),
             ("table", pairs),
         ],
-        {"preference.csv": pairs, "strengths.csv": fitted},
-        {"figure": plots.preference_matrix(pairs, fitted, description)},
+        {
+            "preference.csv": pairs,
+            "strengths.csv": fitted,
+            "strength_differences.csv": differences,
+        },
+        {"figure": plots.preference_matrix(pairs, fitted, differences, description)},
     )
     figure_text = (
         "Left: how often the row's condition was preferred to the column's (ties split); "
-        "green: the row's significantly preferred, red: the column's, grey: neither (sign "
-        "test, Holm). Right: Bradley-Terry strengths with bootstrap 95% intervals."
+        "green: the row's preferred, red: the column's, grey: neither (the 95% bootstrap "
+        "interval of their strength difference excludes 0, or not). Right: Bradley-Terry "
+        "strengths with bootstrap 95% intervals."
     )
-    return sentence, methods, figure_text, section, {"preference": pairs, "strengths": fitted}
+    data = {"preference": pairs, "strengths": fitted, "strength_differences": differences}
+    return sentence, methods, figure_text, section, data
 
 
 def _matched_preferred(frame: pd.DataFrame, order: list[str], settings) -> str:

@@ -282,3 +282,49 @@ def test_a_pair_answered_twice_is_refused_or_kept_as_asked(tmp_path, capsys):
             for out in (f"{keep}-alone", f"{keep}-kept")
         ]
         pd.testing.assert_frame_equal(*tables)
+
+
+@pytest.mark.slow  # a bootstrap of 2,000 fits
+def test_strength_differences_have_intervals_and_colour_the_matrix():
+    """Each pair's difference is the difference of the strengths; its interval and share above
+    0 come from the same resamples as the strengths' (recomputed here by hand from the seed);
+    the clear gaps of the simulated truth (1.0, 0.2, -1.2) exclude 0, and the matrix's colours
+    are the table's verdicts."""
+    from itertools import combinations
+
+    from m2p_eval.analysis.comparisons import (
+        BOOTSTRAP,
+        _connected,
+        bradley_terry,
+        fit_strengths,
+        outcomes,
+        win_matrix,
+    )
+    from m2p_eval.analysis.figures import matrix_verdicts
+
+    frame = _preference_study(seed=5, people=30)
+    fitted, differences = fit_strengths(frame, ORDER, seed=2)
+    strength = fitted.set_index("condition")["strength"]
+    assert [(r.first, r.second) for r in differences.itertuples()] == list(combinations(ORDER, 2))
+    for row in differences.itertuples():
+        assert row.difference == pytest.approx(strength[row.first] - strength[row.second])
+    # the bootstrap by hand: participants resampled with the seed, unlinked resamples dropped
+    done = outcomes(frame)
+    people = [win_matrix(g, ORDER) for _, g in done.groupby("participant_id", sort=True)]
+    rng = np.random.default_rng(2)
+    draws = []
+    for _ in range(BOOTSTRAP):
+        wins = sum(people[k] for k in rng.integers(0, len(people), len(people)))
+        if _connected(wins + wins.T > 0):
+            draws.append(bradley_terry(wins))
+    draws = np.array(draws)
+    for row, (i, j) in zip(differences.itertuples(), combinations(range(3), 2), strict=True):
+        gap = draws[:, i] - draws[:, j]
+        low, high = np.percentile(gap, [2.5, 97.5])
+        assert (row.difference_low, row.difference_high) == pytest.approx((low, high))
+        assert row.prob_above_zero == pytest.approx((gap > 0).mean())
+    assert differences["significant"].all() and (differences["prob_above_zero"] > 0.99).all()
+    verdicts = matrix_verdicts(differences, ORDER)
+    assert verdicts.tolist() == [[0, 1, 1], [-1, 0, 1], [-1, -1, 0]]
+    near = differences.assign(significant=[False, True, True], difference=[0.1, -0.5, 0.4])
+    assert matrix_verdicts(near, ORDER).tolist() == [[0, 0, -1], [0, 0, 1], [1, -1, 0]]
