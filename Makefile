@@ -17,20 +17,33 @@ MEDIAPIPE_DEPS ?= absl-py flatbuffers "protobuf>=4.25.3,<5"
 # modules are then cached in __pycache__, and a later run collects in half the time.
 PYTEST := PYTHONDONTWRITEBYTECODE= $(BIN)/python -m pytest
 
-.PHONY: setup demo test test-quick lint bench screenshots clean
+.PHONY: setup setup-test demo test test-quick lint docs bench screenshots clean
 
+# What the product and its demo use: FluidSynth (the script adds it where missing), the fonts of
+# the participants' languages, the package with its mixed model and MediaPipe. No browser, no
+# database server: those are the tests' (setup-test).
 setup: $(VENV)/.installed
 
 $(VENV)/.installed: pyproject.toml scripts/install-system-packages.sh
-	scripts/install-system-packages.sh chromium postgresql:pg_ctlcluster \
-	  fonts-ipafont-gothic:/usr/share/fonts/opentype/ipafont-gothic/ipag.ttf \
-	  firefox-esr webkit2gtk-driver:WebKitWebDriver xvfb:Xvfb \
-	  gstreamer1.0-libav:dpkg gstreamer1.0-plugins-good:dpkg
+	scripts/install-system-packages.sh \
+	  fonts-ipafont-gothic:/usr/share/fonts/opentype/ipafont-gothic/ipag.ttf
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --disable-pip-version-check "$(TORCH)"
-	$(BIN)/python -m pip install -q --disable-pip-version-check -e '.[test,mixed]'
+	$(BIN)/python -m pip install -q --disable-pip-version-check -e '.[mixed]'
 	$(BIN)/python -m pip install -q --disable-pip-version-check --no-deps "$(MEDIAPIPE)"
 	$(BIN)/python -m pip install -q --disable-pip-version-check $(MEDIAPIPE_DEPS)
+	touch $@
+
+# What the tests add: three browser engines (Chromium, Firefox ESR, WebKitGTK under Xvfb with
+# GStreamer's decoders), a PostgreSQL server, and the test packages (pytest, ruff, Playwright,
+# Selenium).
+setup-test: $(VENV)/.test-installed
+
+$(VENV)/.test-installed: $(VENV)/.installed
+	scripts/install-system-packages.sh chromium postgresql:pg_ctlcluster \
+	  firefox-esr webkit2gtk-driver:WebKitWebDriver xvfb:Xvfb \
+	  gstreamer1.0-libav:dpkg gstreamer1.0-plugins-good:dpkg
+	$(BIN)/python -m pip install -q --disable-pip-version-check -e '.[test,mixed]'
 	touch $@
 
 demo: setup
@@ -39,26 +52,32 @@ demo: setup
 # Three workers (pytest-xdist) on two cores, a test file each at a time: the suite spends much
 # of its time waiting on browsers, servers and clips played in real time, so a third worker
 # runs while two wait (measured: 514 s with two workers, 409 s with three).
-test: setup lint
+test: setup-test lint docs
 	$(PYTEST) -n 3 --dist loadfile
 
 # The quick lane while you work: every module but the slow tests (the demo, the survey under load,
 # the browser, the paper's experiments, the longest trainings and renderings); two
 # workers as make test. make test remains the whole suite, what CI runs.
-test-quick: setup lint
+test-quick: setup-test lint
 	$(PYTEST) -m "not slow" -q -n 2
 
-lint: setup
+lint: setup-test
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 
-bench: setup
+# The documentation site from docs/ (mkdocs.yml), every warning an error: a broken link or
+# anchor fails; built into a temporary folder and removed
+docs: setup-test
+	site=$$(mktemp -d) && NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict -q -d "$$site"; \
+	  status=$$?; rm -rf "$$site"; exit $$status
+
+bench: setup-test
 	$(BIN)/m2p-eval bench model
 	$(BIN)/m2p-eval bench survey
 
 # The survey's pages at laptop and phone size in both languages, and the trial page in Chromium,
 # Firefox and WebKit at five window sizes, as the browser tests see them, into docs/screenshots/.
-screenshots: setup
+screenshots: setup-test
 	M2P_UPDATE_SCREENSHOTS=1 $(BIN)/python -m pytest tests/survey/test_browser.py tests/survey/test_engines.py -q
 
 clean:

@@ -1,5 +1,5 @@
 """The tree in the study's flow order: each stage imports only earlier stages, no import cycle,
-stimuli, survey and analysis never import each other, the README's stage table matches the
+stimuli, survey and analysis never import each other, the layout page's stage table matches the
 packages, and the helpers that once had copies exist once."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from pathlib import Path
 import m2p_eval
 
 PACKAGE = Path(m2p_eval.__file__).parent
-README = PACKAGE.parent / "README.md"
+LAYOUT = PACKAGE.parent / "docs" / "conventions.md"  # the documentation's layout page
 #: The stages in flow order; a module may import its own stage, earlier ones and SHARED.
 FLOW = (
     "music",
@@ -112,8 +112,8 @@ def test_no_import_cycle():
             visit(node, [])
 
 
-def test_the_readme_stage_table_matches_the_tree():
-    text = README.read_text(encoding="utf-8")
+def test_the_layout_pages_stage_table_matches_the_tree():
+    text = LAYOUT.read_text(encoding="utf-8")
     table = text[text.index("| stage | package") :].split("\n\n")[0]
     listed = re.findall(r"`m2p_eval/(\w+)/`", table)
     packages = sorted(p.name for p in PACKAGE.iterdir() if (p / "__init__.py").is_file())

@@ -284,7 +284,9 @@ def add_generate(sub: argparse._SubParsersAction) -> None:
     p.add_argument("checkpoint", help="an m2p-eval checkpoint (.pt)")
     p.add_argument("midi", nargs="?", help="the performance (.mid); omit with --port")
     p.add_argument(
-        "-o", "--output", required=True, help="pose CSV to write, or - for standard output"
+        "-o",
+        "--output",
+        help="pose CSV to write, or - for standard output (required but with --port list)",
     )
     p.add_argument(
         "--beats", help="beat annotations (ASAP format); default: the MIDI's tempo and metre map"

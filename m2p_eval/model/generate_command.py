@@ -120,6 +120,15 @@ def _real_time_clock(speed: float):
 
 
 def generate_command(args: argparse.Namespace) -> int:
+    if args.port == "list":  # the MIDI inputs, for --port: nothing is generated
+        from m2p_eval.model.midi_port import open_port
+
+        open_port("list")
+        return 0
+    if args.output is None:
+        raise InputError(
+            "-o/--output: say where to write the pose CSV (a path, or - for standard output)."
+        )
     checkpoint = _with_edge(Checkpoint.load(args.checkpoint), args.edge)
     if args.like:
         # draw in the position and size of a recorded take, as the stimuli do

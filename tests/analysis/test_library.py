@@ -108,11 +108,13 @@ def test_a_wrong_example_fails():
     assert runner.summarize(verbose=False).failed == 1
 
 
-def test_the_readmes_example_runs(tmp_path, monkeypatch):
-    """The README's section on m2p_eval.analysis.analyze, run as doctest runs it."""
+@pytest.mark.parametrize("page", ["README.md", "docs/analysis.md"])
+def test_the_readmes_example_runs(page, tmp_path, monkeypatch):
+    """The README's and the analysis page's example of m2p_eval.analysis.analyze, run as
+    doctest runs it."""
     from pathlib import Path
 
-    readme = (Path(__file__).parents[2] / "README.md").read_text(encoding="utf-8")
+    readme = (Path(__file__).parents[2] / page).read_text(encoding="utf-8")
     start = readme.index("**From Python**")
     example = readme[readme.index("```python\n", start) + 10 : readme.index("```\n", start + 10)]
     monkeypatch.chdir(tmp_path)
