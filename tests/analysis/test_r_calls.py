@@ -285,3 +285,29 @@ def test_the_appropriateness_reports_r_calls_give_its_numbers(tmp_path):
     np.testing.assert_allclose(
         table["p_adjusted"], p_adjust(table["p_value"].to_numpy(), correction["method"]), rtol=1e-9
     )
+
+
+@pytest.mark.parametrize("subsets", [False, True], ids=["paired", "between-participants"])
+def test_two_systems_reports_r_calls_give_its_numbers(subsets, tmp_path):
+    """Two generated systems (no recorded motion): one test a piece, paired or between
+    participants, corrected over the pieces as the report's p.adjust says."""
+    frame = _ratings(["beats", "nobeats"], people=30 if subsets else 14, subsets=subsets)
+    write(analyze(frame, AnalysisSettings(correction="holm")), tmp_path)
+    calls = _report_calls(tmp_path)
+    name, positional, named = _parse(calls["per pair of conditions" if subsets else "per piece"])
+    assert (name, positional) == ("wilcox.test", ["first", "second"])
+    assert ("paired" in named) is not subsets
+    pairs = pd.read_csv(tmp_path / "pairwise.csv", comment="#")
+    for row in pairs.itertuples():
+        piece = frame[frame.piece == row.piece]
+        if subsets:
+            x = piece.loc[piece.condition == row.first, "rating"].to_numpy(float)
+            y = piece.loc[piece.condition == row.second, "rating"].to_numpy(float)
+        else:
+            both = _wide(frame, row.piece)[[row.first, row.second]].dropna()
+            x, y = both[row.first].to_numpy(float), both[row.second].to_numpy(float)
+        assert row.p_value == pytest.approx(wilcox_test(x, y, named), rel=1e-9, abs=1e-12)
+    _, _, correction = _parse(calls["over the pieces"])
+    np.testing.assert_allclose(
+        pairs["p_adjusted"], p_adjust(pairs["p_value"].to_numpy(), correction["method"]), rtol=1e-9
+    )
