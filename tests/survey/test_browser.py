@@ -140,9 +140,17 @@ def _sound_check(page, study: Path, wrong: bool = False) -> None:
         page.click(f".answer[value='{count}']")
 
 
-def _enter(page, study: Path, pid: str, language: str, base: str, shots: Shots | None = None):
+def _enter(
+    page,
+    study: Path,
+    pid: str,
+    language: str,
+    base: str,
+    shots: Shots | None = None,
+    loaded: bool = True,
+):
     """Consent, questions, instructions and the sound check (with ``shots``, counted wrong
-    first): to the first trial."""
+    first): to the first trial, its clip loaded (unless not ``loaded``)."""
     page.goto(f"{base}/?lang={language}&PROLIFIC_PID={pid}&STUDY_ID=browser&SESSION_ID=s1")
     assert page.js("return document.documentElement.lang") == language
     if shots:
@@ -176,7 +184,8 @@ def _enter(page, study: Path, pid: str, language: str, base: str, shots: Shots |
         shots("sound-check", both=True)
     _sound_check(page, study)
     page.wait_path("/trial")
-    page.wait("return document.getElementById('clip').readyState >= 2")
+    if loaded:
+        page.wait("return document.getElementById('clip').readyState >= 2")
 
 
 def _play_and_answer(page, rating: int, key: bool = False) -> dict:
@@ -390,13 +399,25 @@ def _served_and_reloaded(study: Path, pid: str) -> dict[int, tuple[int, int]]:
 
 def test_a_faked_player_is_refused_by_the_server(served_study, tmp_path):
     """A participant who fires the video's ``ended`` at once and claims the whole clip was played
-    is refused: the page says to watch the whole clip and stays; nothing is stored."""
+    is refused: the page says to watch the whole clip and stays; nothing is stored. The trial
+    page's clips are held unsent (as a script that never fetches them would leave them), so the
+    server refuses however slowly the machine gets the answer to it: too early, or not all of
+    the clip sent."""
     study, base = served_study
     pid = "browser-cheat"
     names = []
+    held = []
+
+    def hold_trial_clips(route):
+        if "/trial" in route.request.frame.url:
+            held.append(route)  # neither sent nor refused: the clip stays loading
+        else:
+            route.continue_()  # the sound check's notes
+
     for language in ("en",):
         with open_page("chromium", "laptop", language) as page:
-            _enter(page, study, f"{pid}-{language}", language, base)
+            page.page.route("**/clips/*.mp4", hold_trial_clips)
+            _enter(page, study, f"{pid}-{language}", language, base, loaded=False)
             position = page.trial()["position"]
             # forge what the page measures, then pretend the clip has ended
             page.js(
@@ -418,6 +439,9 @@ def test_a_faked_player_is_refused_by_the_server(served_study, tmp_path):
             page.wait("return document.getElementById('problem').hidden", 10)
             assert not page.js("return !!document.querySelector('#rating .answer.chosen')")
             assert page.text("#status") == TEXTS[language]["choose"]
+            assert held, "the trial's clip was never requested"
+            for route in held:
+                route.abort()
     update_docs(tmp_path, names)
     out = tmp_path / "results.csv"
     assert main(["export", str(study), "-o", str(out)]) == 0
