@@ -21,7 +21,7 @@ import requests
 
 from m2p_eval.cli import main
 from m2p_eval.study import read_manifest
-from m2p_eval.study.screening import results_frame, screen
+from m2p_eval.study.screening import SCREENING, results_frame, screen
 from tests.helpers import tiny_survey_study
 from tests.survey.browsers import open_page, require, serve
 
@@ -194,11 +194,18 @@ def test_a_crowd_of_bots_is_refused_or_flagged_and_no_honest_participant_is(tmp_
     honest = {who[f"honest-{k}"] for k in range(2)}
     assert honest.isdisjoint(flagged), {p: flagged[p] for p in honest & set(flagged)}
     assert bots[-1].refused == "clip_not_served" and "bot-6" not in who  # refused: no rating
+    rows = frame.drop_duplicates("participant_id").set_index("participant_id")
     for bot in bots[:-1]:
         assert not bot.refused, (bot.pid, bot.refused)
         keys = {flag.key for flag in flagged[who[bot.pid]]}
         # the new rules alone see every bot, whatever the pace rules say
-        assert {"reading", "short", "download"} <= keys, (bot.pid, keys)
+        assert {"reading", "download"} <= keys, (bot.pid, keys)
+        # "short" by its own definition, from the export: a bot finishes within 0.4 s a clip of
+        # the clips' length on a quiet machine, but a loaded one can slow it past that floor
+        row = rows.loc[who[bot.pid]]
+        floor = float(row.clips_answered_s) + SCREENING.fast_answer_s * float(row.clips_answered)
+        short = float(row.completion_s) < round(floor, 3)
+        assert ("short" in keys) == short, (bot.pid, keys, row.completion_s, floor)
     # /admin, export and analyze name the same participants
     admin = {p["participant_id"] for p in view["people"] if p["flags"]}
     assert admin == set(flagged) == {who[bot.pid] for bot in bots[:-1]}
