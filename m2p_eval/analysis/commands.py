@@ -6,7 +6,14 @@ from __future__ import annotations
 
 import argparse
 
-from m2p_eval.analysis.settings import BARS, CORRECTIONS, ZERO_METHODS, AnalysisSettings, Reading
+from m2p_eval.analysis.settings import (
+    BARS,
+    CLIP_TERMS,
+    CORRECTIONS,
+    ZERO_METHODS,
+    AnalysisSettings,
+    Reading,
+)
 from m2p_eval.command import add_command
 
 DEFAULTS = AnalysisSettings()
@@ -101,7 +108,7 @@ def add_analyze(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--clip-term",
-        choices=("auto", "on", "off"),
+        choices=CLIP_TERMS,
         default=DEFAULTS.clip_term,
         help="the mixed model's clip term (1 | piece:condition): auto fits it where the design "
         "tells it from the rating noise (some piece in several conditions, a clip rated twice "

@@ -20,7 +20,8 @@ priors: effects N(0, 2.5) log odds; standard deviations half-normal(2); the firs
 N(0, 3) and the logarithms of the gaps between thresholds N(0, 1). Intervals are equal-tailed
 95 % posterior quantiles. An effect's or a threshold's estimate is its posterior mean; a standard
 deviation's is its median (its posterior is skewed, and the half-normal prior holds it off 0: a
-spread whose interval reaches near 0 is no evidence of one), with the mean beside. NumPyro's split R-hat and effective sample size are reported for every
+spread whose interval reaches near 0 is no evidence of one), with the mean beside. NumPyro's
+split R-hat and effective sample size are reported for every
 parameter, with the divergent transitions.
 """
 
@@ -53,7 +54,7 @@ class MixedSettings:
     draws: int = 1000
     seed: int = 0
     progress: bool = True  # (without its bar, NumPyro 0.22 compiles the sampler at every run)
-    clip_term: str = "auto"  # "auto": where the design identifies it; "on"; "off"
+    clip_term: str = "auto"  # one of analysis.settings.CLIP_TERMS
 
 
 @dataclass
@@ -131,10 +132,6 @@ def _code(frame: pd.DataFrame, conditions: list[str], clip_term: bool) -> _Coded
             len(conditions),
         ),
     )
-
-
-#: ``--clip-term``'s choices.
-CLIP_TERMS = ("auto", "on", "off")
 
 
 def formula(clip_term: bool) -> str:

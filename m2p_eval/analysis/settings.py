@@ -15,6 +15,8 @@ CORRECTIONS = ("none", "holm", "bonferroni", "fdr_bh")
 BARS = ("sd", "ci")
 #: What the signed-rank test does with equal ratings (zero differences).
 ZERO_METHODS = ("wilcox", "pratt", "zsplit")
+#: The mixed model's clip term (1 | piece:condition): where the design identifies it, always, never.
+CLIP_TERMS = ("auto", "on", "off")
 #: The report's formats: report.md, report.html, results.json.
 FORMATS = ("md", "html", "json")
 
@@ -67,14 +69,13 @@ class AnalysisSettings:
             )
         if self.simulations < 100:
             raise InputError(f"--simulations {self.simulations}: expected at least 100.")
-        if self.clip_term not in ("auto", "on", "off"):
-            raise InputError(f"--clip-term {self.clip_term!r}: expected auto, on or off.")
         if self.mixed_draws < 100:
             raise InputError(f"--mixed-draws {self.mixed_draws}: expected at least 100.")
         for name, value, choices in (
             ("correction", self.correction, CORRECTIONS),
             ("zero-method", self.zero_method, ZERO_METHODS),
             ("bars", self.bars, BARS),
+            ("clip-term", self.clip_term, CLIP_TERMS),
         ):
             if value not in choices:
                 raise InputError(f"--{name} {value!r}: expected one of {', '.join(choices)}.")

@@ -236,7 +236,7 @@ def _methods(inputs: Inputs, order: list[str], pieces: int, paired: bool, severa
             f"conditions ({', '.join(order)}) on five points ({RATING_ENDS}). Per piece, a "
             "two-sided Wilcoxon signed-rank test compared the conditions over the participants "
             f"who rated both{correction}; the effect size is the matched-pairs rank-biserial "
-            "correlation. " + _paired_in_r(settings, several)
+            "correlation. " + _tests_in_r(settings, True, several)
         )
     if paired:
         return (
@@ -248,7 +248,7 @@ def _methods(inputs: Inputs, order: list[str], pieces: int, paired: bool, severa
             + "; every pair of conditions was compared with a Wilcoxon signed-rank test on the "
             "participants who rated both, Holm-corrected over the pairs of the piece; the effect "
             "size is the matched-pairs rank-biserial correlation. "
-            + _paired_in_r(settings, several)
+            + _tests_in_r(settings, True, several)
         )
     return (
         f"{participants} participants each rated a balanced subset of the clips of "
@@ -268,36 +268,27 @@ def _methods(inputs: Inputs, order: list[str], pieces: int, paired: bool, severa
         + (" and the continuity correction)" if settings.continuity else ")")
         + (", Holm-corrected over the pairs of the piece" if several else correction)
         + "; the effect size is the rank-biserial correlation 2U / (n1 n2) - 1. "
-        + _unpaired_in_r(settings, several)
+        + _tests_in_r(settings, False, several)
     )
 
 
-def _paired_in_r(settings: AnalysisSettings, several: bool) -> str:
-    """The R calls of the paired tests."""
+def _tests_in_r(settings: AnalysisSettings, paired: bool, several: bool) -> str:
+    """The R calls of the tests: per piece the omnibus test (three or more conditions), each
+    pair's signed-rank or rank-sum test, and the corrections."""
+    if paired:
+        names = "first, second: a pair of conditions' ratings of a piece, paired by participant"
+        omnibus, pair = r_calls.FRIEDMAN, r_calls.signed_rank(settings)
+    else:
+        names = "first, second: two conditions' ratings of a piece"
+        omnibus, pair = r_calls.KRUSKAL, r_calls.rank_sum(settings)
     pieces = f"{r_calls.p_adjust(settings.correction)} over the pieces"
-    pair = "first, second: a pair of conditions' ratings of a piece, paired by participant"
     if not several:
-        return r_calls.in_r(pair, f"{r_calls.signed_rank(settings)} per piece", pieces)
-    return r_calls.in_r(
-        f"piece: a piece's ratings, one row a rating; {pair}",
-        f"{r_calls.FRIEDMAN} per piece",
-        pieces,
-        f"{r_calls.signed_rank(settings)} per pair of conditions",
-        f"{r_calls.p_adjust('holm')} over the pairs of a piece",
-    )
-
-
-def _unpaired_in_r(settings: AnalysisSettings, several: bool) -> str:
-    """The R calls of the tests between participants."""
-    pair = f"{r_calls.rank_sum(settings)} per pair of conditions"
-    names = "first, second: two conditions' ratings of a piece"
-    if not several:
-        return r_calls.in_r(names, pair, f"{r_calls.p_adjust(settings.correction)} over the pieces")
+        return r_calls.in_r(names, f"{pair} per piece", pieces)
     return r_calls.in_r(
         f"piece: a piece's ratings, one row a rating; {names}",
-        f"{r_calls.KRUSKAL} per piece",
-        f"{r_calls.p_adjust(settings.correction)} over the pieces",
-        pair,
+        f"{omnibus} per piece",
+        pieces,
+        f"{pair} per pair of conditions",
         f"{r_calls.p_adjust('holm')} over the pairs of a piece",
     )
 

@@ -294,7 +294,7 @@ def test_two_systems_reports_r_calls_give_its_numbers(subsets, tmp_path):
     frame = _ratings(["beats", "nobeats"], people=30 if subsets else 14, subsets=subsets)
     write(analyze(frame, AnalysisSettings(correction="holm")), tmp_path)
     calls = _report_calls(tmp_path)
-    name, positional, named = _parse(calls["per pair of conditions" if subsets else "per piece"])
+    name, positional, named = _parse(calls["per piece"])
     assert (name, positional) == ("wilcox.test", ["first", "second"])
     assert ("paired" in named) is not subsets
     pairs = pd.read_csv(tmp_path / "pairwise.csv", comment="#")
